@@ -1,0 +1,307 @@
+"""Robot parameters: the paper's Table 1 plus the geometry the paper leaves open.
+
+All values are SI: metres, kilograms, kg m^2, m/s^2; angles in degrees in the
+dataclass (``alpha_deg``, ``psi0_deg``) and in radians in the parameter vector.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from sphere_ocp.errors import ConfigError
+
+#: Order of the parameter vector ``p_robot`` (input of every ``*_p`` Function).
+PARAM_NAMES: tuple[str, ...] = (
+    "r",
+    "l",
+    "L1",
+    "m1",
+    "m2",
+    "m3",
+    "J_B1_xx",
+    "J_B1_xy",
+    "J_B1_xz",
+    "J_B1_yy",
+    "J_B1_yz",
+    "J_B1_zz",
+    "J_B2",
+    "J_B3_transverse",
+    "J_B3_axial",
+    "alpha",
+    "psi0",
+    "g",
+)
+N_PARAMS = len(PARAM_NAMES)
+
+_SYM_TOL = 1e-12
+
+
+def _as_float(value: object, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ConfigError(f"expected a number, got {value!r}", key=key)
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"expected a finite number, got {value!r}", key=key)
+    return out
+
+
+def _matrix3(value: object, key: str) -> tuple[tuple[float, float, float], ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"expected a 3x3 matrix of numbers, got {value!r}", key=key) from None
+    if arr.shape == (3,):
+        arr = np.diag(arr)
+    if arr.shape != (3, 3):
+        raise ConfigError(
+            f"expected a 3x3 matrix (or its 3 diagonal entries), got shape {arr.shape}", key=key
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError("expected finite entries", key=key)
+    return tuple(tuple(float(x) for x in row) for row in arr)
+
+
+def _shell_inertia(value: object, key: str) -> float:
+    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+        return _as_float(value, key)
+    mat = np.array(_matrix3(value, key))
+    iso = mat[0, 0]
+    if np.max(np.abs(mat - iso * np.eye(3))) > _SYM_TOL * max(1.0, abs(iso)):
+        raise ConfigError(
+            "the shell must be isotropic: expected one number (or c*I), "
+            f"got {mat.tolist()}",
+            key=key,
+        )
+    return float(iso)
+
+
+def _wheel_inertia(value: object, key: str) -> tuple[float, float]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(
+            f"expected (transverse, axial) inertia of the wheel, got {value!r}", key=key
+        ) from None
+    if arr.shape == (3, 3):
+        if np.max(np.abs(arr - np.diag(np.diag(arr)))) > _SYM_TOL:
+            raise ConfigError("wheel inertia must be diagonal in the wheel frame", key=key)
+        arr = np.diag(arr)
+    if arr.shape == (3,):
+        if abs(arr[0] - arr[1]) > _SYM_TOL * max(1.0, abs(arr[0])):
+            raise ConfigError(
+                "the wheels must be axisymmetric about their spin axis (e3): "
+                f"expected diag(t, t, a), got diag{tuple(arr.tolist())}",
+                key=key,
+            )
+        arr = arr[1:]
+    if arr.shape != (2,):
+        raise ConfigError(
+            "expected [transverse, axial] (or diag(t, t, a)), " f"got shape {arr.shape}", key=key
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError("expected finite entries", key=key)
+    return float(arr[0]), float(arr[1])
+
+
+@dataclass(frozen=True)
+class RobotParams:
+    """Physical parameters of the robot (SI units).
+
+    Parameters
+    ----------
+    r : float
+        Omnidirectional wheel radius [m].
+    l : float
+        Distance from the shell centre to each wheel centre (= the paper's L2) [m].
+    L1 : float
+        Distance from the shell centre down to the platform's centre of gravity [m].
+    m1, m2, m3 : float
+        Platform, shell and (each) wheel mass [kg].
+    J_B1 : 3x3 nested tuple
+        Platform inertia about its centre of gravity, platform frame [kg m^2];
+        symmetric positive definite.
+    J_B2 : float
+        Shell inertia about its centre (isotropic) [kg m^2].
+    J_B3 : (float, float)
+        Wheel inertia (transverse, axial) about its centre [kg m^2].
+    alpha_deg : float
+        Elevation of the wheel centres above the platform's equator [deg], in (0, 90).
+    psi0_deg : float
+        Azimuth of wheel 7 (j = 1) in the platform frame [deg].
+    g : float
+        Gravitational acceleration [m/s^2].
+
+    Notes
+    -----
+    The shell radius seen by the ground and by the wheels is ``R = l + r``.
+    Values are validated when built; a bad value raises
+    :class:`~sphere_ocp.errors.ConfigError` naming the field.
+    """
+
+    r: float
+    l: float
+    L1: float
+    m1: float
+    m2: float
+    m3: float
+    J_B1: tuple[tuple[float, float, float], ...]
+    J_B2: float
+    J_B3: tuple[float, float]
+    alpha_deg: float = 45.0
+    psi0_deg: float = 0.0
+    g: float = 9.81
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for name in ("r", "l", "L1", "m1", "m2", "m3"):
+            val = _as_float(getattr(self, name), name)
+            if val <= 0.0:
+                raise ConfigError(f"expected a positive value, got {val!r}", key=name)
+            set_(self, name, val)
+        J1 = _matrix3(self.J_B1, "J_B1")
+        arr = np.array(J1)
+        if np.max(np.abs(arr - arr.T)) > _SYM_TOL * max(1.0, np.max(np.abs(arr))):
+            raise ConfigError(f"expected a symmetric matrix, got {arr.tolist()}", key="J_B1")
+        eig = np.linalg.eigvalsh(arr)
+        if eig[0] <= 0.0:
+            raise ConfigError(
+                f"expected a positive definite matrix, eigenvalues are {eig.tolist()}",
+                key="J_B1",
+            )
+        set_(self, "J_B1", J1)
+        J2 = _shell_inertia(self.J_B2, "J_B2")
+        if J2 <= 0.0:
+            raise ConfigError(f"expected a positive value, got {J2!r}", key="J_B2")
+        set_(self, "J_B2", J2)
+        jt, ja = _wheel_inertia(self.J_B3, "J_B3")
+        if jt <= 0.0 or ja <= 0.0:
+            raise ConfigError(f"expected positive inertias, got {(jt, ja)!r}", key="J_B3")
+        set_(self, "J_B3", (jt, ja))
+        alpha = _as_float(self.alpha_deg, "alpha_deg")
+        if not 0.0 < alpha < 90.0:
+            raise ConfigError(
+                "expected a value in (0, 90) degrees: at 0 or 90 the wheel axes "
+                f"become dependent; got {alpha!r}",
+                key="alpha_deg",
+            )
+        set_(self, "alpha_deg", alpha)
+        set_(self, "psi0_deg", _as_float(self.psi0_deg, "psi0_deg"))
+        g = _as_float(self.g, "g")
+        if g < 0.0:
+            raise ConfigError(f"expected a non-negative value, got {g!r}", key="g")
+        set_(self, "g", g)
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def paper(cls) -> RobotParams:
+        """The paper's Table 1 with the default geometry (alpha = 45 deg, psi0 = 0)."""
+        return cls(
+            r=0.06,
+            l=0.25,
+            L1=0.20,
+            m1=17.57,
+            m2=2.87,
+            m3=0.45,
+            J_B1=((0.78, 0.0, 0.0), (0.0, 0.78, 0.0), (0.0, 0.0, 0.78)),
+            J_B2=0.13,
+            J_B3=(0.001, 0.002),
+            alpha_deg=45.0,
+            psi0_deg=0.0,
+            g=9.81,
+        )
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> RobotParams:
+        """Read a robot file; errors name the file and the key."""
+        from sphere_ocp.config import load_robot
+
+        return load_robot(path)
+
+    @classmethod
+    def from_vector(cls, vec: Sequence[float]) -> RobotParams:
+        """Inverse of :meth:`to_vector`."""
+        v = np.asarray(vec, dtype=float).ravel()
+        if v.shape != (N_PARAMS,):
+            raise ValueError(f"expected a parameter vector of {N_PARAMS} numbers, got {v.shape}")
+        xx, xy, xz, yy, yz, zz = v[6:12]
+        return cls(
+            r=v[0],
+            l=v[1],
+            L1=v[2],
+            m1=v[3],
+            m2=v[4],
+            m3=v[5],
+            J_B1=((xx, xy, xz), (xy, yy, yz), (xz, yz, zz)),
+            J_B2=v[12],
+            J_B3=(v[13], v[14]),
+            alpha_deg=math.degrees(v[15]),
+            psi0_deg=math.degrees(v[16]),
+            g=v[17],
+        )
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def L2(self) -> float:
+        """The paper's L2 (shell centre to wheel COG) [m]; equal to ``l`` by definition."""
+        return self.l
+
+    @property
+    def R(self) -> float:
+        """Shell radius seen by the ground and the wheels, ``l + r`` [m]."""
+        return self.l + self.r
+
+    @property
+    def alpha(self) -> float:
+        """Wheel elevation [rad]."""
+        return math.radians(self.alpha_deg)
+
+    @property
+    def psi0(self) -> float:
+        """Azimuth of the first wheel [rad]."""
+        return math.radians(self.psi0_deg)
+
+    def to_vector(self) -> np.ndarray:
+        """The 18-entry parameter vector ``p_robot`` in the order of :data:`PARAM_NAMES`."""
+        J = self.J_B1
+        return np.array(
+            [
+                self.r,
+                self.l,
+                self.L1,
+                self.m1,
+                self.m2,
+                self.m3,
+                J[0][0],
+                J[0][1],
+                J[0][2],
+                J[1][1],
+                J[1][2],
+                J[2][2],
+                self.J_B2,
+                self.J_B3[0],
+                self.J_B3[1],
+                self.alpha,
+                self.psi0,
+                self.g,
+            ],
+            dtype=float,
+        )
+
+    def to_dict(self) -> dict:
+        """Plain-Python mapping with the YAML keys (for JSON/YAML output)."""
+        out = {}
+        for f in fields(self):
+            val = getattr(self, f.name)
+            out[f.name] = [list(row) for row in val] if f.name == "J_B1" else (
+                list(val) if f.name == "J_B3" else val
+            )
+        return out
+
+
+#: Field names accepted in a robot YAML file (``L2`` also, if equal to ``l``).
+ROBOT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(RobotParams))

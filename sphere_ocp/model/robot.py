@@ -1,0 +1,237 @@
+"""``SphereRobot``: the model as named CasADi Functions.
+
+Coordinates (the paper's):
+
+* ``q``      = (q1, q2, q3, q4, q5) [rad], the configuration the dynamics depend on;
+* ``dq``     = (x', y' [m/s], q4', q7', q8', q9' [rad/s]), the independent speeds;
+* ``q_full`` = (x, y [m], q1, ..., q9 [rad]).
+
+Shell-singularity-free variant (used by the planner):
+
+* ``p``    = (q1, q2, q3) [rad], platform angles;
+* ``v``    = (x', y' [m/s], w2z, q7', q8', q9' [rad/s]); w2z is the world-vertical
+  component of the shell's angular velocity;
+* ``quat`` = shell orientation, unit quaternion (w, x, y, z), shell -> world.
+
+Every Function has a ``*_p`` twin taking the 18-entry parameter vector
+``p_robot`` (order: ``sphere_ocp.model.params.PARAM_NAMES``) as its last input.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.model.dynamics import (
+    paper_speed_map,
+    platform_rates,
+    sf_terms,
+    shell_rates,
+    spd_solve,
+)
+from sphere_ocp.model.kinematics import quat_rate
+from sphere_ocp.model.params import N_PARAMS, RobotParams
+
+#: Names of the model Functions, in a stable order (the C export follows it).
+FUNCTION_NAMES: tuple[str, ...] = (
+    "dynamics_terms",
+    "forward_dynamics",
+    "inverse_dynamics",
+    "underactuated_inverse",
+    "dependent_rates",
+    "full_rates",
+    "energy",
+    "forward_dynamics_sf",
+    "inverse_dynamics_sf",
+    "energy_sf",
+    "rates_sf",
+)
+
+#: Input/output sizes and units, for documentation and the C header.
+SIGNATURES: dict[str, dict[str, list[tuple[str, int, str]]]] = {
+    "dynamics_terms": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s")],
+        "out": [("D", 36, "kg, kg m, kg m^2"), ("Cdq", 6, "N, N m"), ("G", 6, "N, N m")],
+    },
+    "forward_dynamics": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s"), ("tau", 3, "N m")],
+        "out": [("ddq", 6, "m/s^2, rad/s^2")],
+    },
+    "inverse_dynamics": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s"), ("ddq", 6, "m/s^2, rad/s^2")],
+        "out": [("Q", 6, "N, N m")],
+    },
+    "underactuated_inverse": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s"), ("ddq_u", 3, "m/s^2, rad/s^2")],
+        "out": [("ddq_a", 3, "rad/s^2"), ("tau", 3, "N m")],
+    },
+    "dependent_rates": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s")],
+        "out": [("rates", 5, "rad/s")],
+    },
+    "full_rates": {
+        "in": [("q_full", 11, "m, rad"), ("dq", 6, "m/s, rad/s")],
+        "out": [("dq_full", 11, "m/s, rad/s")],
+    },
+    "energy": {
+        "in": [("q", 5, "rad"), ("dq", 6, "m/s, rad/s")],
+        "out": [("T", 1, "J"), ("V", 1, "J")],
+    },
+    "forward_dynamics_sf": {
+        "in": [("p", 3, "rad"), ("v", 6, "m/s, rad/s"), ("tau", 3, "N m")],
+        "out": [("dv", 6, "m/s^2, rad/s^2")],
+    },
+    "inverse_dynamics_sf": {
+        "in": [("p", 3, "rad"), ("v", 6, "m/s, rad/s"), ("dv", 6, "m/s^2, rad/s^2")],
+        "out": [("Q", 6, "N, N m")],
+    },
+    "energy_sf": {
+        "in": [("p", 3, "rad"), ("v", 6, "m/s, rad/s")],
+        "out": [("T", 1, "J"), ("V", 1, "J")],
+    },
+    "rates_sf": {
+        "in": [("p", 3, "rad"), ("v", 6, "m/s, rad/s"), ("quat", 4, "1")],
+        "out": [("dp", 3, "rad/s"), ("dquat", 4, "1/s")],
+    },
+}
+
+
+def _build_parametric() -> dict[str, ca.Function]:
+    """All model Functions with the parameter vector as last input (symbolic once)."""
+    P = ca.SX.sym("p_robot", N_PARAMS)
+    fns: dict[str, ca.Function] = {}
+
+    def make(name, ins, outs):
+        spec = SIGNATURES[name]
+        names_in = [n for n, _, _ in spec["in"]] + ["p_robot"]
+        names_out = [n for n, _, _ in spec["out"]]
+        outs = [ca.cse(o) if isinstance(o, ca.SX) else o for o in outs]
+        fns[name] = ca.Function(name + "_p", [*ins, P], outs, names_in, names_out)
+
+    # --- singularity-free variant
+    p = ca.SX.sym("p", 3)
+    v = ca.SX.sym("v", 6)
+    tau = ca.SX.sym("tau", 3)
+    dv = ca.SX.sym("dv", 6)
+    quat = ca.SX.sym("quat", 4)
+    t = sf_terms(p, v, P)
+    Qtau = ca.vertcat(0, 0, 0, tau)
+    rhs = Qtau - t["Cdq"] - t["G"]
+    make("forward_dynamics_sf", [p, v, tau], [spd_solve(t["D"], rhs)])
+    make("inverse_dynamics_sf", [p, v, dv], [ca.mtimes(t["D"], dv) + t["Cdq"] + t["G"]])
+    make("energy_sf", [p, v], [t["T"], t["V"]])
+    make("rates_sf", [p, v, quat], [platform_rates(p, t["w1"]), quat_rate(quat, t["w2"])])
+
+    # --- the paper's coordinates, by the change of speeds v = S(q) dq
+    q = ca.SX.sym("q", 5)
+    dq = ca.SX.sym("dq", 6)
+    ddq = ca.SX.sym("ddq", 6)
+    ddq_u = ca.SX.sym("ddq_u", 3)
+    q_full = ca.SX.sym("q_full", 11)
+    R = t["params"].R
+    S, gamma = paper_speed_map(q, dq, R)
+    vq = ca.mtimes(S, dq)
+    tq = sf_terms(q[0:3], vq, P)
+    Dsf = tq["D"]
+    Dp = ca.mtimes([S.T, Dsf, S])
+    Cp = ca.mtimes(S.T, Dsf[:, 2] * gamma + tq["Cdq"])
+    Gp = ca.mtimes(S.T, tq["G"])
+    make("dynamics_terms", [q, dq], [Dp, Cp, Gp])
+    # Forward dynamics through the variant (same equations, cheaper solve).
+    dvq = spd_solve(Dsf, ca.vertcat(0, 0, 0, tau) - tq["Cdq"] - tq["G"])
+    q4dd = dvq[2] - gamma - S[2, 0] * dvq[0] - S[2, 1] * dvq[1]
+    make("forward_dynamics", [q, dq, tau], [ca.vertcat(dvq[0], dvq[1], q4dd, dvq[3:6])])
+    make("inverse_dynamics", [q, dq, ddq], [ca.mtimes(Dp, ddq) + Cp + Gp])
+    # The paper's eqs. (26)-(28), with eq. (27) solved correctly.
+    Du1, Da1 = Dp[0:3, 0:3], Dp[0:3, 3:6]
+    Du2, Da2 = Dp[3:6, 0:3], Dp[3:6, 3:6]
+    F = Cp + Gp
+    ddq_a = -ca.solve(Da1, ca.mtimes(Du1, ddq_u) + F[0:3])
+    tau_u = ca.mtimes(Du2, ddq_u) + ca.mtimes(Da2, ddq_a) + F[3:6]
+    make("underactuated_inverse", [q, dq, ddq_u], [ddq_a, tau_u])
+    q5d, q6d = shell_rates(q, dq, R)
+    prates = platform_rates(q[0:3], tq["w1"])
+    make("dependent_rates", [q, dq], [ca.vertcat(prates, q5d, q6d)])
+    tf = sf_terms(q_full[2:5], ca.mtimes(*paper_speed_map(q_full[2:7], dq, R)[:1], dq), P)
+    pr_full = platform_rates(q_full[2:5], tf["w1"])
+    q5f, q6f = shell_rates(q_full[2:7], dq, R)
+    make(
+        "full_rates",
+        [q_full, dq],
+        [ca.vertcat(dq[0], dq[1], pr_full, dq[2], q5f, q6f, dq[3:6])],
+    )
+    make("energy", [q, dq], [tq["T"], tq["V"]])
+    return fns
+
+
+_PARAMETRIC: dict[str, ca.Function] | None = None
+
+
+def parametric_functions() -> dict[str, ca.Function]:
+    """The ``*_p`` Functions, built once per process (keyed by the base name)."""
+    global _PARAMETRIC
+    if _PARAMETRIC is None:
+        _PARAMETRIC = _build_parametric()
+    return _PARAMETRIC
+
+
+def _bind(fp: ca.Function, name: str, pvec: np.ndarray) -> ca.Function:
+    """Fix the parameter input of ``fp`` to numbers, folding the constants."""
+    ins = [ca.SX.sym(fp.name_in(i), fp.sparsity_in(i)) for i in range(fp.n_in() - 1)]
+    outs = fp.call([*ins, ca.SX(ca.DM(pvec))])
+    outs = [ca.cse(o) for o in outs]
+    return ca.Function(name, ins, outs, fp.name_in()[:-1], fp.name_out())
+
+
+class SphereRobot:
+    """The robot model for one set of parameters.
+
+    Parameters
+    ----------
+    params : RobotParams, optional
+        Defaults to :meth:`RobotParams.paper`.
+
+    Attributes
+    ----------
+    dynamics_terms, forward_dynamics, inverse_dynamics, underactuated_inverse,
+    dependent_rates, full_rates, energy, forward_dynamics_sf, inverse_dynamics_sf,
+    energy_sf, rates_sf : casadi.Function
+        Numbers built in; named inputs and outputs as in :data:`SIGNATURES`.
+    <name>_p : casadi.Function
+        The same with ``p_robot`` (18,) as the last input.
+    """
+
+    def __init__(self, params: RobotParams | None = None):
+        self.params = RobotParams.paper() if params is None else params
+        self.p_robot = self.params.to_vector()
+        self._fixed: dict[str, ca.Function] = {}
+
+    def __repr__(self) -> str:
+        return f"SphereRobot({self.params!r})"
+
+    def __getattr__(self, name: str) -> ca.Function:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        base = name[:-2] if name.endswith("_p") else name
+        if base not in FUNCTION_NAMES:
+            raise AttributeError(f"SphereRobot has no attribute {name!r}")
+        if name.endswith("_p"):
+            return parametric_functions()[base]
+        if base not in self._fixed:
+            self._fixed[base] = _bind(parametric_functions()[base], base, self.p_robot)
+        return self._fixed[base]
+
+    def functions(self) -> dict[str, ca.Function]:
+        """All model Functions with this robot's numbers built in."""
+        return {n: getattr(self, n) for n in FUNCTION_NAMES}
+
+    def functions_p(self) -> dict[str, ca.Function]:
+        """All ``*_p`` Functions (``p_robot`` last), keyed ``<name>_p``."""
+        return {n + "_p": parametric_functions()[n] for n in FUNCTION_NAMES}
+
+    @cached_property
+    def R(self) -> float:
+        """Shell radius ``l + r`` [m]."""
+        return self.params.R
