@@ -73,8 +73,7 @@ def _shell_inertia(value: object, key: str) -> float:
     iso = mat[0, 0]
     if np.max(np.abs(mat - iso * np.eye(3))) > _SYM_TOL * max(1.0, abs(iso)):
         raise ConfigError(
-            "the shell must be isotropic: expected one number (or c*I), "
-            f"got {mat.tolist()}",
+            f"the shell must be isotropic: expected one number (or c*I), got {mat.tolist()}",
             key=key,
         )
     return float(iso)
@@ -101,7 +100,7 @@ def _wheel_inertia(value: object, key: str) -> tuple[float, float]:
         arr = arr[1:]
     if arr.shape != (2,):
         raise ConfigError(
-            "expected [transverse, axial] (or diag(t, t, a)), " f"got shape {arr.shape}", key=key
+            f"expected [transverse, axial] (or diag(t, t, a)), got shape {arr.shape}", key=key
         )
     if not np.all(np.isfinite(arr)):
         raise ConfigError("expected finite entries", key=key)
@@ -297,8 +296,10 @@ class RobotParams:
         out = {}
         for f in fields(self):
             val = getattr(self, f.name)
-            out[f.name] = [list(row) for row in val] if f.name == "J_B1" else (
-                list(val) if f.name == "J_B3" else val
+            out[f.name] = (
+                [list(row) for row in val]
+                if f.name == "J_B1"
+                else (list(val) if f.name == "J_B3" else val)
             )
         return out
 
