@@ -1,0 +1,128 @@
+"""Command-line interface: ``sphere-ocp COMMAND ...``.
+
+Thin by design: it parses arguments, reads YAML through :mod:`sphere_ocp.config`,
+calls the library and sets the exit status:
+
+* 0: success;
+* 1: the computation failed (a singular motion, a failed solve); whatever was
+  computed is still written, marked as failed;
+* 2: bad input (a file, a key, a value), with one message naming them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sphere_ocp.errors import ConfigError, SphereOcpError
+
+log = logging.getLogger("sphere_ocp")
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str):  # exit 2 with one line, as for every bad input
+        self.print_usage(sys.stderr)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _load_robot(path: str | None):
+    from sphere_ocp.model import RobotParams
+
+    if path is None:
+        return RobotParams.paper()
+    return RobotParams.from_yaml(path)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not val > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return val
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    """The paper's section 4: inverse dynamics along the S-curve."""
+    from sphere_ocp.model import SphereRobot
+    from sphere_ocp.outputs.paper import write_paper_outputs
+    from sphere_ocp.sim import run_paper
+
+    params = _load_robot(args.robot)
+    robot = SphereRobot(params)
+    extra = {"robot": params.to_dict(), "robot_file": args.robot or "paper (built in)"}
+    try:
+        run = run_paper(robot, duration=args.duration)
+    except SphereOcpError as exc:
+        partial = getattr(exc, "partial", None)
+        if partial is not None and len(partial.t) > 1:
+            extra.update({"error": str(exc)})
+            paths = write_paper_outputs(partial, args.out, extra=extra)
+            summary = paths["summary"]
+            _mark_failed(summary, str(exc))
+        raise
+    paths = write_paper_outputs(run, args.out, extra=extra)
+    s = run.energy_residual
+    print(
+        f"paper S-curve, {run.t[-1]:g} s: max |tau| = "
+        f"{', '.join(f'{v:.4f}' for v in abs(run.tau).max(axis=0))} N m, "
+        f"max |power| = {', '.join(f'{v:.4f}' for v in abs(run.power).max(axis=0))} W, "
+        f"energy residual {abs(s).max():.2e} J ({run.wall_time_s:.2f} s)"
+    )
+    print(f"wrote {len(paths)} files to {args.out}")
+    return 0
+
+
+def _mark_failed(summary_path: Path, status: str) -> None:
+    import json
+
+    data = json.loads(Path(summary_path).read_text())
+    data["success"] = False
+    data["status"] = status
+    Path(summary_path).write_text(json.dumps(data, indent=2) + "\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(
+        prog="sphere-ocp",
+        description="Dynamics, planning and motor sizing for a spherical robot "
+        "driven by three omnidirectional wheels.",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_ArgumentParser)
+
+    p = sub.add_parser("paper", help="the paper's section 4: inverse dynamics of the S-curve")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--robot", metavar="FILE", help="robot YAML file (default: the paper's)")
+    p.add_argument(
+        "--duration", type=_positive_float, default=10.0, help="length of the run [s] (10)"
+    )
+    p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
+    p.set_defaults(func=cmd_paper)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``sphere-ocp`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * args.verbose
+    logging.basicConfig(
+        level=max(level, logging.DEBUG), format="%(levelname)s %(name)s: %(message)s"
+    )
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"sphere-ocp: error: {exc}", file=sys.stderr)
+        return 2
+    except SphereOcpError as exc:
+        print(f"sphere-ocp: failed: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Writers of result directories (CSV, summary.json, figures) for each command."""

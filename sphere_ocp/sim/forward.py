@@ -1,0 +1,124 @@
+"""Forward simulation of the singularity-free formulation with CVODES.
+
+State ``X`` (18), the same as the exported RK4 step:
+``(x, y [m], q1, q2, q3 [rad], quat_w, quat_x, quat_y, quat_z, q7, q8, q9 [rad],
+x', y' [m/s], w2z, q7', q8', q9' [rad/s])``.
+The motor work ``W = integral of tau . (q7', q8', q9')`` [J] is integrated as a quadrature.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.errors import SingularityError, SphereOcpError
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.sim.checks import check_margin
+
+N_STATE = 18
+STATE_NAMES = (
+    "x", "y", "q1", "q2", "q3", "quat_w", "quat_x", "quat_y", "quat_z",
+    "q7", "q8", "q9", "dx", "dy", "w2z", "dq7", "dq8", "dq9",
+)  # fmt: skip
+
+
+def state_derivative(robot: SphereRobot) -> ca.Function:
+    """``f(X, tau) -> dX``, the full-state ODE of the variant."""
+    X = ca.SX.sym("X", N_STATE)
+    tau = ca.SX.sym("tau", 3)
+    p, quat, v = X[2:5], X[5:9], X[12:18]
+    dp, dquat = robot.rates_sf(p, v, quat)
+    dv = robot.forward_dynamics_sf(p, v, tau)
+    dX = ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)
+    return ca.Function("state_derivative_sf", [X, tau], [dX], ["X", "tau"], ["dX"])
+
+
+@dataclass
+class Simulation:
+    """A forward simulation sampled on ``t``.
+
+    Attributes
+    ----------
+    t : (n,) [s]
+    X : (n, 18) states (see module docstring)
+    work : (n,) motor work since the start [J]
+    """
+
+    t: np.ndarray
+    X: np.ndarray
+    work: np.ndarray
+
+
+def simulate_sf(
+    robot: SphereRobot,
+    X0,
+    t_grid,
+    tau=None,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> Simulation:
+    """Integrate the variant from ``X0`` over ``t_grid``.
+
+    Parameters
+    ----------
+    robot : SphereRobot
+    X0 : array (18,)
+        Initial state; the quaternion is normalised.
+    t_grid : array (n,)
+        Increasing sample times [s]; the run starts at ``t_grid[0]``.
+    tau : None, array (3,) or array (n-1, 3)
+        Motor torques [N m]: zero, constant, or constant on each sample interval.
+    rtol, atol : float
+        CVODES tolerances.
+
+    Raises
+    ------
+    SingularityError
+        If the platform's cos(q2) comes close to zero (the only singularity left).
+    """
+    t_grid = np.asarray(t_grid, dtype=float)
+    X0 = np.array(X0, dtype=float).ravel()
+    X0[5:9] /= np.linalg.norm(X0[5:9])
+    n = len(t_grid)
+    taus = np.zeros((n - 1, 3)) if tau is None else np.asarray(tau, dtype=float)
+    if taus.shape == (3,):
+        taus = np.tile(taus, (n - 1, 1))
+    if taus.shape != (n - 1, 3):
+        raise ValueError(f"tau must be None, (3,) or ({n - 1}, 3); got {taus.shape}")
+    f = state_derivative(robot)
+    X = ca.SX.sym("X", N_STATE)
+    u = ca.SX.sym("u", 3)
+    h = ca.SX.sym("h")
+    # Time is scaled to [0, 1] per interval so one integrator serves every step length.
+    dae = {
+        "x": X,
+        "p": ca.vertcat(u, h),
+        "ode": h * f(X, u),
+        "quad": h * ca.dot(u, X[15:18]),
+    }
+    integ = ca.integrator("sim_sf", "cvodes", dae, 0.0, 1.0, {"abstol": atol, "reltol": rtol})
+    out = np.empty((n, N_STATE))
+    work = np.zeros(n)
+    out[0] = X0
+    for k in range(n - 1):
+        try:
+            res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k]])
+        except RuntimeError as exc:
+            if abs(np.cos(out[k, 3])) < 0.2:
+                raise SingularityError(
+                    f"integration failed at t = {t_grid[k]:.3f} s near cos(q2) = 0 "
+                    f"(cos(q2) = {np.cos(out[k, 3]):.3g}): the platform has rolled about 90 deg"
+                ) from None
+            raise SphereOcpError(f"CVODES failed at t = {t_grid[k]:.3f} s: {exc}") from None
+        out[k + 1] = np.array(res["xf"]).ravel()
+        work[k + 1] = work[k] + float(res["qf"])
+        check_margin(
+            t_grid[k + 1 : k + 2],
+            np.cos(out[k + 1 : k + 2, 3]),
+            "cos(q2)",
+            "the platform has rolled about 90 deg; no plan should get there",
+        )
+    return Simulation(t=t_grid, X=out, work=work)

@@ -1,0 +1,246 @@
+"""The paper's section 4: inverse dynamics along the S-curve (eqs. 26-28).
+
+Step 1 prescribes x, y, q4 and their derivatives; step 2 solves the three
+unactuated rows for the wheel accelerations and integrates the wheel rates,
+the dependent coordinates and the motor work with CVODES; step 3 reads the
+torques off the three actuated rows.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.errors import SingularityError, SphereOcpError
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.sim.checks import COS_MARGIN, check_margin
+from sphere_ocp.sim.reference import SCurve
+
+log = logging.getLogger(__name__)
+
+#: Output sample rate [Hz] of every CSV (both ends included).
+SAMPLE_RATE_HZ = 100
+
+# State of the ODE: dependent coordinates, wheel angles, wheel rates, work, time.
+_STATE = ("q1", "q2", "q3", "q5", "q6", "q7", "q8", "q9", "w7", "w8", "w9", "work", "t")
+
+
+@dataclass
+class PaperRun:
+    """Result of :func:`run_paper`; every array is sampled on ``t`` (100 Hz).
+
+    Attributes
+    ----------
+    t : (n,) [s]
+    q_full : (n, 11) (x, y [m], q1..q9 [rad])
+    dq : (n, 6) (x', y' [m/s], q4', q7', q8', q9' [rad/s])
+    ddq_a : (n, 3) wheel accelerations [rad/s^2]
+    rates : (n, 5) (q1', q2', q3', q5', q6') [rad/s]
+    tau : (n, 3) motor torques [N m]
+    power : (n, 3) tau_j q_{6+j}' [W]
+    T, V, work : (n,) [J]; ``work`` is the motor work integrated as a quadrature.
+    """
+
+    t: np.ndarray
+    q_full: np.ndarray
+    dq: np.ndarray
+    ddq_a: np.ndarray
+    rates: np.ndarray
+    tau: np.ndarray
+    power: np.ndarray
+    T: np.ndarray
+    V: np.ndarray
+    work: np.ndarray
+    reference: SCurve
+    wall_time_s: float
+    rtol: float
+    info: dict = field(default_factory=dict)
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """(T + V)(t) - (T + V)(0) - W(t) [J]."""
+        E = self.T + self.V
+        return E - E[0] - self.work
+
+    @property
+    def T2(self) -> np.ndarray:
+        """Kinetic energy by the energy balance: T2(t_k) = T1(t_{k-1}) + dW - dV [J]."""
+        T2 = np.empty_like(self.T)
+        T2[0] = self.T[0]
+        T2[1:] = self.T[:-1] + np.diff(self.work) - np.diff(self.V)
+        return T2
+
+
+def initial_wheel_rates(robot: SphereRobot, v_xy: tuple[float, float], w2z: float = 0.0):
+    """Wheel rates with the platform upright and not rotating (w1 = 0) [rad/s].
+
+    The contact constraint ``(l + r) a_j . (w2 - w1) = r q_{6+j}'`` with
+    ``w2 = (-y'/R, x'/R, w2z)`` and ``R01 = I``.
+    """
+    p = robot.params
+    R = p.R
+    w2 = np.array([-v_xy[1] / R, v_xy[0] / R, w2z])
+    al, ps0 = p.alpha, p.psi0
+    axes = []
+    for j in range(3):
+        psi = ps0 + j * 2 * np.pi / 3
+        axes.append([-np.sin(al) * np.cos(psi), -np.sin(al) * np.sin(psi), np.cos(al)])
+    return (R / p.r) * np.array(axes) @ w2
+
+
+def _ode(robot: SphereRobot, ref: SCurve) -> dict:
+    X = ca.SX.sym("X", len(_STATE))
+    q1, q2, q3, q5 = X[0], X[1], X[2], X[3]
+    w = X[8:11]
+    t = X[12]
+    pos, vel, acc = ref.symbolic(t)
+    q = ca.vertcat(q1, q2, q3, pos[2], q5)
+    dq = ca.vertcat(vel[0], vel[1], vel[2], w)
+    ddq_u = ca.vertcat(*acc)
+    ddq_a, tau = robot.underactuated_inverse(q, dq, ddq_u)
+    rates = robot.dependent_rates(q, dq)
+    ode = ca.vertcat(rates, w, ddq_a, ca.dot(tau, w), 1)
+    return {"x": X, "ode": ode}
+
+
+def run_paper(
+    robot: SphereRobot | None = None,
+    duration: float = 10.0,
+    reference: SCurve | None = None,
+    rtol: float = 1e-11,
+    atol: float = 1e-12,
+    chunk_s: float = 1.0,
+) -> PaperRun:
+    """Run the paper's inverse-dynamics simulation of the S-curve.
+
+    Parameters
+    ----------
+    robot : SphereRobot, optional
+        Defaults to the paper's robot.
+    duration : float
+        Length of the run [s] (> 0).
+    reference : SCurve, optional
+        Defaults to the paper's S-curve.
+    rtol, atol : float
+        CVODES tolerances.
+    chunk_s : float
+        The run is integrated in chunks of this length [s]; the coordinate
+        singularities are checked between samples.
+
+    Returns
+    -------
+    PaperRun
+
+    Raises
+    ------
+    SingularityError
+        If cos(q5) or cos(q2) comes close to zero.
+    """
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration!r}")
+    robot = SphereRobot() if robot is None else robot
+    ref = SCurve() if reference is None else reference
+    t_start = time.perf_counter()
+    n = int(round(duration * SAMPLE_RATE_HZ))
+    if abs(n / SAMPLE_RATE_HZ - duration) > 1e-9:
+        raise ValueError(f"duration must be a multiple of 1/{SAMPLE_RATE_HZ} s, got {duration!r}")
+    t_grid = np.linspace(0.0, duration, n + 1)
+
+    # Initial state (spec): all angles 0, platform not rotating, shell rolling with the
+    # reference velocity.
+    (x0, y0, q40), (vx0, vy0, q4d0), _ = ref.evaluate(0.0)
+    X0 = np.zeros(len(_STATE))
+    X0[8:11] = initial_wheel_rates(robot, (vx0, vy0), q4d0)
+
+    per_chunk = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
+    h = 1.0 / SAMPLE_RATE_HZ
+    opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
+    integ_cache: dict[int, ca.Function] = {}
+    dae = _ode(robot, ref)
+
+    def integrator(m: int) -> ca.Function:
+        if m not in integ_cache:
+            grid = [h * (i + 1) for i in range(m)]
+            integ_cache[m] = ca.integrator("paper", "cvodes", dae, 0.0, grid, opts)
+        return integ_cache[m]
+
+    states = [X0]
+    k = 0
+    Xk = X0
+    try:
+        while k < n:
+            m = min(per_chunk, n - k)
+            try:
+                out = np.array(integrator(m)(x0=Xk)["xf"]).T
+            except RuntimeError as exc:
+                c5, c2 = np.cos(Xk[3]), np.cos(Xk[1])
+                if min(abs(c5), abs(c2)) < 0.2:
+                    raise SingularityError(
+                        f"integration failed at t = {t_grid[k]:.3f} s with cos(q5) = {c5:.3g}, "
+                        f"cos(q2) = {c2:.3g}: the paper's coordinates are near a singularity"
+                    ) from None
+                raise SphereOcpError(f"CVODES failed at t = {t_grid[k]:.3f} s: {exc}") from None
+            tt = t_grid[k + 1 : k + 1 + m]
+            for col, what, hint in _MARGINS:
+                cosv = np.cos(out[:, col])
+                bad = ~np.isfinite(cosv) | (np.abs(cosv) < COS_MARGIN)
+                if np.any(bad):
+                    states.append(out[: int(np.argmax(bad))])
+                check_margin(tt, cosv, what, hint)
+            states.append(out)
+            Xk = out[-1]
+            k += m
+    except SphereOcpError as exc:
+        X = np.vstack(states)
+        exc.partial = _assemble(robot, ref, t_grid[: len(X)], X, t_start, rtol)
+        raise
+    return _assemble(robot, ref, t_grid, np.vstack(states), t_start, rtol)
+
+
+_MARGINS = (
+    (
+        3,
+        "cos(q5)",
+        "the shell has rolled about 90 deg sideways in the paper's angles; "
+        "the singularity-free variant (planner) has no such limit",
+    ),
+    (1, "cos(q2)", "the platform has rolled about 90 deg"),
+)
+
+
+def _assemble(robot, ref, t_grid, X, t_start, rtol) -> PaperRun:
+    """Torques (eq. 28), rates and energies on the samples, batched with map."""
+    # Post-processing: references, eq. (28) torques, energies (batched with map).
+    pos, vel, acc = ref.evaluate(t_grid)
+    qk = np.column_stack([X[:, 0], X[:, 1], X[:, 2], pos[2], X[:, 3]])
+    dq = np.column_stack([vel[0], vel[1], vel[2], X[:, 8:11]])
+    ddq_u = np.column_stack(acc)
+    N = len(t_grid)
+    ddq_a, tau = robot.underactuated_inverse.map(N)(qk.T, dq.T, ddq_u.T)
+    rates = robot.dependent_rates.map(N)(qk.T, dq.T)
+    T, V = robot.energy.map(N)(qk.T, dq.T)
+    ddq_a, tau, rates = (np.array(a).T for a in (ddq_a, tau, rates))
+    T, V = np.array(T).ravel(), np.array(V).ravel()
+    q_full = np.column_stack([pos[0], pos[1], X[:, 0:3], pos[2], X[:, 3:8]])
+    power = tau * dq[:, 3:6]
+    wall = time.perf_counter() - t_start
+    log.info("paper run: %d samples in %.2f s", N, wall)
+    return PaperRun(
+        t=t_grid,
+        q_full=q_full,
+        dq=dq,
+        ddq_a=ddq_a,
+        rates=rates,
+        tau=tau,
+        power=power,
+        T=T,
+        V=V,
+        work=X[:, 11],
+        reference=ref,
+        wall_time_s=wall,
+        rtol=rtol,
+    )

@@ -1,0 +1,47 @@
+"""Shared fixtures. Everything a test writes goes under pytest's tmp_path."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sphere_ocp import RobotParams, SphereRobot
+
+
+@pytest.fixture(autouse=True)
+def _isolated_cache(tmp_path_factory, monkeypatch):
+    """Compiled code goes to one cache per test session, never the user's."""
+    cache = tmp_path_factory.getbasetemp() / "sphere_ocp_cache"
+    monkeypatch.setenv("SPHERE_OCP_CACHE", str(cache))
+
+
+@pytest.fixture(scope="session")
+def paper_robot() -> SphereRobot:
+    return SphereRobot(RobotParams.paper())
+
+
+@pytest.fixture(scope="session")
+def odd_robot() -> SphereRobot:
+    """An asymmetric robot: full J_B1, other wheel elevation and azimuth."""
+    p = dataclasses.replace(
+        RobotParams.paper(),
+        J_B1=((0.5, 0.04, -0.03), (0.04, 0.7, 0.02), (-0.03, 0.02, 0.9)),
+        alpha_deg=30.0,
+        psi0_deg=17.0,
+        L1=0.15,
+        m3=0.8,
+    )
+    return SphereRobot(p)
+
+
+def random_states(n: int, seed: int = 0):
+    """Random (q, dq, tau) clear of the coordinate singularities."""
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-1.2, 1.2, (n, 5))
+    q[:, [0, 3]] = rng.uniform(-np.pi, np.pi, (n, 2))
+    dq = rng.uniform(-1.0, 1.0, (n, 6))
+    dq[:, 3:] *= 5.0
+    tau = rng.uniform(-1.0, 1.0, (n, 3))
+    return q, dq, tau
