@@ -62,15 +62,20 @@ def main() -> None:
     print(f"  ratio single / batched  : {single / batched:8.1f}")
     fdp = robot.forward_dynamics_p
     batched_p = per_eval_map(fdp, (q, dq, tau, robot.p_robot))
-    print(f"  _p variant, batched     : {batched_p * 1e6:8.2f} us/eval "
-          f"({batched_p / batched:.2f}x the fixed one)")  # fmt: skip
+    print(
+        f"  _p variant, batched     : {batched_p * 1e6:8.2f} us/eval "
+        f"({batched_p / batched:.2f}x the fixed one)"
+    )
     print()
     times = []
     for _ in range(3):
         run = run_paper(robot, duration=10.0)
         times.append(run.wall_time_s)
-    print(f"paper run, 10 s S-curve, CVODES rtol {run.rtol:g}: best {min(times):.3f} s of 3 "
-          f"(target < 5 s); energy residual {np.max(np.abs(run.energy_residual)):.2e} J")  # fmt: skip
+    resid = np.max(np.abs(run.energy_residual))
+    print(
+        f"paper run, 10 s S-curve, CVODES rtol {run.rtol:g}: best {min(times):.3f} s of 3 "
+        f"(target < 5 s); energy residual {resid:.2e} J"
+    )
 
 
 if __name__ == "__main__":
