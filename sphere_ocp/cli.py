@@ -77,6 +77,29 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export_c(args: argparse.Namespace) -> int:
+    """Standalone C99 library of the model (sources, header, build files, example)."""
+    from sphere_ocp.codegen.export import build_export, export_c
+    from sphere_ocp.model import SphereRobot
+
+    params = _load_robot(args.robot)
+    result = export_c(
+        args.out,
+        SphereRobot(params),
+        with_params=args.with_params,
+        robot_source=args.robot or "paper",
+    )
+    print(f"wrote {len(result.files)} files to {args.out}")
+    if args.no_compile:
+        print("not compiled (--no-compile): build with 'make' or CMake in that directory")
+        return 0
+    built = build_export(args.out)
+    made = [p.name for p in (built.static_lib, built.shared_lib, built.example) if p]
+    print(f"built with {built.compiler} {' '.join(built.cflags)} in "
+          f"{built.compile_time_s:.1f} s: {', '.join(made)}")  # fmt: skip
+    return 0
+
+
 def _mark_failed(summary_path: Path, status: str) -> None:
     import json
 
@@ -103,6 +126,17 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
     p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("export-c", help="standalone C99 library of the model")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--robot", metavar="FILE", help="robot YAML file (default: the paper's)")
+    p.add_argument(
+        "--with-params",
+        action="store_true",
+        help="every function takes p_robot (18) as its last input instead of built-in numbers",
+    )
+    p.add_argument("--no-compile", action="store_true", help="write the sources only")
+    p.set_defaults(func=cmd_export_c)
     return parser
 
 

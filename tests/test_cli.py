@@ -1,0 +1,75 @@
+"""The sphere-ocp command line: commands, options and exit statuses."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from sphere_ocp import cli
+
+
+def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "sphere_ocp.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+def test_help_lists_commands():
+    proc = _run("--help")
+    assert proc.returncode == 0
+    for name in ("paper", "export-c"):
+        assert name in proc.stdout
+
+
+def test_unknown_option_exits_2():
+    proc = _run("paper", "--out", "x", "--bogus")
+    assert proc.returncode == 2 and "--bogus" in proc.stderr
+
+
+def test_every_robot_command_takes_robot_and_no_compile():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    for name, p in sub.choices.items():
+        opts = {o for a in p._actions for o in a.option_strings}
+        assert "--robot" in opts, name
+        assert "--no-compile" in opts, name
+
+
+def test_export_c_no_compile_writes_sources(tmp_path):
+    out = tmp_path / "c"
+    proc = _run("export-c", "--out", str(out), "--no-compile")
+    assert proc.returncode == 0, proc.stderr
+    for name in ("sphere.h", "Makefile", "CMakeLists.txt", "example.c", "README.md"):
+        assert (out / name).is_file()
+    assert "paper" in (out / "sphere.h").read_text()
+    assert not (out / "libsphere.so").exists()
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+def test_export_c_builds_and_names_the_robot_file(tmp_path):
+    import casadi as ca
+    from tests_paths import ROBOT_PAPER_YAML
+
+    from sphere_ocp import SphereRobot
+
+    out = tmp_path / "c"
+    proc = _run("export-c", "--out", str(out), "--robot", str(ROBOT_PAPER_YAML))
+    assert proc.returncode == 0, proc.stderr
+    assert str(ROBOT_PAPER_YAML) in (out / "sphere.h").read_text()
+    f = ca.external("sphere_forward_dynamics", str(out / "libsphere.so"))
+    args = ([0.1, 0.2, -0.3, 0.4, 0.5], [0.3, -0.2, 0.1, 1, 2, -1], [0.1, 0.2, 0.3])
+    ref = SphereRobot().forward_dynamics(*args)
+    assert float(ca.norm_inf(f(*args) - ref)) <= 1e-12 * float(ca.norm_inf(ref))
+
+
+def test_export_c_bad_robot_exits_2(tmp_path):
+    bad = tmp_path / "r.yaml"
+    bad.write_text("r: 0.06\n")
+    proc = _run("export-c", "--out", str(tmp_path / "c"), "--robot", str(bad))
+    assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
