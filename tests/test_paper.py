@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -107,8 +108,14 @@ def test_cli_singular_run_writes_partial_and_exits_1(tmp_path, monkeypatch, caps
     import sphere_ocp.sim.paper as paper_mod
     from sphere_ocp import cli
 
-    sideways = SCurve(A1=0.0, A2=1.0, sigma=0.0, omega=0.5)
-    monkeypatch.setattr(paper_mod, "SCurve", lambda: sideways)
+    @dataclasses.dataclass(frozen=True)
+    class Sideways(SCurve):  # y = sin(0.5 t): cos(q5) = 0 at y = 0.49 m
+        A1: float = 0.0
+        A2: float = 1.0
+        sigma: float = 0.0
+        omega: float = 0.5
+
+    monkeypatch.setattr(paper_mod, "SCurve", Sideways)
     rc = cli.main(["paper", "--out", str(tmp_path), "--duration", "4"])
     assert rc == 1
     err = capsys.readouterr().err

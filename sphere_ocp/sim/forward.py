@@ -13,8 +13,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from sphere_ocp.codegen import compile_function
 from sphere_ocp.errors import SingularityError, SphereOcpError
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.params import N_PARAMS
+from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import check_margin
 
 N_STATE = 18
@@ -25,14 +28,24 @@ STATE_NAMES = (
 
 
 def state_derivative(robot: SphereRobot) -> ca.Function:
-    """``f(X, tau) -> dX``, the full-state ODE of the variant."""
+    """``f(X, tau) -> dX``, the full-state ODE of the variant, this robot's numbers built in."""
     X = ca.SX.sym("X", N_STATE)
     tau = ca.SX.sym("tau", 3)
-    p, quat, v = X[2:5], X[5:9], X[12:18]
-    dp, dquat = robot.rates_sf(p, v, quat)
-    dv = robot.forward_dynamics_sf(p, v, tau)
-    dX = ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)
+    dX = state_derivative_p()(X, tau, robot.p_robot)
     return ca.Function("state_derivative_sf", [X, tau], [dX], ["X", "tau"], ["dX"])
+
+
+def state_derivative_p() -> ca.Function:
+    """``f(X, tau, p_robot) -> dX``, the full-state ODE of the variant for any robot."""
+    fns = parametric_functions()
+    X = ca.SX.sym("X", N_STATE)
+    tau = ca.SX.sym("tau", 3)
+    P = ca.SX.sym("p_robot", N_PARAMS)
+    p, quat, v = X[2:5], X[5:9], X[12:18]
+    dp, dquat = fns["rates_sf"](p, v, quat, P)
+    dv = fns["forward_dynamics_sf"](p, v, tau, P)
+    dX = ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)
+    return ca.Function("state_derivative_sf_p", [X, tau, P], [dX], ["X", "tau", "p_robot"], ["dX"])
 
 
 @dataclass
@@ -59,6 +72,7 @@ def simulate_sf(
     *,
     rtol: float = 1e-10,
     atol: float = 1e-12,
+    compile: bool = True,
 ) -> Simulation:
     """Integrate the variant from ``X0`` over ``t_grid``.
 
@@ -73,6 +87,9 @@ def simulate_sf(
         Motor torques [N m]: zero, constant, or constant on each sample interval.
     rtol, atol : float
         CVODES tolerances.
+    compile : bool
+        Evaluate the ODE as compiled C (cached, one library for every robot);
+        False: CasADi's virtual machine.
 
     Raises
     ------
@@ -88,15 +105,16 @@ def simulate_sf(
         taus = np.tile(taus, (n - 1, 1))
     if taus.shape != (n - 1, 3):
         raise ValueError(f"tau must be None, (3,) or ({n - 1}, 3); got {taus.shape}")
-    f = state_derivative(robot)
-    X = ca.SX.sym("X", N_STATE)
-    u = ca.SX.sym("u", 3)
-    h = ca.SX.sym("h")
+    f = compile_function(state_derivative_p(), derivatives=1, compile=compile)
+    X = ca.MX.sym("X", N_STATE)
+    u = ca.MX.sym("u", 3)
+    h = ca.MX.sym("h")
+    P = ca.MX.sym("p_robot", N_PARAMS)
     # Time is scaled to [0, 1] per interval so one integrator serves every step length.
     dae = {
         "x": X,
-        "p": ca.vertcat(u, h),
-        "ode": h * f(X, u),
+        "p": ca.vertcat(u, h, P),
+        "ode": h * f(X, u, P),
         "quad": h * ca.dot(u, X[15:18]),
     }
     integ = ca.integrator("sim_sf", "cvodes", dae, 0.0, 1.0, {"abstol": atol, "reltol": rtol})
@@ -105,7 +123,7 @@ def simulate_sf(
     out[0] = X0
     for k in range(n - 1):
         try:
-            res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k]])
+            res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k], robot.p_robot])
         except RuntimeError as exc:
             if abs(np.cos(out[k, 3])) < 0.2:
                 raise SingularityError(

@@ -15,8 +15,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from sphere_ocp.codegen import compile_function
 from sphere_ocp.errors import SingularityError, SphereOcpError
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.params import N_PARAMS
+from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import COS_MARGIN, check_margin
 from sphere_ocp.sim.reference import SCurve
 
@@ -92,19 +95,26 @@ def initial_wheel_rates(robot: SphereRobot, v_xy: tuple[float, float], w2z: floa
     return (R / p.r) * np.array(axes) @ w2
 
 
-def _ode(robot: SphereRobot, ref: SCurve) -> dict:
+def _ode_function() -> ca.Function:
+    """``f(X, p_ref, p_robot) -> X'``: the step-2 ODE for any robot and any S-curve.
+
+    ``p_ref = (A1, A2, sigma, omega, phi)``. Parameters are inputs, so one compiled
+    library serves every robot and reference.
+    """
+    fns = parametric_functions()
     X = ca.SX.sym("X", len(_STATE))
+    pref = ca.SX.sym("p_ref", 5)
+    P = ca.SX.sym("p_robot", N_PARAMS)
     q1, q2, q3, q5 = X[0], X[1], X[2], X[3]
     w = X[8:11]
     t = X[12]
-    pos, vel, acc = ref.symbolic(t)
+    pos, vel, acc = SCurve(*(pref[i] for i in range(5))).symbolic(t)
     q = ca.vertcat(q1, q2, q3, pos[2], q5)
     dq = ca.vertcat(vel[0], vel[1], vel[2], w)
-    ddq_u = ca.vertcat(*acc)
-    ddq_a, tau = robot.underactuated_inverse(q, dq, ddq_u)
-    rates = robot.dependent_rates(q, dq)
+    ddq_a, tau = fns["underactuated_inverse"](q, dq, ca.vertcat(*acc), P)
+    rates = fns["dependent_rates"](q, dq, P)
     ode = ca.vertcat(rates, w, ddq_a, ca.dot(tau, w), 1)
-    return {"x": X, "ode": ode}
+    return ca.Function("paper_ode", [X, pref, P], [ode], ["X", "p_ref", "p_robot"], ["dX"])
 
 
 def run_paper(
@@ -114,6 +124,7 @@ def run_paper(
     rtol: float = 1e-11,
     atol: float = 1e-12,
     chunk_s: float = 1.0,
+    compile: bool = True,
 ) -> PaperRun:
     """Run the paper's inverse-dynamics simulation of the S-curve.
 
@@ -130,6 +141,9 @@ def run_paper(
     chunk_s : float
         The run is integrated in chunks of this length [s]; the coordinate
         singularities are checked between samples.
+    compile : bool
+        Evaluate the ODE as compiled C (cached; one library for every robot and
+        S-curve). False: CasADi's virtual machine.
 
     Returns
     -------
@@ -160,7 +174,11 @@ def run_paper(
     h = 1.0 / SAMPLE_RATE_HZ
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
     integ_cache: dict[int, ca.Function] = {}
-    dae = _ode(robot, ref)
+    f = compile_function(_ode_function(), derivatives=1, compile=compile)
+    X = ca.MX.sym("X", len(_STATE))
+    params = ca.MX.sym("params", 5 + N_PARAMS)
+    dae = {"x": X, "p": params, "ode": f(X, params[:5], params[5:])}
+    pvals = np.r_[ref.A1, ref.A2, ref.sigma, ref.omega, ref.phi, robot.p_robot]
 
     def integrator(m: int) -> ca.Function:
         if m not in integ_cache:
@@ -175,7 +193,7 @@ def run_paper(
         while k < n:
             m = min(per_chunk, n - k)
             try:
-                out = np.array(integrator(m)(x0=Xk)["xf"]).T
+                out = np.array(integrator(m)(x0=Xk, p=pvals)["xf"]).T
             except RuntimeError as exc:
                 c5, c2 = np.cos(Xk[3]), np.cos(Xk[1])
                 if min(abs(c5), abs(c2)) < 0.2:
