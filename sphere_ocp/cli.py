@@ -56,7 +56,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     robot = SphereRobot(params)
     extra = {"robot": params.to_dict(), "robot_file": args.robot or "paper (built in)"}
     try:
-        run = run_paper(robot, duration=args.duration)
+        run = run_paper(robot, duration=args.duration, compile=not args.no_compile)
     except SphereOcpError as exc:
         partial = getattr(exc, "partial", None)
         if partial is not None and len(partial.t) > 1:
@@ -137,6 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-compile", action="store_true", help="write the sources only")
     p.set_defaults(func=cmd_export_c)
+
+    from sphere_ocp.outputs import size as size_cmd
+
+    size_cmd.add_parser(sub)
     return parser
 
 

@@ -23,7 +23,7 @@ def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 def test_help_lists_commands():
     proc = _run("--help")
     assert proc.returncode == 0
-    for name in ("paper", "export-c"):
+    for name in ("paper", "export-c", "size"):
         assert name in proc.stdout
 
 
@@ -32,13 +32,20 @@ def test_unknown_option_exits_2():
     assert proc.returncode == 2 and "--bogus" in proc.stderr
 
 
-def test_every_robot_command_takes_robot_and_no_compile():
+# Commands that build a robot take --robot; those that compile take --no-compile.
+BUILDS_ROBOT = {"paper", "export-c", "solve", "animate"}
+COMPILES = {"paper", "export-c", "solve"}
+
+
+def test_robot_and_no_compile_options():
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if a.dest == "command")
     for name, p in sub.choices.items():
         opts = {o for a in p._actions for o in a.option_strings}
-        assert "--robot" in opts, name
-        assert "--no-compile" in opts, name
+        if name in BUILDS_ROBOT:
+            assert "--robot" in opts, name
+        if name in COMPILES:
+            assert "--no-compile" in opts, name
 
 
 def test_export_c_no_compile_writes_sources(tmp_path):
