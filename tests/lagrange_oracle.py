@@ -138,8 +138,9 @@ class LagrangeOracle:
         (float), J_B3 (transverse, axial), alpha_deg, psi0_deg, g (SI units).
     """
 
-    def __init__(self, params):
+    def __init__(self, params, drive=None):
         self.params = params
+        self.drive = drive
         r, l, L1 = float(params.r), float(params.l), float(params.L1)
         m1, m2, m3 = float(params.m1), float(params.m2), float(params.m3)
         jb1 = np.asarray(params.J_B1, dtype=float).reshape(3, 3)
@@ -195,6 +196,13 @@ class LagrangeOracle:
             pw = centre + R01 @ ca.DM(l * u[j])
             vw = rate(pw)
             T += 0.5 * m3 * ca.dot(vw, vw) + 0.5 * ca.dot(ww_body, jw @ ww_body)
+            if drive is not None:
+                # Motor rotor of axial inertia J_r spinning at G times the wheel angle on
+                # the platform; its mass and locked inertia are part of the platform.
+                gear, j_r = float(drive[0]), float(drive[1])
+                R0r = R01 @ Bj @ _rz(gear * q[8 + j])
+                wr_body = _vee(R0r.T @ rate_mat(R0r))
+                T += 0.5 * j_r * wr_body[2] ** 2 - 0.5 * j_r * ca.dot(ca.DM(a[j]), w1_body) ** 2
             V += g * m3 * (pw[2] - R)
             ww_in1 = R01.T @ ww_world  # in {1}
             w_wheel_in1.append(ww_in1)
@@ -348,19 +356,23 @@ class LagrangeOracle:
 _CACHE: dict[tuple, LagrangeOracle] = {}
 
 
-def get_oracle(params) -> LagrangeOracle:
-    """The oracle for these parameters, built once and cached."""
-    key = params_key(params)
+def get_oracle(params, drive=None) -> LagrangeOracle:
+    """The oracle for these parameters (and optional drive (G, J_rotor)), built once."""
+    key = (params_key(params), None if drive is None else tuple(float(x) for x in drive))
     if key not in _CACHE:
-        _CACHE[key] = LagrangeOracle(params)
+        _CACHE[key] = LagrangeOracle(params, drive)
     return _CACHE[key]
 
 
 def oracle_accelerations(
-    params, q_full: Sequence[float], qdot_indep: Sequence[float], tau: Sequence[float]
+    params,
+    q_full: Sequence[float],
+    qdot_indep: Sequence[float],
+    tau: Sequence[float],
+    drive=None,
 ) -> np.ndarray:
     """q_full'' (11) at q_full with independent speeds (x', y', q4', q7', q8', q9')."""
-    orc = get_oracle(params)
+    orc = get_oracle(params, drive)
     qd = orc.full_rates(q_full, qdot_indep)
     return orc.accelerations(q_full, qd, tau)[0]
 

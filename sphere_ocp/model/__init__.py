@@ -1,6 +1,14 @@
 """The robot model: parameters, kinematics and dynamics as CasADi Functions."""
 
-from sphere_ocp.model.params import PARAM_NAMES, RobotParams
+from sphere_ocp.model.params import DRIVE_NAMES, PARAM_NAMES, DriveParams, RobotParams
 from sphere_ocp.model.robot import FUNCTION_NAMES, SIGNATURES, SphereRobot
 
-__all__ = ["FUNCTION_NAMES", "PARAM_NAMES", "SIGNATURES", "RobotParams", "SphereRobot"]
+__all__ = [
+    "DRIVE_NAMES",
+    "FUNCTION_NAMES",
+    "PARAM_NAMES",
+    "SIGNATURES",
+    "DriveParams",
+    "RobotParams",
+    "SphereRobot",
+]

@@ -78,7 +78,7 @@ class ParamSymbols:
         self.JO = self.J1 + ca.diag(diag)
 
 
-def sf_terms(p, v, P):
+def sf_terms(p, v, P, drive=None):
     """Dynamics terms of the singularity-free formulation.
 
     Parameters
@@ -89,6 +89,13 @@ def sf_terms(p, v, P):
         Speeds (x' [m/s], y' [m/s], w2z [rad/s], q7', q8', q9' [rad/s]).
     P : SX or DM (18,)
         Parameter vector in the order of ``sphere_ocp.model.params.PARAM_NAMES``.
+    drive : SX or DM (2,), optional
+        ``(G, J_rotor)``: each wheel is driven through a gear of ratio G by a motor
+        whose rotor (axial inertia J_rotor [kg m^2], axis parallel to a_j) spins at
+        ``w1 + G q_{6+j}' a_j``. The rotor's mass and its inertia as if locked belong
+        to the platform (m1, J_B1); the drive adds the spin and its coupling to the
+        platform's rotation. ``tau`` stays the torque at the wheel (G times the
+        motor's, ideal gear).
 
     Returns
     -------
@@ -124,20 +131,28 @@ def sf_terms(p, v, P):
     D_shell = ca.diag(ca.vertcat(k.m2 + k.mc, k.m2 + k.mc, 0, 0, 0, 0)) + k.J2 * ca.mtimes(E.T, E)
 
     cross_term = ca.mtimes([Pw.T, S, PvO])
+    # Spin of the wheels (and rotors) about a_j relative to the platform: coupling
+    # coefficient c1 and own-axis coefficient c2 (c1 = c2 = J_a without drives).
+    if drive is None:
+        c1 = c2 = k.Ja
+    else:
+        c1 = k.Ja + drive[0] * drive[1]
+        c2 = k.Ja + drive[0] ** 2 * drive[1]
     D = (
         D_shell
         + cross_term
         + cross_term.T
         + ca.mtimes([Pw.T, k.JO, Pw])
-        + k.Ja * (ca.mtimes(Pw.T, At) + ca.mtimes(At.T, Pw) + I6w)
+        + c1 * (ca.mtimes(Pw.T, At) + ca.mtimes(At.T, Pw))
+        + c2 * I6w
     )
     spin = ca.mtimes(k.a, w)  # sum_j q_{6+j}' a_j
     lin = -ca.cross(s, beta) + ca.cross(w1, ca.cross(w1, s))
-    ang = ca.mtimes(k.JO, beta) + ca.cross(w1, ca.mtimes(k.JO, w1)) + k.Ja * ca.cross(w1, spin)
+    ang = ca.mtimes(k.JO, beta) + ca.cross(w1, ca.mtimes(k.JO, w1)) + c1 * ca.cross(w1, spin)
     Cdq = (
         ca.mtimes(PvO.T, lin)
         + ca.mtimes(Pw.T, ang)
-        + k.Ja * ca.vertcat(0, 0, 0, ca.mtimes(k.A, beta))
+        + c1 * ca.vertcat(0, 0, 0, ca.mtimes(k.A, beta))
     )
     G = k.g * ca.mtimes(Pw.T, ca.cross(s, ghat))
     T = 0.5 * ca.dot(v, ca.mtimes(D, v))

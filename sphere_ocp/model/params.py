@@ -304,5 +304,42 @@ class RobotParams:
         return out
 
 
+#: Order of the drive vector ``p_drive`` (input of every ``*_drive_p`` Function).
+DRIVE_NAMES: tuple[str, ...] = ("G", "J_rotor")
+N_DRIVE = len(DRIVE_NAMES)
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """A motor driving each wheel through a gear (the same on the three wheels).
+
+    Parameters
+    ----------
+    G : float
+        Gear ratio, motor speed over wheel speed [-] (> 0).
+    J_rotor : float
+        Rotor inertia about its axis [kg m^2] (>= 0). The rotor spins about an axis
+        parallel to its wheel's axis a_j; its mass and its inertia as if locked are
+        part of the platform (m1, J_B1).
+    """
+
+    G: float
+    J_rotor: float
+
+    def __post_init__(self) -> None:
+        G = _as_float(self.G, "G")
+        if G <= 0.0:
+            raise ConfigError(f"expected a positive gear ratio, got {G!r}", key="G")
+        J = _as_float(self.J_rotor, "J_rotor")
+        if J < 0.0:
+            raise ConfigError(f"expected a non-negative inertia, got {J!r}", key="J_rotor")
+        object.__setattr__(self, "G", G)
+        object.__setattr__(self, "J_rotor", J)
+
+    def to_vector(self) -> np.ndarray:
+        """``p_drive`` = (G, J_rotor)."""
+        return np.array([self.G, self.J_rotor], dtype=float)
+
+
 #: Field names accepted in a robot YAML file (``L2`` also, if equal to ``l``).
 ROBOT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(RobotParams))

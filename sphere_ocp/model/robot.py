@@ -27,12 +27,12 @@ import numpy as np
 from sphere_ocp.model.dynamics import (
     paper_speed_map,
     platform_rates,
-    sf_terms,
     shell_rates,
     spd_solve,
 )
+from sphere_ocp.model.dynamics import sf_terms as _sf_terms
 from sphere_ocp.model.kinematics import quat_rate
-from sphere_ocp.model.params import N_PARAMS, RobotParams
+from sphere_ocp.model.params import N_DRIVE, N_PARAMS, DriveParams, RobotParams
 
 #: Names of the model Functions, in a stable order (the C export follows it).
 FUNCTION_NAMES: tuple[str, ...] = (
@@ -98,17 +98,28 @@ SIGNATURES: dict[str, dict[str, list[tuple[str, int, str]]]] = {
 }
 
 
-def _build_parametric() -> dict[str, ca.Function]:
-    """All model Functions with the parameter vector as last input (symbolic once)."""
+def _build_parametric(with_drive: bool = False) -> dict[str, ca.Function]:
+    """All model Functions with the parameter vector as last input (symbolic once).
+
+    With ``with_drive`` they are named ``<name>_drive_p`` and take ``p_drive`` =
+    (G, J_rotor) after ``p_robot``.
+    """
     P = ca.SX.sym("p_robot", N_PARAMS)
+    Pd = ca.SX.sym("p_drive", N_DRIVE) if with_drive else None
+    extra = [P, Pd] if with_drive else [P]
+    extra_names = ["p_robot", "p_drive"] if with_drive else ["p_robot"]
+    suffix = "_drive_p" if with_drive else "_p"
     fns: dict[str, ca.Function] = {}
 
     def make(name, ins, outs):
         spec = SIGNATURES[name]
-        names_in = [n for n, _, _ in spec["in"]] + ["p_robot"]
+        names_in = [n for n, _, _ in spec["in"]] + extra_names
         names_out = [n for n, _, _ in spec["out"]]
         outs = [ca.cse(o) if isinstance(o, ca.SX) else o for o in outs]
-        fns[name] = ca.Function(name + "_p", [*ins, P], outs, names_in, names_out)
+        fns[name] = ca.Function(name + suffix, [*ins, *extra], outs, names_in, names_out)
+
+    def sf_terms(pp, vv, PP):
+        return _sf_terms(pp, vv, PP, drive=Pd)
 
     # --- singularity-free variant
     p = ca.SX.sym("p", 3)
@@ -166,23 +177,23 @@ def _build_parametric() -> dict[str, ca.Function]:
     return fns
 
 
-_PARAMETRIC: dict[str, ca.Function] | None = None
+_PARAMETRIC: dict[bool, dict[str, ca.Function]] = {}
 
 
-def parametric_functions() -> dict[str, ca.Function]:
-    """The ``*_p`` Functions, built once per process (keyed by the base name)."""
-    global _PARAMETRIC
-    if _PARAMETRIC is None:
-        _PARAMETRIC = _build_parametric()
-    return _PARAMETRIC
+def parametric_functions(with_drive: bool = False) -> dict[str, ca.Function]:
+    """The ``*_p`` (or ``*_drive_p``) Functions, built once per process, keyed by base name."""
+    if with_drive not in _PARAMETRIC:
+        _PARAMETRIC[with_drive] = _build_parametric(with_drive)
+    return _PARAMETRIC[with_drive]
 
 
-def _bind(fp: ca.Function, name: str, pvec: np.ndarray) -> ca.Function:
-    """Fix the parameter input of ``fp`` to numbers, folding the constants."""
-    ins = [ca.SX.sym(fp.name_in(i), fp.sparsity_in(i)) for i in range(fp.n_in() - 1)]
-    outs = fp.call([*ins, ca.SX(ca.DM(pvec))])
+def _bind(fp: ca.Function, name: str, values: list[np.ndarray]) -> ca.Function:
+    """Fix the trailing parameter inputs of ``fp`` to numbers, folding the constants."""
+    n = fp.n_in() - len(values)
+    ins = [ca.SX.sym(fp.name_in(i), fp.sparsity_in(i)) for i in range(n)]
+    outs = fp.call([*ins, *(ca.SX(ca.DM(v)) for v in values)])
     outs = [ca.cse(o) for o in outs]
-    return ca.Function(name, ins, outs, fp.name_in()[:-1], fp.name_out())
+    return ca.Function(name, ins, outs, fp.name_in()[:n], fp.name_out())
 
 
 class SphereRobot:
@@ -192,36 +203,49 @@ class SphereRobot:
     ----------
     params : RobotParams, optional
         Defaults to :meth:`RobotParams.paper`.
+    drive : DriveParams, optional
+        Motors driving the wheels through gears; their rotors spin on the platform
+        at G times the wheel rates. Without it the wheels are driven directly (the
+        paper's model).
 
     Attributes
     ----------
     dynamics_terms, forward_dynamics, inverse_dynamics, underactuated_inverse,
     dependent_rates, full_rates, energy, forward_dynamics_sf, inverse_dynamics_sf,
     energy_sf, rates_sf : casadi.Function
-        Numbers built in; named inputs and outputs as in :data:`SIGNATURES`.
+        Numbers built in (the drive's too, if any); named inputs and outputs as in
+        :data:`SIGNATURES`.
     <name>_p : casadi.Function
-        The same with ``p_robot`` (18,) as the last input.
+        The paper's model (no drive) with ``p_robot`` (18,) as the last input.
+    <name>_drive_p : casadi.Function
+        With drives: inputs ``..., p_robot (18), p_drive (2) = (G, J_rotor)``.
     """
 
-    def __init__(self, params: RobotParams | None = None):
+    def __init__(self, params: RobotParams | None = None, drive: DriveParams | None = None):
         self.params = RobotParams.paper() if params is None else params
+        self.drive = drive
         self.p_robot = self.params.to_vector()
+        self.p_drive = None if drive is None else drive.to_vector()
         self._fixed: dict[str, ca.Function] = {}
 
     def __repr__(self) -> str:
-        return f"SphereRobot({self.params!r})"
+        return f"SphereRobot({self.params!r}, drive={self.drive!r})"
 
     def __getattr__(self, name: str) -> ca.Function:
         if name.startswith("_"):
             raise AttributeError(name)
-        base = name[:-2] if name.endswith("_p") else name
-        if base not in FUNCTION_NAMES:
+        for suffix, with_drive in (("_drive_p", True), ("_p", False)):
+            if name.endswith(suffix) and name[: -len(suffix)] in FUNCTION_NAMES:
+                return parametric_functions(with_drive)[name[: -len(suffix)]]
+        if name not in FUNCTION_NAMES:
             raise AttributeError(f"SphereRobot has no attribute {name!r}")
-        if name.endswith("_p"):
-            return parametric_functions()[base]
-        if base not in self._fixed:
-            self._fixed[base] = _bind(parametric_functions()[base], base, self.p_robot)
-        return self._fixed[base]
+        if name not in self._fixed:
+            if self.drive is None:
+                fp, values = parametric_functions(False)[name], [self.p_robot]
+            else:
+                fp, values = parametric_functions(True)[name], [self.p_robot, self.p_drive]
+            self._fixed[name] = _bind(fp, name, values)
+        return self._fixed[name]
 
     def functions(self) -> dict[str, ca.Function]:
         """All model Functions with this robot's numbers built in."""
