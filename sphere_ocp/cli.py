@@ -138,9 +138,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-compile", action="store_true", help="write the sources only")
     p.set_defaults(func=cmd_export_c)
 
+    from sphere_ocp.outputs import animate as animate_cmd
+    from sphere_ocp.outputs import report as report_cmd
     from sphere_ocp.outputs import size as size_cmd
 
     size_cmd.add_parser(sub)
+    animate_cmd.add_parser(sub)
+    report_cmd.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,534 @@
+"""``sphere-ocp report RESULT --out DIR``: one self-contained HTML page and ``summary.png``.
+
+The page (``DIR/report.html``) holds, in sections with stable ids:
+
+* ``problem``: the problem YAML, echoed: one in RESULT, else the ``problem_file``
+  named by ``solve_info.json`` if it still exists (for a paper run: its reference);
+* ``solver``: success, status, iterations, times, objective and the other
+  scalar entries of ``summary.json`` (and of ``solve_info.json``, if present);
+* ``certificate``: the certificate's verdict (PASSED / FAILED / not available)
+  and its figures;
+* ``sizing``: the motor-sizing verdict when a catalog is given (see
+  :data:`SIZING_HOOK`);
+* ``summary-plot``: ``summary.png``, the multi-panel summary written beside it;
+* ``figures``: every image found in RESULT.
+
+Every image is embedded as a base64 ``data:`` URI, so the page needs no other file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import html
+import importlib
+import json
+import logging
+import math
+from collections.abc import Mapping
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.outputs.animate import (
+    ResultFiles,
+    load_result,
+    load_trajectory,
+    reference_path,
+    torque_limits,
+)
+
+log = logging.getLogger(__name__)
+
+REPORT_NAME = "report.html"
+SUMMARY_PNG = "summary.png"
+SIZE_PNG = "size_envelopes.png"  # written by the sizing section; shown there, not twice
+
+#: Where the sizing section comes from: ``module:function``. The function is called as
+#: ``function(result_dir: Path, catalog: Path, out_dir: Path)`` and returns a mapping
+#: with at least ``verdict`` (str); optional ``passed`` (bool), ``rows`` (list of
+#: mappings, shown as a table), ``notes`` (list of str) and ``figures`` (list of image
+#: paths, embedded). If it raises ImportError (the sizing code is not installed) the
+#: section says so and the report goes on. The default is :func:`sizing_for_report`.
+SIZING_HOOK = "sphere_ocp.outputs.report:sizing_for_report"
+
+_SIZING_COLUMNS = (
+    "motor",
+    "gearhead",
+    "ratio",
+    "feasible",
+    "envelope_margin",
+    "rms_ratio",
+    "speed_ratio",
+    "price",
+    "why",
+)
+
+_SOLVER_KEYS = (
+    "success",
+    "status",
+    "iterations",
+    "t_build_s",
+    "t_solve_s",
+    "objective",
+    "final_time_s",
+    "tracking_rms_m",
+    "tracking_max_m",
+    "max_abs_tau_Nm",
+    "max_abs_speed_rad_s",
+    "max_abs_power_W",
+)
+_CERT_KEYS = (
+    ("max_dev_xy_m", "max deviation of (x, y) [m]"),
+    ("max_dev_q4_rad", "max deviation of q4 [rad]"),
+    ("max_dev_platform_rad", "max deviation of the platform angles [rad]"),
+    ("max_midpoint_residual", "max midpoint residual"),
+)
+
+_CSS = """
+body { font-family: sans-serif; max-width: 1100px; margin: 1em auto; padding: 0 1em;
+       color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.2em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.5em 0; }
+td, th { border: 1px solid #ccc; padding: 2px 8px; text-align: left; font-size: 0.9em; }
+pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.85em; }
+figure { margin: 1em 0; } figcaption { font-size: 0.85em; color: #555; }
+img { max-width: 100%; border: 1px solid #ddd; }
+.verdict { font-weight: bold; padding: 2px 8px; border-radius: 3px; }
+.passed { background: #d4f4d4; color: #135e13; } .failed { background: #f8d4d4; color: #8a1010; }
+.unknown { background: #eee; color: #555; } .note { color: #666; font-style: italic; }
+"""
+
+# Marks the page once loaded: how many images decoded. A broken image shows a warning.
+_SCRIPT = """
+window.addEventListener("load", function () {
+  var imgs = document.images, ok = 0;
+  for (var i = 0; i < imgs.length; i++) {
+    if (imgs[i].complete && imgs[i].naturalWidth > 0) { ok++; }
+  }
+  var body = document.body;
+  body.setAttribute("data-images-total", String(imgs.length));
+  body.setAttribute("data-images-ok", String(ok));
+  if (ok < imgs.length) {
+    var p = document.createElement("p");
+    p.className = "verdict failed";
+    p.textContent = (imgs.length - ok) + " image(s) failed to load";
+    body.insertBefore(p, body.firstChild);
+  }
+});
+"""
+
+
+# ---------------------------------------------------------------------- helpers
+def _esc(value: Any) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return f"{value:.6g}" if math.isfinite(value) else str(value)
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_fmt(v) for v in value)
+    return str(value)
+
+
+def _img_tag(path: Path, alt: str) -> str:
+    mime = {
+        ".png": "image/png",
+        ".jpg": "image/jpeg",
+        ".jpeg": "image/jpeg",
+        ".gif": "image/gif",
+        ".svg": "image/svg+xml",
+    }.get(path.suffix.lower(), "application/octet-stream")
+    data = base64.b64encode(path.read_bytes()).decode("ascii")
+    return f'<img src="data:{mime};base64,{data}" alt="{_esc(alt)}">'
+
+
+def _figure(path: Path, caption: str | None = None) -> str:
+    cap = caption or path.name
+    return f"<figure>{_img_tag(path, cap)}<figcaption>{_esc(cap)}</figcaption></figure>"
+
+
+def _table(rows: list[tuple[str, Any]]) -> str:
+    body = "".join(f"<tr><th>{_esc(k)}</th><td>{_esc(_fmt(v))}</td></tr>" for k, v in rows)
+    return f"<table>{body}</table>"
+
+
+def _section(sid: str, title: str, body: str) -> str:
+    return f'<section id="{sid}"><h2>{_esc(title)}</h2>\n{body}\n</section>\n'
+
+
+# ---------------------------------------------------------------------- sections
+def _problem_section(res: ResultFiles) -> str:
+    if res.problem_path is not None:
+        text = res.problem_path.read_text(encoding="utf-8")
+        body = f"<p>{_esc(res.problem_path.name)}:</p><pre>{_esc(text)}</pre>"
+    elif isinstance(res.summary.get("reference"), Mapping):
+        import yaml
+
+        ref = yaml.safe_dump({"reference": res.summary["reference"]}, sort_keys=False)
+        body = (
+            '<p class="note">No problem file in this result (a paper run); '
+            "its reference:</p>"
+            f"<pre>{_esc(ref)}</pre>"
+        )
+    else:
+        body = '<p class="note">No problem file in this result.</p>'
+    robot = res.summary.get("robot")
+    if isinstance(robot, Mapping):
+        import yaml
+
+        body += f"<p>Robot:</p><pre>{_esc(yaml.safe_dump(dict(robot), sort_keys=False))}</pre>"
+    return _section("problem", "Problem", body)
+
+
+def _solver_section(res: ResultFiles) -> str:
+    s = res.summary
+    if not s:
+        return _section("solver", "Solver", '<p class="note">No summary.json in this result.</p>')
+    rows = [(k, s[k]) for k in _SOLVER_KEYS if k in s]
+    others = [
+        (k, v)
+        for k, v in s.items()
+        if k not in _SOLVER_KEYS and not isinstance(v, (Mapping, list)) and k != "robot"
+    ]
+    ok = s.get("success")
+    cls = "passed" if ok is True else ("failed" if ok is False else "unknown")
+    word = "success" if ok is True else ("failed" if ok is False else "unknown")
+    head = (
+        f'<p>Run: <span class="verdict {cls}">{word}</span> '
+        f"(status: {_esc(s.get('status', 'n/a'))}; kind: {_esc(res.kind)})</p>"
+    )
+    body = head + _table(rows + others)
+    if res.info:
+        info = res.info
+        irows = [(k, v) for k, v in info.items() if not isinstance(v, (Mapping, list))]
+        for group in ("limits", "cost"):
+            if isinstance(info.get(group), Mapping):
+                irows += [(f"{group}.{k}", v) for k, v in info[group].items()]
+        body += "<p>From solve_info.json:</p>" + _table(irows)
+    return _section("solver", "Solver", body)
+
+
+def certificate_verdict(summary: Mapping[str, Any]) -> str:
+    """``"PASSED"``, ``"FAILED"`` or ``"NOT AVAILABLE"`` from a summary's ``certificate``."""
+    cert = summary.get("certificate")
+    if not isinstance(cert, Mapping) or "passed" not in cert or cert["passed"] is None:
+        return "NOT AVAILABLE"
+    return "PASSED" if bool(cert["passed"]) else "FAILED"
+
+
+def _certificate_section(res: ResultFiles) -> str:
+    verdict = certificate_verdict(res.summary)
+    cls = {"PASSED": "passed", "FAILED": "failed"}.get(verdict, "unknown")
+    body = (
+        f'<p>Certificate: <span class="verdict {cls}" id="certificate-verdict">{verdict}</span></p>'
+    )
+    cert = res.summary.get("certificate")
+    if isinstance(cert, Mapping):
+        thr = res.info.get("certificate_thresholds")
+        thr = thr if isinstance(thr, Mapping) else {}
+        labels = dict(_CERT_KEYS)
+        keys = [k for k, _ in _CERT_KEYS if k in cert]
+        keys += [k for k in cert if k not in labels and k != "passed"]
+        head = "<tr><th>check</th><th>value</th>" + ("<th>threshold</th>" if thr else "") + "</tr>"
+        lines = "".join(
+            f"<tr><th>{_esc(labels.get(k, k))}</th><td>{_esc(_fmt(cert[k]))}</td>"
+            + (f"<td>{_esc(_fmt(thr.get(k)))}</td>" if thr else "")
+            + "</tr>"
+            for k in keys
+        )
+        body += f"<table>{head}{lines}</table>"
+        if res.info.get("certificate_error"):
+            body += f"<p>Certificate error: {_esc(res.info['certificate_error'])}</p>"
+        body += (
+            '<p class="note">Two checks of the plan: the full model re-simulated under the '
+            "planned torques (deviations at the mesh points), and the collocation residual "
+            "halfway between collocation points.</p>"
+        )
+    else:
+        why = " (a paper run: prescribed motion, inverse dynamics)" if res.kind == "paper" else ""
+        body += f'<p class="note">This result carries no certificate{why}.</p>'
+    return _section("certificate", "Certificate", body)
+
+
+def sizing_for_report(result_dir: Path, catalog: Path, out_dir: Path) -> dict[str, Any]:
+    """The sizing verdict of a RESULT against a motor catalog, for the report.
+
+    Uses ``sphere_ocp.outputs.size`` (the ``size`` command's code) and writes its
+    envelope figure into ``out_dir``.
+
+    Raises
+    ------
+    ImportError
+        If the sizing code is not available.
+    ConfigError
+        On a bad catalog or a RESULT without the wheel columns.
+    """
+    from sphere_ocp.outputs.size import (
+        PNG_NAME,
+        load_catalog,
+        load_trajectory,
+        size_motors,
+        sizing_summary,
+    )
+
+    result = size_motors(load_trajectory(result_dir), load_catalog(catalog))
+    doc = sizing_summary(result)
+    best = doc.get("cheapest_feasible")
+    if best:
+        verdict = (
+            f"cheapest feasible: {best['motor']} with {best['gearhead']} at ratio "
+            f"{best['ratio']:g} (price {best['price']:g})"
+        )
+    else:
+        verdict = "no feasible motor x gear ratio in the catalog"
+    rows = [{k: row.get(k) for k in _SIZING_COLUMNS} for row in doc.get("verdicts", [])]
+    for row in rows:
+        if isinstance(row["why"], list):
+            row["why"] = "; ".join(row["why"]) or "feasible"
+    notes = [
+        f"{doc.get('n_feasible', 0)} of {doc.get('n_combinations', len(rows))} "
+        "motor x gear ratio combinations are feasible."
+    ]
+    notes += [f"{k}: {v}" for k, v in (doc.get("definitions") or {}).items()]
+    figures = []
+    try:
+        from sphere_ocp.plots.size import envelope_figure
+    except ImportError:
+        pass
+    else:
+        figures.append(envelope_figure(result, Path(out_dir) / PNG_NAME))
+    return {"verdict": verdict, "passed": best is not None, "rows": rows, "notes": notes,
+            "figures": figures}  # fmt: skip
+
+
+def _sizing_section(res: ResultFiles, motors: Path | None, out_dir: Path) -> str:
+    if motors is None:
+        body = '<p class="note">No motor catalog given (use --motors CATALOG).</p>'
+        return _section("sizing", "Motor sizing", body)
+    mod_name, func_name = SIZING_HOOK.split(":")
+    try:
+        func = getattr(importlib.import_module(mod_name), func_name)
+        out = func(res.root, motors, out_dir)
+    except ImportError as exc:
+        log.warning("sizing section skipped: %s", exc)
+        body = (
+            f'<p class="note">Sizing skipped: the sizing code is not available ({_esc(exc)}).</p>'
+        )
+        return _section("sizing", "Motor sizing", body)
+    if not isinstance(out, Mapping):
+        raise TypeError(f"{SIZING_HOOK} returned {type(out).__name__}, expected a mapping")
+    passed = out.get("passed")
+    cls = "passed" if passed is True else ("failed" if passed is False else "unknown")
+    body = f'<p>Sizing: <span class="verdict {cls}">{_esc(out.get("verdict", "n/a"))}</span></p>'
+    body += f"<p>Catalog: {_esc(motors)}</p>"
+    rows = out.get("rows") or []
+    if rows:
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        head = "".join(f"<th>{_esc(c)}</th>" for c in cols)
+        lines = "".join(
+            "<tr>" + "".join(f"<td>{_esc(_fmt(r.get(c)))}</td>" for c in cols) + "</tr>"
+            for r in rows
+        )
+        body += f"<table><tr>{head}</tr>{lines}</table>"
+    for note in out.get("notes") or []:
+        body += f"<p>{_esc(note)}</p>"
+    for fig in out.get("figures") or []:
+        body += _figure(Path(fig))
+    return _section("sizing", "Motor sizing", body)
+
+
+# ---------------------------------------------------------------------- summary.png
+def _series(cols: Mapping[str, np.ndarray], names: list[str]) -> np.ndarray | None:
+    if all(n in cols for n in names):
+        return np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
+    return None
+
+
+def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0) -> Path:
+    """Write the multi-panel summary: path, torques, wheel speeds, platform angles, power.
+
+    Wheel speeds are ``dq7..dq9`` if present, else the time derivative of
+    ``q7..q9``; powers are ``power7..power9`` if present, else ``tau * speed``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sphere_ocp.plots.animate import WHEEL_COLOURS
+
+    traj = load_trajectory(res)
+    cols, t = res.columns, traj.t
+    wheels = (7, 8, 9)
+    speed = _series(cols, [f"dq{j}" for j in wheels])
+    if speed is None:
+        speed = np.gradient(traj.wheels, t, axis=0)
+    power = _series(cols, [f"power{j}" for j in wheels])
+    if power is None and traj.tau is not None:
+        power = traj.tau * speed
+    fig, axs = plt.subplots(3, 2, figsize=(10, 9))
+    ax = axs[0, 0]
+    ax.plot(traj.x, traj.y, label="path")
+    if traj.reference is not None:
+        ax.plot(traj.reference[:, 0], traj.reference[:, 1], "--", label="reference")
+    ax.plot(traj.x[:1], traj.y[:1], "go", ms=4, label="start")
+    ax.set(xlabel="x [m]", ylabel="y [m]", title="Path of the shell centre")
+    ax.axis("equal")
+    ax.legend(fontsize=7)
+
+    def per_wheel(ax, data, title, ylabel, prefix):
+        if data is None:
+            ax.text(
+                0.5, 0.5, "not in this result", ha="center", va="center", transform=ax.transAxes
+            )
+        else:
+            for i, j in enumerate(wheels):
+                ax.plot(t, data[:, i], color=WHEEL_COLOURS[i], label=f"{prefix}{j}")
+            ax.legend(fontsize=7)
+        ax.set(xlabel="t [s]", ylabel=ylabel, title=title)
+
+    per_wheel(axs[0, 1], traj.tau, "Wheel torques", "[N m]", "tau")
+    if traj.tau_limit is not None:
+        for s in (-1, 1):
+            axs[0, 1].axhline(s * float(np.max(traj.tau_limit)), color="k", ls="--", lw=0.8)
+    per_wheel(axs[1, 0], speed, "Wheel speeds", "[rad/s]", "dq")
+    ax = axs[1, 1]
+    for i in range(3):
+        ax.plot(t, traj.platform[:, i], label=f"q{i + 1}")
+    ax.set(xlabel="t [s]", ylabel="[rad]", title="Platform angles")
+    ax.legend(fontsize=7)
+    per_wheel(axs[2, 0], power, "Wheel powers", "[W]", "P")
+    ax = axs[2, 1]
+    if traj.reference is not None and len(traj.reference) == len(t):
+        err = np.hypot(traj.x - traj.reference[:, 0], traj.y - traj.reference[:, 1])
+        ax.plot(t, err)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.set(xlabel="t [s]", ylabel="[m]", title="Distance to the reference")
+    else:
+        ax.plot(t, traj.x, label="x")
+        ax.plot(t, traj.y, label="y")
+        ax.set(xlabel="t [s]", ylabel="[m]", title="x and y against time")
+        ax.legend(fontsize=7)
+    for a in axs.flat:
+        a.grid(True, lw=0.4)
+    fig.suptitle(f"{res.root.name}: {res.kind} result", fontsize=11)
+    fig.tight_layout()
+    out = Path(out_path)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
+# ---------------------------------------------------------------------- the page
+def write_report(
+    result_dir: str | Path, out_dir: str | Path, motors: str | Path | None = None
+) -> Path:
+    """Write ``out_dir/report.html`` (self-contained) and ``out_dir/summary.png``.
+
+    Parameters
+    ----------
+    result_dir : path
+        Output directory of ``paper`` or ``solve``.
+    out_dir : path
+        Where to write; created if needed (it may be ``result_dir`` itself).
+    motors : path, optional
+        A motor catalog for the sizing section (see :data:`SIZING_HOOK`).
+
+    Returns
+    -------
+    Path
+        The HTML file.
+
+    Raises
+    ------
+    ConfigError
+        If RESULT is missing or unreadable, or the catalog file does not exist.
+    """
+    res = load_result(result_dir)
+    motors_path = None if motors is None else Path(motors)
+    if motors_path is not None and not motors_path.is_file():
+        raise ConfigError("motor catalog not found", file=str(motors_path))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    skip = {SUMMARY_PNG} | ({SIZE_PNG} if motors_path is not None else set())
+    figures = [p for p in res.figures if p.name not in skip]
+    try:
+        summary_png = summary_figure(res, out / SUMMARY_PNG)
+        summary_body = _figure(
+            summary_png, "summary.png: path, torques, wheel speeds, platform angles, power"
+        )
+    except ConfigError as exc:  # e.g. the last iterate of a failed solve holds NaN
+        log.warning("no summary plot: %s", exc)
+        summary_body = f'<p class="note">No summary plot: {_esc(exc)}</p>'
+
+    lim = torque_limits(res)
+    title = f"sphere_ocp report: {res.root.resolve().name}"
+    stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{_esc(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{_esc(title)}</h1>",
+        f"<p>Result: {_esc(res.root.resolve())} ({_esc(res.csv_path.name)}, "
+        f"{len(res.columns['t'])} rows); written {stamp}.</p>",
+        _problem_section(res),
+        _solver_section(res),
+        _certificate_section(res),
+        _sizing_section(res, motors_path, out),
+        _section(
+            "summary-plot",
+            "Summary",
+            summary_body
+            + (f"<p>Torque limits: {_esc(_fmt(lim.tolist()))} N m</p>" if lim is not None else "")
+            + ("<p>Reference: the paper's S-curve.</p>" if reference_path(res) is not None else ""),
+        ),
+        _section(
+            "figures",
+            f"Figures in the result ({len(figures)})",
+            "".join(_figure(p) for p in figures)
+            or '<p class="note">No figures in this result.</p>',
+        ),
+        f"<script>{_SCRIPT}</script>",
+        "</body></html>",
+    ]
+    path = out / REPORT_NAME
+    path.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    log.info("wrote %s (%d figures embedded)", path, len(figures) + 1)
+    return path
+
+
+# ---------------------------------------------------------------------- CLI
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``report`` on the CLI's subparsers."""
+    p = subparsers.add_parser(
+        "report",
+        help="one self-contained HTML page (and summary.png) of a result",
+        description="Write DIR/report.html with the problem, the solver's figures, the "
+        "certificate, the sizing verdict and every plot of RESULT, and DIR/summary.png.",
+    )
+    p.add_argument("result", metavar="RESULT", help="output directory of 'paper' or 'solve'")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--motors", metavar="CATALOG", help="motor catalog for the sizing verdict")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``sphere-ocp report``."""
+    path = write_report(args.result, args.out, motors=args.motors)
+    spath = Path(args.result) / "summary.json"
+    summary = json.loads(spath.read_text(encoding="utf-8")) if spath.is_file() else {}
+    print(
+        f"wrote {path} and {Path(args.out) / SUMMARY_PNG} "
+        f"(certificate: {certificate_verdict(summary)})"
+    )
+    return 0
