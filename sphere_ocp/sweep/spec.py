@@ -1,0 +1,127 @@
+"""What a sweep is: axes over maneuver and robot parameters, and its grid.
+
+The grid is the Cartesian product of the axes. Points that differ only in the
+first axis form a *chain*: they are solved in order along it, each warm-started
+from the one before, so a point's result depends on its chain alone and never on
+the scheduling.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from sphere_ocp.errors import ConfigError
+
+#: Names an axis may take, with units (``robot.*`` takes any RobotParams length/mass field).
+MANEUVER_AXES: dict[str, str] = {
+    "s_curve.speed": "m/s",  # A1, keeping the path's shape: omega, sigma ~ A1, duration ~ 1/A1
+    "s_curve.A1": "m/s",
+    "s_curve.A2": "m",
+    "s_curve.omega": "rad/s",
+    "s_curve.sigma": "1/s",
+    "duration": "s",
+    "distance": "m",  # point-to-point: the target scaled to this distance from the start
+}
+ROBOT_AXES: dict[str, str] = {
+    "robot.m1": "kg",
+    "robot.m2": "kg",
+    "robot.m3": "kg",
+    "robot.L1": "m",
+    "robot.r": "m",
+    "robot.l": "m",
+    "robot.alpha_deg": "deg",
+    "drive.G": "1",  # gear ratio of the motor catalog's evaluation
+}
+AXIS_UNITS: dict[str, str] = {**MANEUVER_AXES, **ROBOT_AXES}
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One sweep axis: a parameter name and its values."""
+
+    name: str
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if self.name not in AXIS_UNITS:
+            raise ConfigError(
+                f"unknown sweep parameter {self.name!r}; allowed: {', '.join(AXIS_UNITS)}",
+                key="name",
+            )
+        vals = tuple(float(v) for v in self.values)
+        if not vals or not all(math.isfinite(v) for v in vals):
+            raise ConfigError("expected a non-empty list of finite numbers", key="values")
+        if len(set(vals)) != len(vals):
+            raise ConfigError("values must be distinct", key="values")
+        object.__setattr__(self, "values", vals)
+
+    @property
+    def unit(self) -> str:
+        return AXIS_UNITS[self.name]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A sweep: a base problem, axes, and a motor catalog for the verdict.
+
+    Attributes
+    ----------
+    name : str
+    problem_file : Path
+        The base planning problem (YAML).
+    axes : tuple of Axis
+        The first axis is the chain direction (warm starts run along it).
+    motors_file : Path or None
+        Catalog used to name the cheapest feasible motor at each point.
+    overrides : dict
+        Discretisation overrides for every point (``N``, ``degree``, ``scheme``).
+    source : str
+        The sweep file.
+    """
+
+    name: str
+    problem_file: Path
+    axes: tuple[Axis, ...]
+    motors_file: Path | None = None
+    overrides: tuple[tuple[str, object], ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.axes:
+            raise ConfigError("a sweep needs at least one axis", file=self.source, key="axes")
+        names = [a.name for a in self.axes]
+        if len(set(names)) != len(names):
+            raise ConfigError("each parameter may appear on one axis only", key="axes")
+
+    def points(self) -> list[SweepPoint]:
+        """The grid, chain by chain; ``index`` is the point's row in the results."""
+        first, rest = self.axes[0], self.axes[1:]
+        out = []
+        for chain, combo in enumerate(itertools.product(*(a.values for a in rest))):
+            for pos, v0 in enumerate(first.values):
+                values = ((first.name, v0),) + tuple(
+                    (a.name, v) for a, v in zip(rest, combo, strict=True)
+                )
+                out.append(SweepPoint(len(out), chain, pos, values))
+        return out
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One grid point: its row, its chain, its position along the chain, its values."""
+
+    index: int
+    chain: int
+    position: int
+    values: tuple[tuple[str, float], ...]
+
+    @property
+    def key(self) -> str:
+        """A stable identity of the point's values (for resuming)."""
+        return ";".join(f"{n}={v!r}" for n, v in self.values)
+
+    def as_dict(self) -> dict[str, float]:
+        return dict(self.values)

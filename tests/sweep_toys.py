@@ -1,0 +1,33 @@
+"""Point functions for the sweep-engine tests (importable by spawned workers)."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+
+def toy_point(payload, point, warm):
+    """Deterministic in (values, warm); hands on a running sum along the chain."""
+    v = point.as_dict()
+    x = sum(val * (i + 1) for i, val in enumerate(v.values()))
+    acc = (warm or 0.0) + x
+    # a little linear algebra, so BLAS threading would show up if it mattered
+    a = np.linspace(1.0, 2.0, 64).reshape(8, 8) + np.eye(8) * x
+    det = float(np.linalg.det(a))
+    time.sleep(payload.get("sleep", 0.0))
+    row = {
+        "success": True,
+        "status": "ok",
+        "value": acc,
+        "det": det,
+        "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", ""),
+    }
+    return row, acc
+
+
+def failing_point(payload, point, warm):
+    if point.index == payload["fail_at"]:
+        raise RuntimeError("boom")
+    return toy_point(payload, point, warm)
