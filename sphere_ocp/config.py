@@ -99,3 +99,262 @@ def load_robot(path: str | Path) -> RobotParams:
     """Read a robot file (keys as :class:`RobotParams` fields)."""
     data = read_yaml_mapping(path)
     return robot_from_mapping(data, file=str(path))
+
+
+# ---------------------------------------------------------------------- planning problems
+_PROBLEM_KEYS = (
+    "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
+    "initial", "final", "guess", "solver",
+)  # fmt: skip
+_SECTION_KEYS = {
+    "horizon": ("duration", "min", "max", "guess"),
+    "discretisation": ("scheme", "N", "degree", "mesh"),
+    "cost": ("tracking", "effort", "work", "time"),
+    "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
+    "guess": ("kind", "file"),
+    "solver": (
+        "nlp_solver",
+        "linear_solver",
+        "max_iter",
+        "tol",
+        "compile",
+        "warm_start_fixed_time",
+    ),  # fmt: skip
+}
+_SCURVE_KEYS = ("kind", "A1", "A2", "sigma", "omega", "phi")
+_BOUNDARY_PRESETS = {
+    "initial": ("reference_start", "zero", "rest"),
+    "final": ("zero", "rest"),
+}
+
+
+def _relocate(exc: ConfigError, file: str, section: str) -> ConfigError:
+    key = exc.key
+    if not key:
+        key = section
+    elif not (key == section or key.startswith(section + ".")):
+        key = f"{section}.{key}"
+    return ConfigError(exc.reason, file=exc.file or file, key=key)
+
+
+def _section(data: Mapping[str, Any], name: str, file: str) -> dict[str, Any]:
+    sec = data.get(name) or {}
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key=name)
+    if name in _SECTION_KEYS:
+        check_keys(sec, _SECTION_KEYS[name], file=file, prefix=name)
+    return dict(sec)
+
+
+def _read_reference(sec: Mapping[str, Any], file: str, base: Path):
+    from sphere_ocp.io import read_csv
+    from sphere_ocp.ocp.problem import Reference
+    from sphere_ocp.sim.reference import SCurve
+
+    kind = sec.get("kind", "s_curve")
+    if kind == "s_curve":
+        check_keys(sec, _SCURVE_KEYS, file=file, prefix="reference")
+        kw = {}
+        for k in _SCURVE_KEYS[1:]:
+            if k in sec:
+                v = sec[k]
+                try:
+                    kw[k] = float(v)
+                except (TypeError, ValueError):
+                    raise ConfigError(
+                        f"expected a number, got {v!r}", file=file, key=f"reference.{k}"
+                    ) from None
+        return Reference(kind="s_curve", s_curve=SCurve(**kw))
+    if kind == "csv":
+        check_keys(sec, ("kind", "file"), ("file",), file=file, prefix="reference")
+        path = Path(str(sec["file"]))
+        path = path if path.is_absolute() else base / path
+        if not path.is_file():
+            raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
+        try:
+            cols = read_csv(path)
+        except (ValueError, OSError) as exc:
+            raise ConfigError(
+                f"reference file {path} is not a CSV of numbers with a 'name [unit]' header "
+                f"({exc})",
+                file=file,
+                key="reference.file",
+            ) from None
+        missing = [c for c in ("t", "x", "y") if c not in cols]
+        if missing:
+            raise ConfigError(
+                f"reference file {path} lacks the columns {missing} (needs t, x, y; q4 optional)",
+                file=file,
+                key="reference.file",
+            )
+        q4 = cols.get("q4", 0.0 * cols["t"])
+        try:
+            return Reference(
+                kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
+                q4=tuple(q4), source=str(path),
+            )  # fmt: skip
+        except ConfigError as exc:
+            raise ConfigError(
+                f"reference file {path}: {exc.reason}", file=file, key="reference.file"
+            ) from None
+    raise ConfigError(f"expected kind 's_curve' or 'csv', got {kind!r}", file=file,
+                      key="reference.kind")  # fmt: skip
+
+
+def _read_boundary(sec: Any, where: str, file: str, robot, reference):
+    from sphere_ocp.ocp.problem import StateConstraint, spec_initial_state
+    from sphere_ocp.sim.forward import STATE_NAMES
+
+    if sec is None:
+        return ()
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key=where)
+    check_keys(sec, ("preset", *STATE_NAMES), file=file, prefix=where)
+    values: dict[str, tuple[float, float]] = {}
+    preset = sec.get("preset")
+    if preset is not None:
+        if preset not in _BOUNDARY_PRESETS[where]:
+            raise ConfigError(
+                f"expected one of {', '.join(_BOUNDARY_PRESETS[where])}, got {preset!r}",
+                file=file,
+                key=f"{where}.preset",
+            )
+        if preset == "reference_start":
+            if reference is None:
+                raise ConfigError("needs a reference", file=file, key=f"{where}.preset")
+            from sphere_ocp.model import SphereRobot
+
+            X0 = spec_initial_state(SphereRobot(robot), reference)
+            values = {n: (float(v), float(v)) for n, v in zip(STATE_NAMES, X0, strict=True)}
+        elif preset == "zero":
+            values = {n: (0.0, 0.0) for n in STATE_NAMES}
+            values["quat_w"] = (1.0, 1.0)
+        else:  # rest: every speed zero and the platform upright
+            values = {n: (0.0, 0.0) for n in ("q2", "q3", *STATE_NAMES[12:])}
+    for name in STATE_NAMES:
+        if name not in sec:
+            continue
+        v = sec[name]
+        key = f"{where}.{name}"
+        try:
+            if isinstance(v, (list, tuple)):
+                if len(v) != 2:
+                    raise ValueError
+                lo = -float("inf") if v[0] is None else float(v[0])
+                hi = float("inf") if v[1] is None else float(v[1])
+            elif v is None:
+                values.pop(name, None)
+                continue
+            else:
+                if isinstance(v, bool):
+                    raise ValueError
+                lo = hi = float(v)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"expected a number or [lower, upper] (null for no bound), got {v!r}",
+                file=file,
+                key=key,
+            ) from None
+        values[name] = (lo, hi)
+    out = []
+    for name, (lo, hi) in values.items():
+        try:
+            out.append(StateConstraint(name, lo, hi))
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=file, key=f"{where}.{name}") from None
+    return tuple(out)
+
+
+def problem_from_mapping(
+    data: Mapping[str, Any],
+    *,
+    file: str | None = None,
+    robot: RobotParams | None = None,
+):
+    """Build an :class:`~sphere_ocp.ocp.problem.OcpProblem` from a mapping.
+
+    Parameters
+    ----------
+    data : mapping
+        The problem file's content (keys: see ``problems/*.yaml``).
+    file : str, optional
+        Its path: errors name it, and relative paths (``robot``, ``reference.file``,
+        ``guess.file``) are relative to its folder.
+    robot : RobotParams, optional
+        Overrides the problem's ``robot`` entry (the CLI's ``--robot``).
+    """
+    from sphere_ocp.ocp import problem as P
+
+    fname = file or "<problem>"
+    base = Path(file).parent if file else Path.cwd()
+    check_keys(data, _PROBLEM_KEYS, file=fname)
+    if robot is None:
+        rob = data.get("robot")
+        if rob is None:
+            robot = RobotParams.paper()
+        elif isinstance(rob, str):
+            rpath = Path(rob) if Path(rob).is_absolute() else base / rob
+            if not rpath.is_file():
+                raise ConfigError(f"robot file {rpath} not found", file=fname, key="robot")
+            robot = load_robot(rpath)
+        else:
+            robot = robot_from_mapping(rob, file=fname, prefix="robot")
+    secs = {k: _section(data, k, fname) for k in _SECTION_KEYS}
+    try:
+        ref_sec = data.get("reference")
+        if ref_sec is not None and not isinstance(ref_sec, Mapping):
+            raise ConfigError("expected a mapping", key="reference")
+        reference = None if ref_sec is None else _read_reference(ref_sec, fname, base)
+    except ConfigError as exc:
+        raise _relocate(exc, fname, "reference") from None
+
+    def build(section, fn, **kw):
+        try:
+            return fn(**kw)
+        except ConfigError as exc:
+            raise _relocate(exc, fname, section) from None
+        except TypeError as exc:
+            raise ConfigError(str(exc), file=fname, key=section) from None
+
+    h = secs["horizon"]
+    if h:
+        horizon = build(
+            "horizon", P.Horizon, duration=h.get("duration"), t_min=h.get("min"),
+            t_max=h.get("max"), guess=h.get("guess"),
+        )  # fmt: skip
+    else:
+        horizon = P.Horizon()
+    d = secs["discretisation"]
+    mesh = d.get("mesh")
+    disc = build(
+        "discretisation",
+        P.Discretisation,
+        scheme=d.get("scheme", "radau"),
+        N=d.get("N", 100),
+        degree=d.get("degree", 3),
+        mesh=None if mesh is None else tuple(mesh),
+    )
+    limits = build("limits", P.Limits, **secs["limits"])
+    cost = build("cost", P.CostWeights, **secs["cost"])
+    g = dict(secs["guess"])
+    if g.get("file"):
+        gp = Path(str(g["file"]))
+        g["file"] = str(gp if gp.is_absolute() else base / gp)
+    guess = build("guess", P.Guess, **g)
+    solver = build("solver", P.SolverOptions, **secs["solver"])
+    initial = _read_boundary(data.get("initial"), "initial", fname, robot, reference)
+    final = _read_boundary(data.get("final"), "final", fname, robot, reference)
+    try:
+        return P.OcpProblem(
+            name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
+            discretisation=disc, limits=limits, cost=cost, reference=reference,
+            initial=initial, final=final, guess=guess, solver=solver,
+        )  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, file=fname, key=exc.key) from None
+
+
+def load_problem(path: str | Path, *, robot: RobotParams | None = None):
+    """Read a planning problem file (see :func:`problem_from_mapping`)."""
+    data = read_yaml_mapping(path)
+    return problem_from_mapping(data, file=str(path), robot=robot)

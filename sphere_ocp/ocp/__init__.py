@@ -1,0 +1,44 @@
+"""Trajectory planning by direct collocation: problems, transcription, solve, certificate.
+
+Typical use::
+
+    from sphere_ocp.config import load_problem
+    from sphere_ocp.ocp import solve
+
+    result = solve(load_problem("problems/s_curve_tracking.yaml"))
+    result.certificate.passed, result.sample([0.5, 1.0])
+"""
+
+from sphere_ocp.ocp.certificate import THRESHOLDS, certify
+from sphere_ocp.ocp.problem import (
+    CostWeights,
+    Discretisation,
+    Guess,
+    Horizon,
+    Limits,
+    OcpProblem,
+    Reference,
+    SolverOptions,
+    StateConstraint,
+)
+from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.transcription import Transcription
+
+__all__ = [
+    "THRESHOLDS",
+    "Certificate",
+    "CostWeights",
+    "Discretisation",
+    "Guess",
+    "Horizon",
+    "Limits",
+    "OcpProblem",
+    "OcpResult",
+    "Reference",
+    "SolverOptions",
+    "StateConstraint",
+    "Transcription",
+    "certify",
+    "solve",
+]

@@ -1,0 +1,116 @@
+"""A-posteriori certificate of a plan (Kelly 2017, section 5).
+
+Two independent checks:
+
+1. Re-simulation: CVODES integrates the full model (explicit forward dynamics,
+   not the implicit form the planner imposes) from the plan's initial state under
+   the plan's piecewise-constant torques on the plan's mesh. Its states are
+   compared with the plan's at the mesh points.
+2. Residual: the collocation polynomial ``P`` is differentiated and compared with
+   ``f(P, tau)`` halfway between consecutive collocation points, where the NLP
+   imposes nothing.
+
+Thresholds (:data:`THRESHOLDS`) and why:
+
+* ``max_dev_xy_m <= 1e-3``: 1 mm, a hundredth of the S-curve's 0.1 m amplitude
+  and well under any tracking error that matters for a 0.31 m ball.
+* ``max_dev_q4_rad`` and ``max_dev_platform_rad <= 1e-3`` rad (0.06 deg): the
+  same relative size for angles (1 mm at the shell's radius is 3e-3 rad).
+* ``max_midpoint_residual <= 1e-2``: the residual of each state component is
+  taken relative to that component's largest derivative along the plan, so 1e-2
+  means the polynomial's slope is off by at most 1 % of its range between the
+  collocation points; this catches a polynomial that is right at the collocation
+  points but wrong in between (too coarse a mesh), which the mesh-point check
+  above cannot see.
+* ``quat_norm_error <= 1e-4``: the quaternion's norm is an invariant of the exact
+  motion, so its drift measures the discretisation error of the orientation
+  directly; 1e-4 is a tenth of the angle thresholds.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from sphere_ocp.errors import SphereOcpError
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.transcription import shell_angles
+from sphere_ocp.sim.forward import N_STATE, simulate_sf, state_derivative
+
+log = logging.getLogger(__name__)
+
+THRESHOLDS = {
+    "max_dev_xy_m": 1e-3,
+    "max_dev_q4_rad": 1e-3,
+    "max_dev_platform_rad": 1e-3,
+    "max_midpoint_residual": 1e-2,
+    "quat_norm_error": 1e-4,
+}
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def deviations(plan_X: np.ndarray, sim_X: np.ndarray) -> dict[str, float]:
+    """Largest xy, q4 and platform-angle differences between two state arrays (n, 18)."""
+    dxy = np.hypot(plan_X[:, 0] - sim_X[:, 0], plan_X[:, 1] - sim_X[:, 1])
+    q4p = shell_angles(plan_X[:, 5:9])[:, 0]
+    q4s = shell_angles(sim_X[:, 5:9])[:, 0]
+    return {
+        "max_dev_xy_m": float(np.max(dxy)),
+        "max_dev_q4_rad": float(np.max(np.abs(_wrap(q4p - q4s)))),
+        "max_dev_platform_rad": float(np.max(np.abs(plan_X[:, 2:5] - sim_X[:, 2:5]))),
+    }
+
+
+def midpoint_residual(result: OcpResult, robot: SphereRobot) -> float:
+    """Largest relative ``|P'(t) - f(P(t), tau)|`` halfway between collocation points.
+
+    Component i is divided by ``max(max_t |f_i|, 1e-3)`` over the same points, so
+    the figure is dimensionless: a fraction of each derivative's own range.
+    """
+    sc = make_scheme(result.scheme, result.degree)
+    h = np.diff(result.t)
+    tm = (result.t[:-1, None] + h[:, None] * sc.midpoints()[None, :]).ravel()
+    P = result.sample(tm)
+    dP = result.sample_derivative(tm)
+    U = np.repeat(result.U, len(sc.midpoints()), axis=0)
+    f = state_derivative(robot).map(len(tm))
+    fx = np.array(f(P.T, U.T)).T
+    scale = np.maximum(np.max(np.abs(fx), axis=0), 1e-3)
+    return float(np.max(np.abs(dP - fx) / scale))
+
+
+def certify(
+    result: OcpResult,
+    robot: SphereRobot,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    thresholds: dict[str, float] | None = None,
+) -> Certificate:
+    """Certificate of ``result`` (see the module docstring).
+
+    A failed re-simulation (e.g. a singular motion) gives infinite deviations,
+    ``passed = False`` and the reason in ``error``.
+    """
+    th = dict(THRESHOLDS if thresholds is None else thresholds)
+    qn = float(np.max(np.abs(np.linalg.norm(result.X[:, 5:9], axis=1) - 1.0)))
+    error = ""
+    try:
+        sim = simulate_sf(robot, result.X[0], result.t, result.U, rtol=rtol, atol=atol)
+        dev = deviations(result.X, sim.X)
+        resim = sim.X
+    except (SphereOcpError, RuntimeError) as exc:
+        error = str(exc)
+        log.warning("certificate: re-simulation failed: %s", exc)
+        dev = {k: float("inf") for k in ("max_dev_xy_m", "max_dev_q4_rad", "max_dev_platform_rad")}
+        resim = np.zeros((0, N_STATE))
+    res = midpoint_residual(result, robot)
+    figures = {**dev, "max_midpoint_residual": res, "quat_norm_error": qn}
+    passed = all(np.isfinite(v) and v <= th[k] for k, v in figures.items())
+    return Certificate(**figures, passed=bool(passed), resim_X=resim, error=error)

@@ -1,0 +1,163 @@
+"""Initial guesses: trajectories ``X(t)`` (18 states) and per-interval torques."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
+
+log = logging.getLogger(__name__)
+_IDX = {n: i for i, n in enumerate(STATE_NAMES)}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A guess: ``X_of_t(t) -> (n, 18)`` and ``tau_of_t(t) -> (n, 3)`` on ``[0, T]``."""
+
+    T: float
+    X_of_t: Callable[[np.ndarray], np.ndarray]
+    tau_of_t: Callable[[np.ndarray], np.ndarray]
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.column_stack([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])  # fmt: skip
+
+
+def quat_from_zxy(a1, a2, a3) -> np.ndarray:
+    """Quaternions (n, 4) of Rz(a1) Rx(a2) Ry(a3)."""
+    a1, a2, a3 = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (a1, a2, a3))
+    z = np.zeros_like(a1)
+    qz = np.column_stack([np.cos(a1 / 2), z, z, np.sin(a1 / 2)])
+    qx = np.column_stack([np.cos(a2 / 2), np.sin(a2 / 2), z, z])
+    qy = np.column_stack([np.cos(a3 / 2), z, np.sin(a3 / 2), z])
+    return _quat_mul(_quat_mul(qz, qx), qy)
+
+
+def integrate_quat(t: np.ndarray, w_world: np.ndarray, q0=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
+    """Integrate ``quat' = 1/2 (0, w) (x) quat`` on samples by the exponential map, (n, 4)."""
+    out = np.empty((len(t), 4))
+    out[0] = q0
+    for k in range(len(t) - 1):
+        wm = 0.5 * (w_world[k] + w_world[k + 1])
+        ang = np.linalg.norm(wm) * (t[k + 1] - t[k])
+        axis = wm / np.linalg.norm(wm) if ang > 0 else np.zeros(3)
+        dq = np.r_[np.cos(ang / 2), np.sin(ang / 2) * axis]
+        out[k + 1] = _quat_mul(dq[None, :], out[k : k + 1])[0]
+    return out
+
+
+def _interpolator(t: np.ndarray, X: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
+    def f(tq):
+        tq = np.atleast_1d(np.asarray(tq, dtype=float))
+        return np.column_stack([np.interp(tq, t, X[:, i]) for i in range(X.shape[1])])
+
+    return f
+
+
+def wheel_rates_upright(robot: SphereRobot, vxy: np.ndarray, w2z: np.ndarray) -> np.ndarray:
+    """Wheel rates (n, 3) with the platform upright and not rotating."""
+    from sphere_ocp.sim.paper import initial_wheel_rates
+
+    return np.array(
+        [initial_wheel_rates(robot, (a, b), c) for (a, b), c in zip(vxy, w2z, strict=True)]
+    )
+
+
+def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """The paper's under-actuated inverse dynamics along an S-curve reference."""
+    from sphere_ocp.sim.paper import run_paper
+
+    T = float(problem.horizon.initial)
+    run = run_paper(robot, duration=round(T * 100) / 100, reference=problem.reference.s_curve)
+    q = run.q_full
+    quat = quat_from_zxy(q[:, 5], q[:, 6], q[:, 7])
+    w2z = run.dq[:, 2] + np.sin(q[:, 6]) * run.rates[:, 4]
+    X = np.column_stack([q[:, 0:5], quat, q[:, 8:11], run.dq[:, 0:2], w2z, run.dq[:, 3:6]])
+    return Trajectory(T, _interpolator(run.t, X), _interpolator(run.t, run.tau))
+
+
+def kinematic(robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray) -> Trajectory:
+    """Platform upright, shell rolling along ``pos`` (n, 3: x, y, q4), zero torques."""
+    vel = np.gradient(pos, t, axis=0)
+    R = robot.params.R
+    w_world = np.column_stack([-vel[:, 1] / R, vel[:, 0] / R, vel[:, 2]])
+    quat = integrate_quat(t, w_world)
+    wr = wheel_rates_upright(robot, vel[:, :2], vel[:, 2])
+    ang = np.vstack(
+        [np.zeros(3), np.cumsum(0.5 * (wr[1:] + wr[:-1]) * np.diff(t)[:, None], axis=0)]
+    )
+    X = np.zeros((len(t), N_STATE))
+    X[:, 0:2] = pos[:, 0:2]
+    X[:, 5:9] = quat
+    X[:, 9:12] = ang
+    X[:, 12:14] = vel[:, 0:2]
+    X[:, 14] = vel[:, 2]
+    X[:, 15:18] = wr
+    return Trajectory(T, _interpolator(t, X), lambda tq: np.zeros((len(np.atleast_1d(tq)), 3)))
+
+
+def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """Rest-to-rest along the straight line between the boundary positions (smoothstep)."""
+    T = float(problem.horizon.initial)
+
+    def value(cons, name, default):
+        for c in cons:
+            if c.name == name:
+                return 0.5 * (c.lower + c.upper) if np.isfinite(c.lower + c.upper) else default
+        return default
+
+    p0 = np.array([value(problem.initial, n, 0.0) for n in ("x", "y")])
+    p1 = np.array([value(problem.final, n, p0[i]) for i, n in enumerate(("x", "y"))])
+    t = np.linspace(0.0, T, 401)
+    s = t / T
+    blend = 3 * s**2 - 2 * s**3
+    pos = np.column_stack([p0[0] + blend * (p1[0] - p0[0]), p0[1] + blend * (p1[1] - p0[1]), 0 * t])
+    return kinematic(robot, T, t, pos)
+
+
+def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """From the reference: the paper's inverse dynamics for an S-curve, else kinematic."""
+    ref = problem.reference
+    T = float(problem.horizon.initial)
+    if ref.kind == "s_curve":
+        return from_paper_run(robot, problem)
+    t = np.linspace(0.0, T, max(201, int(T * 100) + 1))
+    return kinematic(robot, T, t, ref.evaluate(t))
+
+
+def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
+    """An earlier solution, stretched to horizon ``T`` if given."""
+    Tr = result.final_time
+    T = Tr if T is None else T
+    scale = Tr / T
+
+    def X_of_t(t):
+        X = result.sample(np.asarray(t) * scale)
+        X[:, 12:18] *= scale  # speeds scale with the time stretch
+        return X
+
+    return Trajectory(T, X_of_t, lambda t: result.controls(np.asarray(t) * scale) * scale**2)
+
+
+def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """The guess the problem asks for."""
+    g = problem.guess
+    if g.kind == "file":
+        return from_result(OcpResult.load(g.file), problem.horizon.initial)
+    if g.kind == "reference":
+        return from_reference(robot, problem)
+    return straight(robot, problem)

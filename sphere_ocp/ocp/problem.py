@@ -1,0 +1,420 @@
+"""Problem description of the planner: frozen, validated dataclasses.
+
+Units: SI throughout (m, s, rad, N m, W); the tilt limit is in degrees
+(``tilt_max_deg``). States are named as in :data:`sphere_ocp.sim.forward.STATE_NAMES`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.model.params import RobotParams
+from sphere_ocp.sim.forward import STATE_NAMES
+from sphere_ocp.sim.reference import SCurve
+
+SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
+GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight")
+LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
+NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
+
+
+def _finite(value: float, key: str) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(f"expected a number, got {value!r}", key=key)
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"expected a number, got {value!r}", key=key) from None
+    if not math.isfinite(out):
+        raise ConfigError(f"expected a finite number, got {value!r}", key=key)
+    return out
+
+
+def _positive_or_none(value, key: str) -> float | None:
+    if value is None:
+        return None
+    out = _finite(value, key)
+    if out <= 0:
+        raise ConfigError(f"expected a positive number, got {value!r}", key=key)
+    return out
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference motion of the shell centre and heading, ``(x_r, y_r, q4_r)(t)``.
+
+    Parameters
+    ----------
+    kind : {"s_curve", "table"}
+    s_curve : SCurve or None
+        The analytic curve (``kind == "s_curve"``).
+    t, x, y, q4 : tuple of float
+        Tabulated samples [s, m, m, rad] (``kind == "table"``), linearly
+        interpolated and held constant outside their range.
+    source : str
+        Where the table came from (for messages).
+    """
+
+    kind: str = "s_curve"
+    s_curve: SCurve | None = None
+    t: tuple[float, ...] = ()
+    x: tuple[float, ...] = ()
+    y: tuple[float, ...] = ()
+    q4: tuple[float, ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("s_curve", "table"):
+            raise ConfigError(f"expected 's_curve' or 'table', got {self.kind!r}", key="kind")
+        if self.kind == "s_curve" and self.s_curve is None:
+            object.__setattr__(self, "s_curve", SCurve())
+        if self.kind == "table":
+            t = np.asarray(self.t, dtype=float)
+            n = len(t)
+            if n < 2 or any(len(getattr(self, k)) != n for k in ("x", "y", "q4")):
+                raise ConfigError("a table needs >= 2 rows of t, x, y, q4", file=self.source)
+            if not np.all(np.diff(t) > 0):
+                raise ConfigError("the column t must increase strictly", file=self.source)
+
+    def evaluate(self, t) -> np.ndarray:
+        """``(x_r, y_r, q4_r)`` at times ``t``: array ``(len(t), 3)``."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.kind == "s_curve":
+            pos, _, _ = self.s_curve.evaluate(t)
+            return np.column_stack([np.broadcast_to(p, t.shape) for p in pos])
+        tt = np.asarray(self.t)
+        return np.column_stack(
+            [np.interp(t, tt, np.asarray(getattr(self, k))) for k in "x y q4".split()]
+        )
+
+    def velocity(self, t) -> np.ndarray:
+        """``(x_r', y_r', q4_r')`` at times ``t`` (finite differences for a table)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.kind == "s_curve":
+            _, vel, _ = self.s_curve.evaluate(t)
+            return np.column_stack([np.broadcast_to(v, t.shape) for v in vel])
+        tt = np.asarray(self.t)
+        out = []
+        for k in ("x", "y", "q4"):
+            d = np.gradient(np.asarray(getattr(self, k)), tt)
+            out.append(np.interp(t, tt, d))
+        return np.column_stack(out)
+
+
+@dataclass(frozen=True)
+class Horizon:
+    """Fixed horizon (``duration``) or free between ``t_min`` and ``t_max`` [s].
+
+    ``guess`` is the horizon of the initial guess when the horizon is free.
+    """
+
+    duration: float | None = 10.0
+    t_min: float | None = None
+    t_max: float | None = None
+    guess: float | None = None
+
+    def __post_init__(self) -> None:
+        d = _positive_or_none(self.duration, "horizon.duration")
+        lo = _positive_or_none(self.t_min, "horizon.min")
+        hi = _positive_or_none(self.t_max, "horizon.max")
+        gs = _positive_or_none(self.guess, "horizon.guess")
+        if d is None:
+            if lo is None or hi is None:
+                raise ConfigError("give either duration or both min and max", key="horizon")
+            if not lo < hi:
+                raise ConfigError(f"expected min < max, got {lo} and {hi}", key="horizon")
+            gs = 0.5 * (lo + hi) if gs is None else gs
+            if not lo <= gs <= hi:
+                raise ConfigError(f"guess {gs} outside [{lo}, {hi}]", key="horizon.guess")
+        elif lo is not None or hi is not None:
+            raise ConfigError("duration excludes min and max", key="horizon")
+        for name, val in (("duration", d), ("t_min", lo), ("t_max", hi), ("guess", gs)):
+            object.__setattr__(self, name, val)
+
+    @property
+    def free(self) -> bool:
+        """True when the final time is a decision variable."""
+        return self.duration is None
+
+    @property
+    def initial(self) -> float:
+        """Horizon of the initial guess [s]."""
+        return self.duration if self.duration is not None else self.guess
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """Scheme and mesh.
+
+    Parameters
+    ----------
+    scheme : {"radau", "trapezoidal", "hermite-simpson"}
+    N : int
+        Number of mesh intervals (>= 1).
+    degree : int
+        Degree of the Radau collocation polynomial, 1..5 (ignored by the others).
+    mesh : tuple of float or None
+        N + 1 strictly increasing fractions of the horizon from 0 to 1; None is uniform.
+    """
+
+    scheme: str = "radau"
+    N: int = 100
+    degree: int = 3
+    mesh: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.scheme not in SCHEMES:
+            raise ConfigError(
+                f"expected one of {', '.join(SCHEMES)}, got {self.scheme!r}", key="scheme"
+            )
+        if isinstance(self.N, bool) or not isinstance(self.N, (int, np.integer)) or self.N < 1:
+            raise ConfigError(f"expected an integer >= 1, got {self.N!r}", key="N")
+        if (
+            isinstance(self.degree, bool)
+            or not isinstance(self.degree, (int, np.integer))
+            or not 1 <= self.degree <= 5
+        ):
+            raise ConfigError(f"expected an integer in 1..5, got {self.degree!r}", key="degree")
+        object.__setattr__(self, "N", int(self.N))
+        object.__setattr__(self, "degree", int(self.degree))
+        if self.mesh is not None:
+            m = np.asarray(self.mesh, dtype=float)
+            if m.shape != (self.N + 1,):
+                raise ConfigError(
+                    f"expected N + 1 = {self.N + 1} numbers, got {m.size}", key="mesh"
+                )
+            if abs(m[0]) > 1e-12 or abs(m[-1] - 1) > 1e-12 or not np.all(np.diff(m) > 0):
+                raise ConfigError("expected increasing fractions from 0 to 1", key="mesh")
+            object.__setattr__(self, "mesh", tuple(float(v) for v in m))
+
+    def fractions(self) -> np.ndarray:
+        """The mesh as fractions of the horizon, (N + 1,)."""
+        if self.mesh is None:
+            return np.linspace(0.0, 1.0, self.N + 1)
+        return np.asarray(self.mesh)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Path limits; None means no limit.
+
+    Parameters
+    ----------
+    tau_max : float
+        |tau_j| <= tau_max [N m].
+    speed_max : float or None
+        |q_{6+j}'| <= speed_max [rad/s].
+    power_max : float or None
+        |tau_j q_{6+j}'| <= power_max [W].
+    tilt_max_deg : float or None
+        Angle between the platform's e3 and the vertical, cos(tilt) = cos q2 cos q3 [deg].
+    """
+
+    tau_max: float = 1.0
+    speed_max: float | None = None
+    power_max: float | None = None
+    tilt_max_deg: float | None = None
+
+    def __post_init__(self) -> None:
+        tm = _positive_or_none(self.tau_max, "limits.tau_max")
+        if tm is None:
+            raise ConfigError("a torque limit is required", key="limits.tau_max")
+        object.__setattr__(self, "tau_max", tm)
+        object.__setattr__(self, "speed_max", _positive_or_none(self.speed_max, "limits.speed_max"))
+        object.__setattr__(self, "power_max", _positive_or_none(self.power_max, "limits.power_max"))
+        tilt = _positive_or_none(self.tilt_max_deg, "limits.tilt_max_deg")
+        if tilt is not None and tilt >= 85.0:
+            raise ConfigError(
+                f"expected a tilt limit < 85 deg, got {tilt}", key="limits.tilt_max_deg"
+            )
+        object.__setattr__(self, "tilt_max_deg", tilt)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the cost terms (each >= 0).
+
+    ``J = tracking * int((x - x_r)^2 + (y - y_r)^2 + (q4 - q4_r)^2) dt
+    + effort * int(sum tau_j^2) dt + work * int(sum max(tau_j q_{6+j}', 0)) dt
+    + time * t_f``.
+    """
+
+    tracking: float = 0.0
+    effort: float = 0.0
+    work: float = 0.0
+    time: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("tracking", "effort", "work", "time"):
+            v = _finite(getattr(self, name), f"cost.{name}")
+            if v < 0:
+                raise ConfigError(f"expected a weight >= 0, got {v}", key=f"cost.{name}")
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
+class StateConstraint:
+    """``lower <= state <= upper`` at one end of the horizon (equal bounds fix it)."""
+
+    name: str
+    lower: float
+    upper: float
+
+    def __post_init__(self) -> None:
+        if self.name not in STATE_NAMES:
+            raise ConfigError(f"unknown state; allowed: {', '.join(STATE_NAMES)}", key=self.name)
+        if self.lower > self.upper:
+            raise ConfigError(f"lower bound {self.lower} > upper {self.upper}", key=self.name)
+
+
+@dataclass(frozen=True)
+class Guess:
+    """Initial guess: from the reference (under-actuated inverse dynamics for the
+    S-curve), from an earlier ``solution.npz`` (``file``), or a straight line
+    between the boundary positions at rest-to-rest speed (``straight``)."""
+
+    kind: str = "reference"
+    file: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in GUESS_KINDS:
+            raise ConfigError(f"expected one of {', '.join(GUESS_KINDS)}", key="guess.kind")
+        if self.kind == "file" and not self.file:
+            raise ConfigError("guess kind 'file' needs a file", key="guess.file")
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT options and compilation.
+
+    Parameters
+    ----------
+    nlp_solver : {"ipopt", "fatrop"}
+        fatrop (bundled with CasADi) exploits the stage-wise structure; fixed horizon only.
+    linear_solver : {"mumps", "spral"}
+        IPOPT's linear solver.
+    max_iter : int
+    tol : float
+        IPOPT ``tol`` (also its ``constr_viol_tol``).
+    compile : bool
+        Compile the per-interval Functions (when :mod:`sphere_ocp.codegen` provides it).
+    warm_start_fixed_time : bool
+        With a free horizon, first solve the effort problem at the guessed horizon
+        and start the free-time solve from it.
+    """
+
+    linear_solver: str = "mumps"
+    nlp_solver: str = "ipopt"
+    max_iter: int = 1000
+    tol: float = 1e-8
+    compile: bool = True
+    warm_start_fixed_time: bool = True
+
+    def __post_init__(self) -> None:
+        if self.nlp_solver not in NLP_SOLVERS:
+            raise ConfigError(f"expected one of {', '.join(NLP_SOLVERS)}", key="solver.nlp_solver")
+        if self.linear_solver not in LINEAR_SOLVERS:
+            raise ConfigError(
+                f"expected one of {', '.join(LINEAR_SOLVERS)}", key="solver.linear_solver"
+            )
+        if (
+            isinstance(self.max_iter, bool)
+            or int(self.max_iter) != self.max_iter
+            or self.max_iter < 0
+        ):
+            raise ConfigError(
+                f"expected an integer >= 0, got {self.max_iter!r}", key="solver.max_iter"
+            )
+        object.__setattr__(self, "max_iter", int(self.max_iter))
+        tol = _positive_or_none(self.tol, "solver.tol")
+        object.__setattr__(self, "tol", tol)
+
+
+@dataclass(frozen=True)
+class OcpProblem:
+    """One planning problem.
+
+    Parameters
+    ----------
+    name : str
+    robot : RobotParams
+    horizon : Horizon
+    discretisation : Discretisation
+    limits : Limits
+    cost : CostWeights
+    reference : Reference or None
+        Needed when ``cost.tracking > 0`` (and then the horizon must be fixed).
+    initial, final : tuple of StateConstraint
+        Boundary conditions; states not named are free.
+    guess : Guess
+    solver : SolverOptions
+    """
+
+    name: str = "problem"
+    robot: RobotParams = field(default_factory=RobotParams.paper)
+    horizon: Horizon = field(default_factory=Horizon)
+    discretisation: Discretisation = field(default_factory=Discretisation)
+    limits: Limits = field(default_factory=Limits)
+    cost: CostWeights = field(default_factory=CostWeights)
+    reference: Reference | None = None
+    initial: tuple[StateConstraint, ...] = ()
+    final: tuple[StateConstraint, ...] = ()
+    guess: Guess = field(default_factory=Guess)
+    solver: SolverOptions = field(default_factory=SolverOptions)
+
+    def __post_init__(self) -> None:
+        if self.cost.tracking > 0 and self.reference is None:
+            raise ConfigError("a tracking cost needs a reference", key="reference")
+        if self.cost.tracking > 0 and self.horizon.free:
+            raise ConfigError("a tracking cost needs a fixed horizon", key="horizon")
+        if self.cost.time > 0 and not self.horizon.free:
+            raise ConfigError("a time cost needs a free horizon (min and max)", key="cost.time")
+        if self.solver.nlp_solver == "fatrop" and self.horizon.free:
+            raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
+        if self.guess.kind == "reference" and self.reference is None:
+            raise ConfigError("guess kind 'reference' needs a reference", key="guess.kind")
+        if all(getattr(self.cost, k) == 0 for k in ("tracking", "effort", "work", "time")):
+            raise ConfigError("every cost weight is zero", key="cost")
+        for where, cons in (("initial", self.initial), ("final", self.final)):
+            names = [c.name for c in cons]
+            if len(set(names)) != len(names):
+                raise ConfigError("a state is constrained twice", key=where)
+
+    def replace(self, **changes) -> OcpProblem:
+        """A copy with some fields replaced (validated again)."""
+        import dataclasses
+
+        return dataclasses.replace(self, **changes)
+
+    def with_discretisation(self, **changes) -> OcpProblem:
+        """A copy with some discretisation fields replaced."""
+        import dataclasses
+
+        disc = dataclasses.replace(self.discretisation, **changes)
+        if "N" in changes and self.discretisation.mesh is not None and "mesh" not in changes:
+            disc = dataclasses.replace(disc, mesh=None)
+        return self.replace(discretisation=disc)
+
+
+def spec_initial_state(robot, reference: Reference) -> np.ndarray:
+    """The spec's initial state for a reference: at the reference's start, all angles 0,
+    quat = (1, 0, 0, 0), platform not rotating, shell rolling with the reference velocity."""
+    from sphere_ocp.sim.paper import initial_wheel_rates
+
+    X0 = np.zeros(len(STATE_NAMES))
+    pos = reference.evaluate(0.0)[0]
+    vel = reference.velocity(0.0)[0]
+    X0[0], X0[1] = pos[0], pos[1]
+    X0[5] = 1.0
+    X0[12], X0[13], X0[14] = vel[0], vel[1], vel[2]
+    X0[15:18] = initial_wheel_rates(robot, (vel[0], vel[1]), vel[2])
+    return X0
+
+
+def fixed(names_values) -> tuple[StateConstraint, ...]:
+    """StateConstraints fixing each ``(name, value)``."""
+    return tuple(StateConstraint(n, float(v), float(v)) for n, v in names_values)

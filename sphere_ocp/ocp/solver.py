@@ -1,0 +1,214 @@
+"""Solving a transcription with IPOPT, and the free-horizon warm start."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import os
+import time
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.certificate import certify
+from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
+from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem
+from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.transcription import Transcription
+
+log = logging.getLogger(__name__)
+
+_STAT_KEYS = ("t_wall_total", "t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_grad_f",
+              "t_wall_nlp_g", "t_wall_nlp_f", "n_call_nlp_hess_l", "iter_count")  # fmt: skip
+
+
+def spral_env_set() -> bool:
+    """True if ``OMP_CANCELLATION`` and ``OMP_PROC_BIND`` are TRUE in the environment.
+
+    SPRAL's OpenMP build refuses to run without them. Measured on the casadi 3.8.2
+    wheel: its IPOPT links SPRAL without OpenMP (no libgomp is loaded), and SPRAL
+    solves with or without them, so they are not required there.
+    """
+    return (
+        os.environ.get("OMP_CANCELLATION", "").upper() == "TRUE"
+        and os.environ.get("OMP_PROC_BIND", "").upper() == "TRUE"
+    )
+
+
+def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict:
+    """The nlpsol options of a problem (IPOPT prints its log to stdout when verbose)."""
+    so = problem.solver
+    lin = so.linear_solver
+    if lin == "spral" and not spral_env_set():
+        log.debug("SPRAL without OMP_CANCELLATION/OMP_PROC_BIND (fine for a serial SPRAL)")
+    opts = {
+        "print_time": False,
+        "record_time": True,
+        "ipopt.print_level": 5 if verbose else 0,
+        "ipopt.sb": "yes",
+        "ipopt.linear_solver": lin,
+        "ipopt.max_iter": so.max_iter,
+        "ipopt.tol": so.tol,
+        "ipopt.constr_viol_tol": so.tol,
+        "ipopt.mu_strategy": "adaptive",
+    }
+    if lin == "mumps":
+        # METIS ordering: measured 2x faster than MUMPS' automatic choice on these
+        # banded KKT systems (S-curve N = 100: 0.54 s against 1.0 s; N = 400: 2.7 s
+        # against 5.5 s), same iterates.
+        opts["ipopt.mumps_pivot_order"] = 5
+    return opts
+
+
+def _status(stats: dict) -> str:
+    """IPOPT's return status; fatrop reports an integer code (0 = converged)."""
+    rs = stats.get("return_status", "unknown")
+    if isinstance(rs, (int, np.integer)):
+        return f"fatrop code {int(rs)} ({'converged' if stats.get('success') else 'failed'})"
+    return str(rs)
+
+
+def fatrop_options(tr: Transcription, *, verbose: bool = True) -> dict:
+    """nlpsol options for fatrop on the stage-wise transcription."""
+    so = tr.problem.solver
+    return {
+        "structure_detection": "auto",
+        "equality": [bool(v) for v in (tr.lbg == tr.ubg)],
+        "expand": True,
+        "print_time": False,
+        "record_time": True,
+        "fatrop.print_level": 10 if verbose else 0,
+        "fatrop.max_iter": so.max_iter,
+        "fatrop.tol": so.tol,
+    }
+
+
+def solve_transcription(
+    tr: Transcription,
+    guess: Trajectory,
+    *,
+    verbose: bool = True,
+    certificate: bool = True,
+    warm: OcpResult | None = None,
+) -> OcpResult:
+    """Run IPOPT (or fatrop, per ``problem.solver.nlp_solver``) on a built transcription.
+
+    The start is ``guess``; ``warm``, an earlier result of the same layout, gives
+    the primal and dual starting point instead (IPOPT's warm start).
+    """
+    pb = tr.problem
+    opts = ipopt_options(pb, verbose=verbose)
+    duals = {}
+    if warm is not None:
+        w0 = np.clip(warm.w, tr.lbx, tr.ubx)
+        duals = {"lam_x0": warm.lam_x, "lam_g0": warm.lam_g}
+        opts.update({
+            "ipopt.warm_start_init_point": "yes",
+            "ipopt.mu_init": 1e-7,
+            "ipopt.warm_start_bound_push": 1e-9,
+            "ipopt.warm_start_mult_bound_push": 1e-9,
+            "ipopt.warm_start_slack_bound_push": 1e-9,
+        })  # fmt: skip
+    else:
+        n = tr.layout.N
+        tmid = guess.T * 0.5 * (tr.fractions[:-1] + tr.fractions[1:])
+        U0 = np.clip(guess.tau_of_t(tmid), -pb.limits.tau_max, pb.limits.tau_max).reshape(n, 3)
+        w0 = tr.pack(guess.T, guess.X_of_t, U0)
+    t0 = time.perf_counter()
+    if pb.solver.nlp_solver == "fatrop":
+        solver = ca.nlpsol("planner", "fatrop", tr.nlp, fatrop_options(tr, verbose=verbose))
+        duals = {}
+    else:
+        solver = ca.nlpsol("planner", "ipopt", tr.nlp, opts)
+    t_make = time.perf_counter() - t0
+    sol = solver(x0=w0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
+    st = solver.stats()
+    w = np.array(sol["x"]).ravel()
+    parts = tr.unpack(w)
+    F = tr.derivatives(parts)
+    T = parts["T"]
+    result = OcpResult(
+        success=bool(st.get("success", False)),
+        status=_status(st),
+        iterations=int(st.get("iter_count", -1)),
+        t_build_s=tr.t_build_s + t_make,
+        t_solve_s=float(st.get("t_wall_total", np.nan)),
+        objective=float(sol["f"]),
+        t=tr.times(T)["mesh"],
+        X=parts["X"],
+        U=parts["U"],
+        Xs=parts["Xs"],
+        F=F,
+        scheme=tr.scheme.name,
+        degree=tr.problem.discretisation.degree if tr.scheme.name == "radau" else 0,
+        w=w,
+        lam_g=np.array(sol["lam_g"]).ravel(),
+        lam_x=np.array(sol["lam_x"]).ravel(),
+        stats={k: st[k] for k in _STAT_KEYS if k in st},
+    )
+    log.info(
+        "%s: %s after %d iterations, objective %.6g, %.2f s", pb.name, result.status,
+        result.iterations, result.objective, result.t_solve_s,
+    )  # fmt: skip
+    if certificate:
+        result = result.with_certificate(certify(result, tr.robot))
+    return result
+
+
+def solve(
+    problem: OcpProblem,
+    robot: SphereRobot | None = None,
+    *,
+    verbose: bool = True,
+    certificate: bool = True,
+    guess: Trajectory | None = None,
+) -> OcpResult:
+    """Build and solve ``problem``; with a free horizon, optionally warm-start from the
+    effort-optimal plan at the guessed horizon.
+
+    Parameters
+    ----------
+    problem : OcpProblem
+    robot : SphereRobot, optional
+    verbose : bool
+        Let IPOPT print its iteration log (stdout).
+    certificate : bool
+        Certify the result (:func:`sphere_ocp.ocp.certificate.certify`).
+    guess : Trajectory, optional
+        Replaces the problem's own guess and skips the fixed-time warm start, e.g.
+        :func:`sphere_ocp.ocp.guess.from_result` of a coarser mesh.
+
+    Returns
+    -------
+    OcpResult
+        Also for a failed solve (``success`` False, the last iterate).
+    """
+    robot = SphereRobot(problem.robot) if robot is None else robot
+    given = guess is not None
+    guess = make_guess(robot, problem) if guess is None else guess
+    build_extra = 0.0
+    if problem.horizon.free and problem.solver.warm_start_fixed_time and not given:
+        fixed = problem.replace(
+            horizon=Horizon(duration=problem.horizon.initial),
+            cost=CostWeights(effort=problem.cost.effort or 1.0),
+            name=problem.name + " (fixed-time warm start)",
+        )
+        first = solve_transcription(
+            Transcription(fixed, robot), guess, verbose=verbose, certificate=False
+        )
+        log.info("warm start at t_f = %.3f s: %s", fixed.horizon.duration, first.status)
+        build_extra = first.t_build_s + first.t_solve_s
+        if first.success:
+            guess = from_result(first)
+    tr = Transcription(problem, robot)
+    warm = None
+    if problem.guess.kind == "file":
+        earlier = OcpResult.load(problem.guess.file)
+        same = (earlier.scheme, earlier.N) == (tr.scheme.name, tr.layout.N)
+        if same and earlier.w.size == tr.layout.nw and earlier.lam_g.size == tr.lbg.size:
+            warm = earlier
+    result = solve_transcription(tr, guess, verbose=verbose, certificate=certificate, warm=warm)
+    if build_extra:
+        result = dataclasses.replace(result, stats={**result.stats, "warm_start_s": build_extra})
+    return result

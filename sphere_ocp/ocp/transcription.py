@@ -1,0 +1,443 @@
+"""Direct collocation of an :class:`~sphere_ocp.ocp.problem.OcpProblem` as an MX NLP.
+
+Dynamics are imposed in implicit form. At every dynamics point the speed
+derivatives ``dv`` (6) are variables, and the NLP requires
+
+* ``inverse_dynamics_sf(p, v, dv) - (0, 0, 0, tau) = 0`` (6 rows), and
+* the collocation defects of the full state ``X`` (18, see
+  :data:`sphere_ocp.sim.forward.STATE_NAMES`), whose derivative is
+  ``(x', y', dp, dquat, q7', q8', q9', dv)`` with ``(dp, dquat)`` from
+  ``rates_sf``: every coordinate, angles included, is in the solution.
+
+Controls are the wheel torques, constant on each mesh interval.
+
+Quaternion: the exact kinematics keep ``|quat| = 1``, and the quaternion does not
+enter the dynamics. The planner fixes (or, if left free, constrains) ``|quat_0|
+= 1`` and lets the collocation carry it; the drift is a discretisation error,
+reported by the certificate (``quat_norm_error``). Angles read from it use
+formulas that do not depend on its scale.
+
+The platform's singularity cos q2 = 0 is kept out by the bound |q2| <= 1.4 rad.
+
+Decision vector ``w`` (the one place its order is documented). Stage-wise, for
+``k = 0 .. N-1`` a block ``W_k`` of ``nb`` entries, then ``X_N``::
+
+    W_k = [ X_k      (18)        state at mesh point k
+            tau_k    (3)         wheel torques on interval k [N m]
+            Xs_k     (18 * ns)   states at the scheme's state points, point-major;
+                                 the last one is at the interval's end
+            dv_k     (6 * nd)    speed derivatives at the dynamics points
+            s_k      (3 * nd)    work slacks (only if cost.work > 0)
+            T_k      (1)         horizon t_f [s] (only if free) ]
+    w = [W_0, ..., W_{N-1}, X_N (18)]
+
+A free horizon is carried as one copy ``T_k`` per stage tied by ``T_{k+1} = T_k``:
+a single t_f would couple every interval and put a dense row and column in the
+KKT matrix (measured on the point-to-point problem, N = 40, SPRAL: 0.64 s per
+IPOPT iteration with one t_f, 0.29 s with the copies, same iterates).
+
+Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
+
+    g_k = [ X_{k+1} - Xs_k[last]         (18)      continuity
+            T_{k+1} - T_k                (1)       only if free, k < N-1
+            defects                      (18 * ns)
+            inverse dynamics residual    (6 * nd)
+            cos q2 cos q3 at [X_k, Xs_k] (1 + ns)  only with a tilt limit
+            tau_j q_{6+j}' at [X_k, Xs_k] (3 (1 + ns)) only with a power limit
+            s - tau_j q_{6+j}' at dyn pts (3 * nd)  only with a work cost ]
+    g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed)]
+
+Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for that last
+quaternion row, nothing couples a stage to another but the continuity rows, as
+fatrop's structure detection requires.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.collocation import Scheme, make_scheme
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
+
+log = logging.getLogger(__name__)
+
+NX = N_STATE
+NU = 3
+#: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
+Q2_BOUND = 1.4
+_IDX = {n: i for i, n in enumerate(STATE_NAMES)}
+
+
+def heading_q4(quat):
+    """Shell heading ``q4 = atan2(-R02[0,1], R02[1,1])`` (CasADi symbols), scale-free in quat."""
+    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
+    return ca.atan2(-2 * (x * y - w * z), w * w - x * x + y * y - z * z)
+
+
+def shell_angles(quat: np.ndarray) -> np.ndarray:
+    """``(q4, q5, q6)`` of R02 = Rz(q4) Rx(q5) Ry(q6) from quaternions ``(n, 4)`` (normalised)."""
+    q = np.asarray(quat, dtype=float)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    r01 = 2 * (x * y - w * z)
+    r11 = 1 - 2 * (x * x + z * z)
+    r21 = 2 * (y * z + w * x)
+    r20 = 2 * (x * z - w * y)
+    r22 = 1 - 2 * (x * x + y * y)
+    return np.column_stack(
+        [np.arctan2(-r01, r11), np.arcsin(np.clip(r21, -1, 1)), np.arctan2(-r20, r22)]
+    )
+
+
+def point_rates(robot: SphereRobot) -> ca.Function:
+    """``F(X, dv) -> dX``: the state derivative with the speed derivatives given."""
+    X = ca.SX.sym("X", NX)
+    dv = ca.SX.sym("dv", 6)
+    p, quat, v = X[2:5], X[5:9], X[12:18]
+    dp, dquat = robot.rates_sf(p, v, quat)
+    return ca.Function(
+        "point_rates", [X, dv], [ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)], ["X", "dv"], ["dX"]
+    )
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Sizes of the decision vector (see the module docstring)."""
+
+    N: int
+    ns: int
+    nd: int
+    work: bool
+    free_time: bool
+
+    @property
+    def nb(self) -> int:
+        """Entries of one stage block ``W_k``."""
+        return (
+            NX + NU + NX * self.ns + 6 * self.nd + (3 * self.nd if self.work else 0)
+            + (1 if self.free_time else 0)
+        )  # fmt: skip
+
+    @property
+    def nw(self) -> int:
+        """Length of ``w``."""
+        return self.N * self.nb + NX
+
+    def slices(self) -> dict[str, slice]:
+        """Row slices of a stage block."""
+        a = NX
+        b = a + NU
+        c = b + NX * self.ns
+        d = c + 6 * self.nd
+        e = d + (3 * self.nd if self.work else 0)
+        f = e + (1 if self.free_time else 0)
+        return {"X": slice(0, a), "U": slice(a, b), "Xs": slice(b, c), "dv": slice(c, d),
+                "s": slice(d, e), "T": slice(e, f)}  # fmt: skip
+
+
+def _maybe_compile(f: ca.Function, compile_: bool) -> ca.Function:
+    """Compile ``f`` through :mod:`sphere_ocp.codegen` when asked and available."""
+    if not compile_:
+        return f
+    try:
+        from sphere_ocp.codegen import compile_function  # noqa: PLC0415
+    except ImportError:
+        log.info("sphere_ocp.codegen.compile_function not available: using the VM")
+        return f
+    return compile_function(f, derivatives=2)
+
+
+class Transcription:
+    """The NLP of one problem: built once, solved by :mod:`sphere_ocp.ocp.solver`.
+
+    Parameters
+    ----------
+    problem : OcpProblem
+    robot : SphereRobot, optional
+        Defaults to ``SphereRobot(problem.robot)``.
+
+    Attributes
+    ----------
+    nlp : dict
+        ``{'x': w, 'f': J, 'g': g}`` (MX).
+    lbx, ubx, lbg, ubg : np.ndarray
+    layout : Layout
+    scheme : Scheme
+    t_build_s : float
+        Wall time of the construction [s].
+    """
+
+    def __init__(self, problem: OcpProblem, robot: SphereRobot | None = None):
+        t0 = time.perf_counter()
+        self.problem = problem
+        self.robot = SphereRobot(problem.robot) if robot is None else robot
+        disc = problem.discretisation
+        self.scheme: Scheme = make_scheme(disc.scheme, disc.degree)
+        self.fractions = disc.fractions()
+        self.dtau = np.diff(self.fractions)
+        fixed0 = {c.name for c in problem.initial if c.lower == c.upper}
+        self.quat_constraint = not {"quat_w", "quat_x", "quat_y", "quat_z"} <= fixed0
+        self.layout = Layout(
+            N=disc.N,
+            ns=self.scheme.ns,
+            nd=self.scheme.nd,
+            work=problem.cost.work > 0,
+            free_time=problem.horizon.free,
+        )
+        self.interval = _maybe_compile(self._interval_function(), problem.solver.compile)
+        self.rates = point_rates(self.robot)
+        self._build_nlp()
+        self._build_bounds()
+        self.t_build_s = time.perf_counter() - t0
+        log.info(
+            "transcription %s N=%d: %d variables, %d constraints, built in %.2f s",
+            self.scheme.name, disc.N, self.layout.nw, self.lbg.size, self.t_build_s,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ pieces
+    def _interval_function(self) -> ca.Function:
+        """One interval: defects, implicit dynamics, path constraints and cost (SX)."""
+        sc, pb, lay = self.scheme, self.problem, self.layout
+        rob = self.robot
+        Xk = ca.SX.sym("Xk", NX)
+        U = ca.SX.sym("U", NU)
+        Xs = ca.SX.sym("Xs", NX * sc.ns)
+        DV = ca.SX.sym("dv", 6 * sc.nd)
+        S = ca.SX.sym("s", 3 * sc.nd if lay.work else 0)
+        h = ca.SX.sym("h")
+        Rf = ca.SX.sym("ref", 3 * sc.nd)
+        xs = [Xs[NX * j : NX * (j + 1)] for j in range(sc.ns)]
+        dyn_states = ([Xk] + xs) if sc.left_is_dyn else xs
+        Qtau = ca.vertcat(0, 0, 0, U)
+        F, ID = [], []
+        for l, Xl in enumerate(dyn_states):
+            p, quat, v = Xl[2:5], Xl[5:9], Xl[12:18]
+            dv = DV[6 * l : 6 * (l + 1)]
+            dp, dquat = rob.rates_sf(p, v, quat)
+            F.append(ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv))
+            ID.append(rob.inverse_dynamics_sf(p, v, dv) - Qtau)
+        defects = []
+        for j in range(sc.ns):
+            acc = 0
+            for l in range(sc.nd):
+                if sc.A[j, l] != 0.0:
+                    acc = acc + float(sc.A[j, l]) * F[l]
+            defects.append(xs[j] - Xk - h * acc)
+        geq = ca.vertcat(*defects, *ID)
+        gin = []
+        path_states = [Xk] + xs
+        lim = pb.limits
+        if lim.tilt_max_deg is not None:
+            gin += [ca.cos(Xp[3]) * ca.cos(Xp[4]) for Xp in path_states]
+        if lim.power_max is not None:
+            gin += [U * Xp[15:18] for Xp in path_states]
+        if lay.work:
+            gin += [S[3 * l : 3 * (l + 1)] - U * Xl[15:18] for l, Xl in enumerate(dyn_states)]
+        gin = ca.vertcat(*gin) if gin else ca.SX(0, 1)
+        cw = pb.cost
+        L = []
+        for l, Xl in enumerate(dyn_states):
+            term = 0
+            if cw.tracking > 0:
+                r = Rf[3 * l : 3 * (l + 1)]
+                q4 = heading_q4(Xl[5:9])
+                term += cw.tracking * ((Xl[0] - r[0]) ** 2 + (Xl[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
+            if cw.effort > 0:
+                term += cw.effort * ca.sumsqr(U)
+            if lay.work:
+                term += cw.work * ca.sum1(S[3 * l : 3 * (l + 1)])
+            L.append(float(sc.b[l]) * term)
+        J = h * sum(L)
+        return ca.Function(
+            "ocp_interval",
+            [Xk, U, Xs, DV, S, h, Rf],
+            [geq, gin, J],
+            ["Xk", "U", "Xs", "dv", "s", "h", "ref"],
+            ["geq", "gin", "J"],
+        )
+
+    def _build_nlp(self) -> None:
+        lay, sc = self.layout, self.scheme
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        w = ca.MX.sym("w", lay.nw)
+        W = ca.reshape(w[: N * nb], nb, N)
+        XN = w[N * nb : N * nb + NX]
+        self.w = w
+        Xk = W[sl["X"], :]
+        Xs = W[sl["Xs"], :]
+        if lay.free_time:
+            Tk = W[sl["T"], :]
+            T = Tk[0, N - 1]
+            h = Tk * ca.DM(self.dtau).T
+        else:
+            T = self.problem.horizon.duration
+            h = T * ca.DM(self.dtau).T
+        ref = ca.DM(self.reference_values())
+        Fm = self.interval.map(N)
+        geq, gin, J = Fm(Xk, W[sl["U"], :], Xs, W[sl["dv"], :], W[sl["s"], :], h, ref)
+        Xnext = ca.horzcat(Xk[:, 1:], XN) if N > 1 else XN
+        cont = Xnext - Xs[NX * (sc.ns - 1) :, :]
+        if lay.free_time and N > 1:
+            tcont = ca.horzcat(Tk[0, 1:] - Tk[0, : N - 1], ca.MX.zeros(1, 1))
+            G = ca.vertcat(cont, tcont, geq, gin)
+            # The last stage has no T_{k+1}: drop its row.
+            g = [ca.vec(G[:, : N - 1]), ca.vertcat(cont[:, N - 1], geq[:, N - 1], gin[:, N - 1])]
+        else:
+            G = ca.vertcat(cont, geq, gin)
+            g = [ca.vec(G)]
+        if self.quat_constraint:
+            g.append(ca.sumsqr(w[5:9]) - 1)
+        f = ca.sum2(J)
+        if lay.free_time and self.problem.cost.time > 0:
+            f = f + self.problem.cost.time * T
+        self.n_eq_stage = NX + int(geq.size1())
+        self.n_in_stage = int(gin.size1())
+        self.nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
+
+    def reference_values(self) -> np.ndarray:
+        """Reference ``(x, y, q4)`` at the dynamics points, shape (3 nd, N); zero without one."""
+        lay, sc, pb = self.layout, self.scheme, self.problem
+        out = np.zeros((3 * sc.nd, lay.N))
+        if pb.reference is None or lay.free_time:
+            return out
+        T = pb.horizon.duration
+        tk = T * self.fractions[:-1]
+        hk = T * self.dtau
+        for l, c in enumerate(sc.c_dyn):
+            out[3 * l : 3 * (l + 1), :] = pb.reference.evaluate(tk + c * hk).T
+        return out
+
+    def _build_bounds(self) -> None:
+        lay, pb = self.layout, self.problem
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        lim = pb.limits
+        xlo = np.full(NX, -np.inf)
+        xhi = np.full(NX, np.inf)
+        xlo[3], xhi[3] = -Q2_BOUND, Q2_BOUND
+        if lim.speed_max is not None:
+            xlo[15:18], xhi[15:18] = -lim.speed_max, lim.speed_max
+        blo = np.full(nb, -np.inf)
+        bhi = np.full(nb, np.inf)
+        blo[sl["X"]], bhi[sl["X"]] = xlo, xhi
+        blo[sl["U"]], bhi[sl["U"]] = -lim.tau_max, lim.tau_max
+        blo[sl["Xs"]], bhi[sl["Xs"]] = np.tile(xlo, lay.ns), np.tile(xhi, lay.ns)
+        blo[sl["s"]] = 0.0
+        if lay.free_time:
+            blo[sl["T"]], bhi[sl["T"]] = pb.horizon.t_min, pb.horizon.t_max
+        lbx = np.r_[np.tile(blo, N), xlo]
+        ubx = np.r_[np.tile(bhi, N), xhi]
+        for c in pb.initial:
+            i = _IDX[c.name]
+            lbx[i], ubx[i] = max(lbx[i], c.lower), min(ubx[i], c.upper)
+        off = N * nb
+        for c in pb.final:
+            i = off + _IDX[c.name]
+            lbx[i], ubx[i] = max(lbx[i], c.lower), min(ubx[i], c.upper)
+        glo, ghi = [np.zeros(self.n_eq_stage)], [np.zeros(self.n_eq_stage)]
+        npath = 1 + lay.ns
+        if lim.tilt_max_deg is not None:
+            glo.append(np.full(npath, math.cos(math.radians(lim.tilt_max_deg))))
+            ghi.append(np.full(npath, np.inf))
+        if lim.power_max is not None:
+            glo.append(np.full(3 * npath, -lim.power_max))
+            ghi.append(np.full(3 * npath, lim.power_max))
+        if lay.work:
+            glo.append(np.zeros(3 * lay.nd))
+            ghi.append(np.full(3 * lay.nd, np.inf))
+        lbg = np.tile(np.concatenate(glo), N)
+        ubg = np.tile(np.concatenate(ghi), N)
+        if lay.free_time and N > 1:
+            # Stages 0 .. N-2 carry one more equality (T_{k+1} - T_k) in their
+            # equality block; bounds of equalities are all zero, so it is one more zero.
+            ns = len(np.concatenate(glo))
+            lo_k = np.r_[0.0, np.concatenate(glo)]
+            hi_k = np.r_[0.0, np.concatenate(ghi)]
+            lbg = np.r_[np.tile(lo_k, N - 1), lbg[(N - 1) * ns :]]
+            ubg = np.r_[np.tile(hi_k, N - 1), ubg[(N - 1) * ns :]]
+        if self.quat_constraint:
+            lbg, ubg = np.r_[lbg, 0.0], np.r_[ubg, 0.0]
+        self.lbx, self.ubx, self.lbg, self.ubg = lbx, ubx, lbg, ubg
+
+    # ------------------------------------------------------------------ numbers in and out
+    def times(self, T: float) -> dict[str, np.ndarray]:
+        """Mesh times (N+1,), dynamics-point times (N, nd), state-point times (N, ns) [s]."""
+        tk = T * self.fractions
+        hk = T * self.dtau
+        return {
+            "mesh": tk,
+            "dyn": tk[:-1, None] + hk[:, None] * self.scheme.c_dyn[None, :],
+            "state": tk[:-1, None] + hk[:, None] * self.scheme.c_state[None, :],
+        }
+
+    def pack(self, T: float, X_of_t, U: np.ndarray, dv_of_t=None) -> np.ndarray:
+        """Decision vector from a trajectory: ``X_of_t(t) -> (n, 18)``, torques ``U`` (N, 3).
+
+        ``dv`` at the dynamics points come from ``dv_of_t`` if given, else from the
+        forward dynamics under ``U``.
+        """
+        lay = self.layout
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        tt = self.times(T)
+        Xm = X_of_t(tt["mesh"])
+        Xs = X_of_t(tt["state"].ravel()).reshape(N, lay.ns, NX)
+        Xd = X_of_t(tt["dyn"].ravel()).reshape(N, lay.nd, NX)
+        Ud = np.repeat(U, lay.nd, axis=0)
+        if dv_of_t is None:
+            fd = self.robot.forward_dynamics_sf.map(N * lay.nd)
+            dv = np.array(fd(Xd.reshape(-1, NX)[:, 2:5].T, Xd.reshape(-1, NX)[:, 12:18].T, Ud.T)).T
+        else:
+            dv = dv_of_t(tt["dyn"].ravel())
+        dv = dv.reshape(N, lay.nd, 6)
+        W = np.zeros((N, nb))
+        W[:, sl["X"]] = Xm[:-1]
+        W[:, sl["U"]] = U
+        W[:, sl["Xs"]] = Xs.reshape(N, -1)
+        W[:, sl["dv"]] = dv.reshape(N, -1)
+        if lay.work:
+            pw = np.repeat(U[:, None, :], lay.nd, axis=1) * Xd[:, :, 15:18]
+            W[:, sl["s"]] = np.maximum(pw, 0.0).reshape(N, -1) + 1e-6
+        if lay.free_time:
+            W[:, sl["T"]] = T
+        w0 = np.r_[W.ravel(), Xm[-1]]
+        return np.clip(w0, self.lbx, self.ubx)
+
+    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Split a decision vector into ``X`` (N+1, 18), ``U`` (N, 3), ``Xs`` (N, ns, 18),
+        ``dv`` (N, nd, 6), ``s`` (N, 3 nd) and ``T``."""
+        lay = self.layout
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        w = np.asarray(w, dtype=float).ravel()
+        W = w[: N * nb].reshape(N, nb)
+        XN = w[N * nb : N * nb + NX]
+        T = float(W[-1, sl["T"]][0]) if lay.free_time else float(self.problem.horizon.duration)
+        return {
+            "X": np.vstack([W[:, sl["X"]], XN]),
+            "U": W[:, sl["U"]].copy(),
+            "Xs": W[:, sl["Xs"]].reshape(N, lay.ns, NX),
+            "dv": W[:, sl["dv"]].reshape(N, lay.nd, 6),
+            "s": W[:, sl["s"]].copy(),
+            "T": T,
+        }
+
+    def derivatives(self, parts: dict[str, np.ndarray]) -> np.ndarray:
+        """State derivatives at the dynamics points, (N, nd, 18), from the solution."""
+        lay = self.layout
+        if self.scheme.left_is_dyn:
+            Xd = np.concatenate([parts["X"][:-1, None, :], parts["Xs"]], axis=1)
+        else:
+            Xd = parts["Xs"]
+        n = lay.N * lay.nd
+        F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, 6).T)
+        return np.array(F).T.reshape(lay.N, lay.nd, NX)
