@@ -100,6 +100,60 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_solve(args: argparse.Namespace) -> int:
+    """Plan a trajectory: ``solve PROBLEM.yaml --out DIR``."""
+    import dataclasses
+
+    from sphere_ocp.config import load_problem
+    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.outputs.solve import write_solve_outputs
+
+    robot = None if args.robot is None else _load_robot(args.robot)
+    problem = load_problem(args.problem, robot=robot)
+    names = ("N", "degree", "scheme")
+    changes = {k: getattr(args, k) for k in names if getattr(args, k) is not None}
+    if changes:
+        try:
+            problem = problem.with_discretisation(**changes)
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, key=f"--{exc.key}") from None
+    sopt = {}
+    if args.no_compile:
+        sopt["compile"] = False
+    if args.linear_solver:
+        sopt["linear_solver"] = args.linear_solver
+    if args.nlp_solver:
+        sopt["nlp_solver"] = args.nlp_solver
+    if sopt:
+        try:
+            problem = problem.replace(solver=dataclasses.replace(problem.solver, **sopt))
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=args.problem, key=exc.key) from None
+    result = solve(problem, verbose=not args.quiet)
+    paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": args.problem})
+    if not result.success:
+        print(
+            f"sphere-ocp: failed: IPOPT returned {result.status} after {result.iterations} "
+            f"iterations; the last iterate is written to {args.out}",
+            file=sys.stderr,
+        )
+        return 1
+    cert = result.certificate
+    print(
+        f"{problem.name}: {result.status}, {result.iterations} iterations, objective "
+        f"{result.objective:.6g}, t_f = {result.final_time:.4g} s (build {result.t_build_s:.2f} s, "
+        f"solve {result.t_solve_s:.2f} s); certificate "
+        f"{'passed' if cert.passed else 'NOT passed'}: xy {cert.max_dev_xy_m:.2e} m, "
+        f"q4 {cert.max_dev_q4_rad:.2e} rad, platform {cert.max_dev_platform_rad:.2e} rad, "
+        f"residual {cert.max_midpoint_residual:.2e}"
+    )
+    if not cert.passed:
+        print("sphere-ocp: warning: the certificate did not pass; refine the mesh "
+              "(--N) and see solve_info.json", file=sys.stderr)  # fmt: skip
+    print(f"wrote {len(paths)} files to {args.out}")
+    return 0
+
+
 def _mark_failed(summary_path: Path, status: str) -> None:
     import json
 
@@ -145,6 +199,21 @@ def build_parser() -> argparse.ArgumentParser:
     size_cmd.add_parser(sub)
     animate_cmd.add_parser(sub)
     report_cmd.add_parser(sub)
+
+    p = sub.add_parser("solve", help="plan a trajectory (direct collocation, IPOPT)")
+    p.add_argument("problem", metavar="PROBLEM.yaml", help="problem file (see problems/)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--robot", metavar="FILE", help="robot YAML file (overrides the problem's)")
+    p.add_argument("--N", type=int, help="number of mesh intervals")
+    p.add_argument("--degree", type=int, help="Radau polynomial degree (1..5)")
+    p.add_argument("--scheme", choices=("radau", "trapezoidal", "hermite-simpson"))
+    p.add_argument("--linear-solver", choices=("mumps", "spral"), help="IPOPT's linear solver")
+    p.add_argument(
+        "--nlp-solver", choices=("ipopt", "fatrop"), help="NLP solver (fatrop: fixed horizon)"
+    )
+    p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
+    p.add_argument("--quiet", action="store_true", help="hide IPOPT's iteration log")
+    p.set_defaults(func=cmd_solve)
     return parser
 
 

@@ -1,0 +1,268 @@
+"""End-to-end solves: the S-curve problems through the CLI, limits, failures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sphere_ocp.cli import main
+from sphere_ocp.config import load_problem
+from sphere_ocp.io import read_csv
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.sim.forward import simulate_sf
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+SUMMARY_KEYS = {
+    "success", "status", "max_abs_tau_Nm", "max_abs_speed_rad_s", "max_abs_power_W",
+    "iterations", "t_build_s", "t_solve_s", "objective", "tracking_rms_m", "tracking_max_m",
+    "final_time_s", "certificate",
+}  # fmt: skip
+CERT_KEYS = {"max_dev_xy_m", "max_dev_q4_rad", "max_dev_platform_rad", "max_midpoint_residual",
+             "passed"}  # fmt: skip
+
+
+def _run(problem: Path, out: Path, *extra: str) -> tuple[int, dict]:
+    rc = main(["solve", str(problem), "--out", str(out), "--quiet", *extra])
+    return rc, json.loads((out / "summary.json").read_text())
+
+
+def _run_module(tmp_path_factory, problem: str) -> tuple[int, dict, Path]:
+    # Module fixtures run before conftest's per-test cache fixture: point to the same cache.
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SPHERE_OCP_CACHE", str(tmp_path_factory.getbasetemp() / "sphere_ocp_cache"))
+        out = tmp_path_factory.mktemp(problem)
+        rc, summary = _run(PROBLEMS / f"{problem}.yaml", out)
+    return rc, summary, out
+
+
+@pytest.fixture(scope="module")
+def loose(tmp_path_factory):
+    return _run_module(tmp_path_factory, "s_curve_tracking")
+
+
+@pytest.fixture(scope="module")
+def tight(tmp_path_factory):
+    return _run_module(tmp_path_factory, "s_curve_tracking_tight")
+
+
+def test_s_curve_tracking_solves_and_certifies(loose):
+    rc, s, out = loose
+    assert rc == 0
+    assert set(s) == SUMMARY_KEYS and set(s["certificate"]) == CERT_KEYS
+    assert s["success"] is True and s["status"] == "Solve_Succeeded"
+    assert s["certificate"]["passed"] is True
+    # Tracking: the weights 1e3 against 1e-2 leave millimetre-level errors at most.
+    assert s["tracking_max_m"] < 1e-3
+    assert s["final_time_s"] == 10.0
+    for k in ("max_abs_tau_Nm", "max_abs_speed_rad_s", "max_abs_power_W"):
+        assert len(s[k]) == 3
+    # The spec's back-of-envelope: torques of a few tenths of a N m, powers under 1 W.
+    assert max(s["max_abs_tau_Nm"]) < 1.0 and max(s["max_abs_power_W"]) < 1.0
+    for png in ("path", "torques", "wheel_speeds", "platform", "power"):
+        assert (out / f"{png}.png").stat().st_size > 1000
+
+
+def test_csv_conventions(loose):
+    _, s, out = loose
+    header = (out / "solution.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "t [s]"
+    assert {"tau7 [N m]", "tau8 [N m]", "tau9 [N m]", "power7 [W]", "q4 [rad]"} <= set(header)
+    cols = read_csv(out / "solution.csv")
+    assert len(cols["t"]) == 1001
+    np.testing.assert_allclose(np.diff(cols["t"]), 0.01, atol=1e-12)
+    assert np.max(np.abs(cols["tau7"])) == pytest.approx(s["max_abs_tau_Nm"][0])
+    np.testing.assert_allclose(cols["power8"], cols["tau8"] * cols["dq8"], atol=1e-9)
+
+
+def test_solution_file_samples_and_restarts(loose, tmp_path):
+    _, _, out = loose
+    res = OcpResult.load(out / "solution.npz")
+    # The polynomial passes through the mesh and state points.
+    np.testing.assert_allclose(res.sample(res.t), res.X, atol=1e-9)
+    h = np.diff(res.t)
+    ts = res.t[:-1, None] + h[:, None] * np.array([0.15505103, 0.64494897])[None, :]
+    np.testing.assert_allclose(res.sample(ts.ravel()), res.Xs[:, :2].reshape(-1, 18), atol=1e-7)
+    # Restart from the file: converges at once to the same plan.
+    data = yaml.safe_load((PROBLEMS / "s_curve_tracking.yaml").read_text())
+    data["robot"] = str(PROBLEMS / "robot_paper.yaml")
+    data["guess"] = {"kind": "file", "file": str(out / "solution.npz")}
+    path = tmp_path / "restart.yaml"
+    path.write_text(yaml.safe_dump(data))
+    rc, s = _run(path, tmp_path / "out")
+    assert rc == 0 and s["iterations"] <= 3
+    assert s["objective"] == pytest.approx(res.objective, rel=1e-6)
+
+
+def test_tight_limit_binds_and_holds(loose, tight):
+    rc, s, out = tight
+    assert rc == 0 and s["success"] and s["certificate"]["passed"]
+    res = OcpResult.load(out / "solution.npz")
+    tau_max = 0.1
+    # IPOPT keeps bounds within its bound_relax_factor (1e-8 relative).
+    assert np.max(np.abs(res.U)) <= tau_max * (1 + 1e-7)
+    assert np.max(np.abs(res.U)) > 0.999 * tau_max  # the limit binds
+    # Re-simulation under the plan's torques stays on the plan.
+    sim = simulate_sf(SphereRobot(), res.X[0], res.t, res.U)
+    assert np.max(np.hypot(*(sim.X[:, :2] - res.X[:, :2]).T)) < 1e-3
+    assert s["tracking_rms_m"] > 10 * loose[1]["tracking_rms_m"]
+
+
+def test_failed_solve_writes_outputs_exit_1(tmp_path, capsys):
+    """Rest at the origin to (5, 0) m at rest in 1 s with 0.05 N m: out of reach."""
+    data = {
+        "name": "unreachable",
+        "horizon": {"duration": 1.0},
+        "discretisation": {"scheme": "radau", "N": 10, "degree": 2},
+        "cost": {"effort": 1.0},
+        "limits": {"tau_max": 0.05},
+        "initial": {"preset": "zero"},
+        "final": {"preset": "rest", "x": 5.0, "y": 0.0},
+        "guess": {"kind": "straight"},
+        "solver": {"max_iter": 1000, "compile": False},
+    }
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    rc = main(["solve", str(path), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    s = json.loads((out / "summary.json").read_text())
+    assert s["success"] is False and s["status"] == "Infeasible_Problem_Detected"
+    assert s["status"] in err and len(err.strip().splitlines()) == 1
+    assert (out / "solution.npz").is_file() and (out / "solution.csv").is_file()
+
+
+def test_problem_from_api_matches_cli(loose):
+    """The library path gives what the CLI wrote (no compilation: the VM)."""
+    from sphere_ocp.ocp.solver import solve
+
+    p = load_problem(PROBLEMS / "s_curve_tracking.yaml")
+    res = solve(p.replace(solver=p.solver.__class__(compile=False)), verbose=False)
+    assert res.success
+    assert res.objective == pytest.approx(loose[1]["objective"], rel=1e-6)
+
+
+def _short_s_curve(robot, **limits_and_cost):
+    from sphere_ocp.ocp.problem import (
+        CostWeights,
+        Discretisation,
+        Horizon,
+        Limits,
+        OcpProblem,
+        Reference,
+        SolverOptions,
+        fixed,
+        spec_initial_state,
+    )
+    from sphere_ocp.sim.forward import STATE_NAMES
+
+    ref = Reference()
+    X0 = spec_initial_state(robot, ref)
+    return OcpProblem(
+        name="short",
+        horizon=Horizon(duration=3.0),
+        discretisation=Discretisation(N=30, degree=3),
+        limits=Limits(tau_max=1.0, power_max=limits_and_cost.get("power_max")),
+        cost=CostWeights(tracking=1e3, effort=1e-2, work=limits_and_cost.get("work", 0.0)),
+        reference=ref,
+        initial=fixed(zip(STATE_NAMES, X0, strict=True)),
+        solver=SolverOptions(compile=False),
+    )
+
+
+def _positive_work(res) -> tuple[float, np.ndarray]:
+    t = np.linspace(0.0, res.final_time, 3001)
+    power = res.controls(t) * res.sample(t)[:, 15:18]
+    return float(np.trapezoid(np.maximum(power, 0.0).sum(axis=1), t)), power
+
+
+def test_power_limit_and_work_cost(paper_robot):
+    from sphere_ocp.ocp.solver import solve
+
+    free = solve(_short_s_curve(paper_robot), paper_robot, verbose=False)
+    w_free, p_free = _positive_work(free)
+    assert np.max(np.abs(p_free)) > 0.3  # without a limit the peak power is above 0.3 W
+    # A 0.15 W limit binds at the constrained points and holds (to 2 %) in between.
+    lim = solve(_short_s_curve(paper_robot, power_max=0.15), paper_robot, verbose=False)
+    assert lim.success and lim.certificate.passed
+    pts = np.concatenate([lim.X[:-1, None, 15:18], lim.Xs[:, :, 15:18]], axis=1)
+    p_pts = lim.U[:, None, :] * pts
+    assert 0.1499 < np.max(np.abs(p_pts)) <= 0.15 * (1 + 1e-6)
+    assert np.max(np.abs(_positive_work(lim)[1])) < 0.15 * 1.02
+    # Weighting positive work (slack formulation) lowers it.
+    wk = solve(_short_s_curve(paper_robot, work=1.0), paper_robot, verbose=False)
+    assert wk.success and wk.certificate.passed
+    assert _positive_work(wk)[0] < 0.8 * w_free
+
+
+def test_fatrop_agrees_with_ipopt(paper_robot):
+    """The stage-wise transcription is accepted by fatrop; same optimum as IPOPT."""
+    import dataclasses
+
+    from sphere_ocp.ocp.solver import solve
+
+    pb = _short_s_curve(paper_robot)
+    ip = solve(pb, paper_robot, verbose=False, certificate=False)
+    fpb = pb.replace(solver=dataclasses.replace(pb.solver, nlp_solver="fatrop"))
+    fa = solve(fpb, paper_robot, verbose=False, certificate=False)
+    assert ip.success and fa.success
+    assert fa.objective == pytest.approx(ip.objective, rel=1e-6)
+    np.testing.assert_allclose(fa.U, ip.U, atol=1e-5)
+
+
+def test_user_mesh(paper_robot):
+    """A graded mesh (finer at the start) solves, and its time grid is the user's."""
+    import dataclasses
+
+    from sphere_ocp.ocp.solver import solve
+
+    pb = _short_s_curve(paper_robot)
+    frac = np.linspace(0.0, 1.0, 31) ** 1.5
+    pb = pb.replace(discretisation=dataclasses.replace(pb.discretisation, mesh=tuple(frac)))
+    res = solve(pb, paper_robot, verbose=False)
+    assert res.success and res.certificate.passed
+    np.testing.assert_allclose(res.t, 3.0 * frac, atol=1e-12)
+
+
+def test_certificate_rejects_a_coarse_mesh(paper_robot):
+    """Implicit Euler on 10 intervals over 3 s: the plan is off the true motion."""
+    import dataclasses
+
+    from sphere_ocp.ocp.solver import solve
+
+    pb = _short_s_curve(paper_robot)
+    pb = pb.replace(discretisation=dataclasses.replace(pb.discretisation, N=10, degree=1))
+    res = solve(pb, paper_robot, verbose=False)
+    assert res.success
+    assert not res.certificate.passed
+    assert res.certificate.max_dev_xy_m > 1e-3
+
+
+def test_csv_reference_matches_analytic(paper_robot, tmp_path):
+    """The S-curve given as a 100 Hz table (kinematic initial guess) gives the same plan."""
+    import dataclasses
+
+    from sphere_ocp.io import write_csv
+    from sphere_ocp.ocp.problem import Guess, Reference
+    from sphere_ocp.ocp.solver import solve
+
+    pb = _short_s_curve(paper_robot)
+    t = np.linspace(0.0, 3.0, 301)
+    ref = pb.reference.evaluate(t)
+    cols = [("t", "s", t), ("x", "m", ref[:, 0]), ("y", "m", ref[:, 1]), ("q4", "rad", ref[:, 2])]
+    path = write_csv(tmp_path / "ref.csv", cols)
+    cols = read_csv(path)
+    table = Reference(kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
+                      q4=tuple(cols["q4"]), source=str(path))  # fmt: skip
+    analytic = solve(pb, paper_robot, verbose=False, certificate=False)
+    tab = solve(dataclasses.replace(pb, reference=table, guess=Guess(kind="reference")),
+                paper_robot, verbose=False, certificate=False)  # fmt: skip
+    assert analytic.success and tab.success
+    np.testing.assert_allclose(tab.X[:, :2], analytic.X[:, :2], atol=1e-5)
+    print("DIFF", np.abs(tab.X[:, :2] - analytic.X[:, :2]).max(), np.abs(tab.U - analytic.U).max())
+    np.testing.assert_allclose(tab.U, analytic.U, atol=2e-3)
