@@ -195,8 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     from sphere_ocp.outputs import animate as animate_cmd
     from sphere_ocp.outputs import report as report_cmd
     from sphere_ocp.outputs import size as size_cmd
+    from sphere_ocp.outputs import sweep as sweep_cmd
 
     size_cmd.add_parser(sub)
+    sweep_cmd.add_parser(sub)
     animate_cmd.add_parser(sub)
     report_cmd.add_parser(sub)
 

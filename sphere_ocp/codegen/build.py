@@ -111,9 +111,15 @@ _STDERR_TAIL = 1000
 _CACHE_FORMAT = 1
 
 _lock = threading.Lock()
-_state: dict[str, object] = {"compiles": 0, "warned": False}
+_state: dict[str, object] = {"compiles": 0, "compile_s": 0.0, "warned": False}
 _memo: dict[tuple, tuple[tuple[ca.Function, ...], dict[str, ca.Function]]] = {}
 _compiler_ids: dict[tuple[str, ...], str] = {}
+
+
+def compile_seconds() -> float:
+    """Wall time this process has spent running the C compiler [s]."""
+    with _lock:
+        return float(_state["compile_s"])  # type: ignore[arg-type]
 
 
 def compile_count() -> int:
@@ -348,6 +354,7 @@ def _reset_process_state() -> None:
         _memo.clear()
         _compiler_ids.clear()
         _state["compiles"] = 0
+        _state["compile_s"] = 0.0
         _state["warned"] = False
 
 
@@ -525,6 +532,8 @@ def _build(
             with _lock:
                 _state["compiles"] = int(_state["compiles"]) + 1  # type: ignore[call-overload]
         elapsed = time.perf_counter() - t0
+        with _lock:
+            _state["compile_s"] = float(_state["compile_s"]) + elapsed  # type: ignore[arg-type]
         if proc.returncode != 0 or not tmp_lib.exists():
             kept = library.with_name(f"{stem}.failed.c")
             os.replace(src_path, kept)

@@ -1,0 +1,117 @@
+"""``sphere-ocp sweep SWEEP.yaml --out DIR [--workers N] [--scheduler ADDRESS]``.
+
+Writes ``results.csv`` (one row per point, appended as points finish),
+``sweep.json`` (the sweep's metadata), ``results.json`` (metadata, timings and
+rows) and ``requirements.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+from sphere_ocp.errors import ConfigError
+
+_BAR = 28
+
+
+class ProgressLine:
+    """A progress bar with an ETA on a terminal; one line per point otherwise."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.last = -1
+
+    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
+        if done == self.last:
+            return
+        self.last = done
+        filled = int(_BAR * done / max(total, 1))
+        eta_s = "--" if eta is None else f"{eta:.0f} s"
+        text = (f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} points, "
+                f"{elapsed:.0f} s elapsed, ETA {eta_s}")  # fmt: skip
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if done == total else ""))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "sweep", help="a grid of plans over maneuver and robot parameters, with motor verdicts"
+    )
+    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see problems/)")
+    p.add_argument("--out", required=True, help="output directory (a rerun resumes it)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
+    p.set_defaults(func=run)
+    return p
+
+
+def _warm_cache(spec, payload) -> float:
+    """Solve the first point once here, so that everything a point compiles (the NLP's
+    functions, the guess's and the certificate's ODEs) is in the cache before any
+    worker starts: no worker then compiles."""
+    from sphere_ocp.sweep.points import solve_point
+
+    t0 = time.perf_counter()
+    solve_point(payload, spec.points()[0], None)
+    return time.perf_counter() - t0
+
+
+def run(args: argparse.Namespace) -> int:
+    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.config import load_sweep
+    from sphere_ocp.plots.sweep import requirements_figure
+    from sphere_ocp.sweep import run_sweep
+    from sphere_ocp.sweep.points import make_payload, solve_point
+
+    spec = load_sweep(args.sweep)
+    if args.workers < 1:
+        raise ConfigError(f"expected at least 1 worker, got {args.workers}", key="--workers")
+    catalog = None if spec.motors_file is None else load_catalog(spec.motors_file)
+    payload = make_payload(spec.problem_file, catalog, spec.overrides, compile=not args.no_compile)
+    t_warm = _warm_cache(spec, payload) if not args.no_compile else 0.0
+    out = Path(args.out)
+    run_ = run_sweep(
+        spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
+        progress=ProgressLine(),
+    )  # fmt: skip
+    with (out / "results.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    axis = spec.axes[0]
+    requirements_figure(rows, axis.name, axis.unit, out / "requirements.png")
+    meta = {
+        **run_.meta,
+        "wall_s": run_.wall_s,
+        "computed": run_.computed,
+        "skipped": run_.skipped,
+        "failed": run_.failed,
+        "workers": run_.workers,
+        "scheduler": args.scheduler,
+        "warm_cache_s": t_warm,
+        "rows": rows,
+    }
+    (out / "results.json").write_text(json.dumps(meta, indent=2) + "\n")
+    ok = [r for r in rows if r.get("success") == "True"]
+    print(f"{len(rows)} points ({run_.computed} computed, {run_.skipped} already done) in "
+          f"{run_.wall_s:.1f} s on {run_.workers} worker(s); {len(ok)} succeeded")  # fmt: skip
+    for r in rows:
+        motor = r.get("motor") or "none feasible"
+        print(f"  {axis.name} = {float(r[axis.name]):g} {axis.unit}: "
+              f"peak |tau| {float(r.get('peak_tau_Nm') or 'nan'):.3f} N m, "
+              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}"
+              + (f" {float(r['ratio']):g}:1" if r.get("motor") else ""))  # fmt: skip
+    print(f"wrote {out / 'results.csv'}, {out / 'results.json'}, {out / 'requirements.png'}")
+    if run_.failed or len(ok) < len(rows):
+        print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve; "
+              "see the status column of results.csv", file=sys.stderr)  # fmt: skip
+        return 1
+    return 0

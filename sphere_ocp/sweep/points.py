@@ -1,0 +1,175 @@
+"""The planner as a sweep's point function: apply a grid point, solve, size the motors.
+
+A point is applied to the base problem's *mapping* (its YAML content) and the
+problem is rebuilt from it, so every derived value (the initial state from the
+reference, the horizon) follows the point. The previous point's plan of the
+same chain warm-starts the solve.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sphere_ocp.analysis.motors import Catalog
+from sphere_ocp.analysis.requirements import load_trajectory, wheel_requirements
+from sphere_ocp.analysis.sizing import size_motors
+from sphere_ocp.codegen import compile_count, compile_seconds
+from sphere_ocp.config import problem_from_mapping, read_yaml_mapping
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.sweep.spec import SweepPoint
+
+WHEELS = (7, 8, 9)
+
+
+@dataclass(frozen=True)
+class SweepPayload:
+    """What every point of a sweep shares (picklable, sent to each worker)."""
+
+    problem_file: str
+    problem_data: dict
+    robot_data: dict | None
+    catalog: Catalog | None
+    overrides: tuple[tuple[str, Any], ...] = ()
+    compile: bool = True
+
+
+def make_payload(
+    problem_file: str | Path, catalog: Catalog | None, overrides=(), *, compile: bool = True
+) -> SweepPayload:
+    """Read the base problem (and its robot file, if it names one) once."""
+    path = Path(problem_file)
+    data = read_yaml_mapping(path)
+    robot = data.get("robot")
+    robot_data = None
+    if isinstance(robot, str):
+        rpath = Path(robot) if Path(robot).is_absolute() else path.parent / robot
+        robot_data = read_yaml_mapping(rpath)
+    elif isinstance(robot, dict):
+        robot_data = dict(robot)
+    # validate the base problem now, so a bad file fails before any worker starts
+    problem_from_mapping(data, file=str(path))
+    return SweepPayload(str(path), data, robot_data, catalog, tuple(overrides), compile)
+
+
+def apply_point(payload: SweepPayload, values: dict[str, float]) -> dict:
+    """The base problem's mapping with ``values`` applied (see :mod:`sphere_ocp.sweep.spec`)."""
+    data = copy.deepcopy(payload.problem_data)
+    for key, val in payload.overrides:
+        data.setdefault("discretisation", {})[key] = val
+    if not payload.compile:
+        data.setdefault("solver", {})["compile"] = False
+    ref = data.get("reference")
+    for name, v in values.items():
+        if name.startswith("s_curve."):
+            if not isinstance(ref, dict) or ref.get("kind", "s_curve") != "s_curve":
+                raise ConfigError(
+                    f"{name} needs an s_curve reference in the problem", file=payload.problem_file
+                )
+            if name == "s_curve.speed":
+                scale = v / float(ref.get("A1", 0.2))
+                ref["A1"] = v
+                ref["omega"] = float(ref.get("omega", 0.4 * math.pi)) * scale
+                ref["sigma"] = float(ref.get("sigma", 0.01)) * scale
+                hz = data.setdefault("horizon", {})
+                hz["duration"] = float(hz.get("duration", 10.0)) / scale
+            else:
+                ref[name.split(".", 1)[1]] = v
+        elif name == "duration":
+            data.setdefault("horizon", {})["duration"] = v
+        elif name == "distance":
+            fin = data.get("final") or {}
+            x, y = float(fin.get("x", 0.0)), float(fin.get("y", 0.0))
+            d = math.hypot(x, y)
+            if d == 0:
+                raise ConfigError(
+                    "distance needs a final x, y away from the origin", file=payload.problem_file
+                )
+            fin["x"], fin["y"] = x * v / d, y * v / d
+            data["final"] = fin
+        elif name.startswith("robot."):
+            if payload.robot_data is None:
+                raise ConfigError(f"{name} needs a robot in the problem", file=payload.problem_file)
+            robot = dict(data.get("robot")) if isinstance(data.get("robot"), dict) else None
+            robot = robot or dict(payload.robot_data)
+            robot[name.split(".", 1)[1]] = v
+            if "L2" in robot and name == "robot.l":
+                robot["L2"] = v
+            data["robot"] = robot
+        elif name == "drive.G":
+            motor = data.get("motor")
+            if not isinstance(motor, dict):
+                raise ConfigError("drive.G needs a motor section", file=payload.problem_file)
+            motor["ratio"] = v
+    return data
+
+
+def _trajectory(result, problem) -> dict:
+    from sphere_ocp.outputs.solve import sampled
+
+    s = sampled(result, problem)
+    X = s["X"]
+    return {"t": s["t"], "tau": s["tau"], "dq": X[:, 12:18]}
+
+
+def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, Any]:
+    """Solve one grid point; the row holds success, requirements and the motor verdict."""
+    from sphere_ocp.ocp.guess import from_result
+    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.outputs.solve import tracking_errors
+
+    t0 = time.perf_counter()
+    c0, s0 = compile_count(), compile_seconds()
+    data = apply_point(payload, point.as_dict())
+    problem = problem_from_mapping(data, file=payload.problem_file)
+    guess = None
+    if warm is not None:
+        guess = from_result(warm, problem.horizon.duration)
+    result = solve(problem, verbose=False, certificate=True, guess=guess)
+    rms, worst = tracking_errors(result, problem)
+    row: dict[str, Any] = {
+        "success": result.success,
+        "status": result.status,
+        "iterations": result.iterations,
+        "t_solve_s": result.t_solve_s,
+        "objective": result.objective,
+        "final_time_s": result.final_time,
+        "tracking_rms_m": rms,
+        "tracking_max_m": worst,
+        "certificate_passed": None if result.certificate is None else result.certificate.passed,
+    }
+    traj_data = _trajectory(result, problem)
+    traj = load_trajectory(traj_data)
+    figs = wheel_requirements(traj)
+    for f in figs:
+        row[f"peak_tau{f.wheel}_Nm"] = f.peak_abs_torque
+        row[f"rms_tau{f.wheel}_Nm"] = f.rms_torque
+        row[f"peak_speed{f.wheel}_rad_s"] = f.peak_abs_speed
+        row[f"peak_power{f.wheel}_W"] = f.peak_abs_power
+        row[f"work_pos{f.wheel}_J"] = f.positive_work
+        row[f"work_neg{f.wheel}_J"] = f.negative_work
+    row["peak_tau_Nm"] = max(f.peak_abs_torque for f in figs)
+    row["rms_tau_Nm"] = max(f.rms_torque for f in figs)
+    row["peak_speed_rad_s"] = max(f.peak_abs_speed for f in figs)
+    row["peak_power_W"] = max(f.peak_abs_power for f in figs)
+    best = None
+    if payload.catalog is not None:
+        sizing = size_motors(traj, payload.catalog)
+        best = sizing.cheapest
+        row["n_feasible"] = len(sizing.feasible)
+    row["motor"] = "" if best is None else best.motor.name
+    row["gearhead"] = "" if best is None else best.gearhead.name
+    row["ratio"] = math.nan if best is None else best.ratio
+    row["price"] = math.nan if best is None else best.price
+    row["compiles"] = compile_count() - c0
+    row["compile_s"] = compile_seconds() - s0
+    row["point_solve_wall_s"] = time.perf_counter() - t0
+    if not np.isfinite(row["objective"]):
+        row["status"] = f"{row['status']} (non-finite objective)"
+    return row, result
