@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -130,7 +131,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             raise ConfigError(exc.reason, file=args.problem, key=exc.key) from None
     result = solve(problem, verbose=not args.quiet)
-    paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": args.problem})
+    src = Path(args.problem).resolve()
+    paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": str(src)})
+    # the result directory carries its problem file, so it stands on its own
+    shutil.copyfile(src, Path(args.out) / "problem.yaml")
+    if not args.no_report:
+        from sphere_ocp.outputs.report import write_report
+
+        paths["report"] = write_report(args.out, args.out)
     if not result.success:
         print(
             f"sphere-ocp: failed: IPOPT returned {result.status} after {result.iterations} "
@@ -215,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
     p.add_argument("--quiet", action="store_true", help="hide IPOPT's iteration log")
+    p.add_argument(
+        "--no-report", action="store_true", help="do not write report.html and summary.png"
+    )
     p.set_defaults(func=cmd_solve)
     return parser
 

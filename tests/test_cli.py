@@ -80,3 +80,19 @@ def test_export_c_bad_robot_exits_2(tmp_path):
     bad.write_text("r: 0.06\n")
     proc = _run("export-c", "--out", str(tmp_path / "c"), "--robot", str(bad))
     assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_solve_writes_report_and_its_problem(tmp_path):
+    from tests_paths import PROBLEMS
+
+    out = tmp_path / "s"
+    proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(out), "--N", "20",
+                "--quiet")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    html = (out / "report.html").read_text()
+    assert "certificate" in html and "data:image/png;base64," in html
+    assert (out / "summary.png").is_file()
+    assert (out / "problem.yaml").read_text() == (PROBLEMS / "s_curve_tracking.yaml").read_text()
+    proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(tmp_path / "n"),
+                "--N", "20", "--quiet", "--no-report")  # fmt: skip
+    assert proc.returncode == 0 and not (tmp_path / "n" / "report.html").exists()
