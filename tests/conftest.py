@@ -36,6 +36,24 @@ def odd_robot() -> SphereRobot:
     return SphereRobot(p)
 
 
+@pytest.fixture
+def dask_scheduler():
+    """A two-worker Dask cluster on loopback; yields its scheduler's address."""
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=40,
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
 def random_states(n: int, seed: int = 0):
     """Random (q, dq, tau) clear of the coordinate singularities."""
     rng = np.random.default_rng(seed)

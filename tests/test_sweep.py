@@ -77,7 +77,7 @@ def test_bad_sweep_file_exits_2(tmp_path, capsys):
     assert "unknown sweep parameter" in capsys.readouterr().err
 
 
-def test_sweep_cli_local_resume_and_dask_identical(tmp_path, capsys):
+def test_sweep_cli_local_resume_and_dask_identical(tmp_path, capsys, dask_scheduler):
     """Two chains of two points: local (2 workers), rerun (resumes), and on Dask."""
     axes = [{"name": "s_curve.speed", "values": [0.2, 0.3]},
             {"name": "s_curve.A2", "values": [0.08, 0.1]}]  # fmt: skip
@@ -97,17 +97,8 @@ def test_sweep_cli_local_resume_and_dask_identical(tmp_path, capsys):
     assert cli.main(["sweep", str(path), "--out", str(local)]) == 0
     assert "0 computed, 4 already done" in capsys.readouterr().out
 
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=40,
-    )  # fmt: skip
-    try:
-        dask_out = tmp_path / "dask"
-        rc = cli.main(["sweep", str(path), "--out", str(dask_out), "--scheduler",
-                       cluster.scheduler_address])  # fmt: skip
-    finally:
-        cluster.close()
+    dask_out = tmp_path / "dask"
+    rc = cli.main(["sweep", str(path), "--out", str(dask_out), "--scheduler", dask_scheduler])
     assert rc == 0
     for a, b in zip(_rows(local), _rows(dask_out), strict=True):
         assert a["point_key"] == b["point_key"] and a["iterations"] == b["iterations"]

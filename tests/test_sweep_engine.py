@@ -116,16 +116,8 @@ def test_interrupted_sweep_loses_nothing(tmp_path):
     assert float(after[-1]["value"]) == pytest.approx(sum(range(1, 13)))
 
 
-def test_dask_gives_identical_results(tmp_path):
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-        dashboard_address=None, silence_logs=40,
-    )  # fmt: skip
-    try:
-        run_sweep(_spec(), tmp_path / "dask", toy_point, {}, scheduler=cluster.scheduler_address)
-    finally:
-        cluster.close()
+def test_dask_gives_identical_results(tmp_path, dask_scheduler):
+    run_sweep(_spec(), tmp_path / "dask", toy_point, {}, scheduler=dask_scheduler)
     run_sweep(_spec(), tmp_path / "local", toy_point, {}, workers=2)
     key = lambda r: int(r["index"])  # noqa: E731
     a = sorted(_read(tmp_path / "dask"), key=key)

@@ -42,6 +42,7 @@ import casadi as ca
 
 from sphere_ocp.codegen import templates
 from sphere_ocp.errors import CompileError
+from sphere_ocp.model.robot import FUNCTION_NAMES
 
 if TYPE_CHECKING:
     from sphere_ocp.model import SphereRobot
@@ -60,19 +61,7 @@ EXAMPLE_SOURCE = "example.c"
 SOURCES: tuple[str, ...] = (CASADI_SOURCE, EVAL_SOURCE)
 
 #: Model Functions exported, in this order, then :data:`RK4_NAME`.
-MODEL_FUNCTIONS: tuple[str, ...] = (
-    "dynamics_terms",
-    "forward_dynamics",
-    "inverse_dynamics",
-    "underactuated_inverse",
-    "dependent_rates",
-    "full_rates",
-    "energy",
-    "forward_dynamics_sf",
-    "inverse_dynamics_sf",
-    "energy_sf",
-    "rates_sf",
-)
+MODEL_FUNCTIONS: tuple[str, ...] = FUNCTION_NAMES
 RK4_NAME = "rk4_step"
 
 # Suffixes of the symbols CasADi generates per Function (C API, with_header docs).
