@@ -104,12 +104,12 @@ def load_robot(path: str | Path) -> RobotParams:
 # ---------------------------------------------------------------------- planning problems
 _PROBLEM_KEYS = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
-    "initial", "final", "guess", "solver",
+    "initial", "final", "guess", "solver", "motor",
 )  # fmt: skip
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
     "discretisation": ("scheme", "N", "degree", "mesh"),
-    "cost": ("tracking", "effort", "work", "time"),
+    "cost": ("tracking", "effort", "work", "time", "copper_loss"),
     "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
     "guess": ("kind", "file"),
     "solver": (
@@ -121,6 +121,10 @@ _SECTION_KEYS = {
         "warm_start_fixed_time",
     ),  # fmt: skip
 }
+_MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")
+_MOTOR_INLINE_KEYS = (
+    "name", "k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency", "rotor_dynamics",
+)  # fmt: skip
 _SCURVE_KEYS = ("kind", "A1", "A2", "sigma", "omega", "phi")
 _BOUNDARY_PRESETS = {
     "initial": ("reference_start", "zero", "rest"),
@@ -201,6 +205,63 @@ def _read_reference(sec: Mapping[str, Any], file: str, base: Path):
                       key="reference.kind")  # fmt: skip
 
 
+def _read_motor(sec: Any, file: str, base: Path):
+    """The ``motor`` section: a catalog entry (catalog, name, gearhead, ratio) or the
+    numbers inline (k_t, R_m, V, I_max, rotor_inertia, ratio, efficiency)."""
+    from sphere_ocp.ocp.problem import MotorSpec
+
+    if sec is None:
+        return None
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key="motor")
+    rd = sec.get("rotor_dynamics", True)
+    if not isinstance(rd, bool):
+        raise ConfigError(f"expected true or false, got {rd!r}", file=file,
+                          key="motor.rotor_dynamics")  # fmt: skip
+    if "catalog" in sec:
+        from sphere_ocp.analysis.motors import load_catalog
+
+        check_keys(sec, _MOTOR_CATALOG_KEYS, ("catalog", "name", "gearhead", "ratio"),
+                   file=file, prefix="motor")  # fmt: skip
+        cpath = Path(str(sec["catalog"]))
+        cpath = cpath if cpath.is_absolute() else base / cpath
+        if not cpath.is_file():
+            raise ConfigError(f"catalog file {cpath} not found", file=file, key="motor.catalog")
+        try:
+            cat = load_catalog(cpath)
+        except ConfigError as exc:
+            raise ConfigError(f"bad catalog: {exc}", file=file, key="motor.catalog") from None
+        motors = {m.name: m for m in cat.motors}
+        gears = {g.name: g for g in cat.gearheads}
+        name, gname = sec["name"], sec["gearhead"]
+        if name not in motors:
+            raise ConfigError(f"unknown motor {name!r}; allowed: {', '.join(motors)}",
+                              file=file, key="motor.name")  # fmt: skip
+        if gname not in gears:
+            raise ConfigError(f"unknown gearhead {gname!r}; allowed: {', '.join(gears)}",
+                              file=file, key="motor.gearhead")  # fmt: skip
+        m, g = motors[name], gears[gname]
+        ratio = sec["ratio"]
+        ok = [G for G in g.ratios if not isinstance(ratio, bool) and isinstance(ratio, (int, float))
+              and abs(G - float(ratio)) <= 1e-9 * G]  # fmt: skip
+        if not ok:
+            allowed = ", ".join(f"{G:g}" for G in g.ratios)
+            raise ConfigError(f"{ratio!r} is not a ratio of {gname}; allowed: {allowed}",
+                              file=file, key="motor.ratio")  # fmt: skip
+        kw = {"name": m.name, "k_t": m.k_t, "R_m": m.R_m, "V": m.V, "I_max": m.I_max,
+              "rotor_inertia": m.rotor_inertia, "ratio": ok[0], "efficiency": g.efficiency,
+              "gearhead": g.name, "catalog": str(cpath)}  # fmt: skip
+    else:
+        required = ("k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency")
+        check_keys(sec, _MOTOR_INLINE_KEYS, required, file=file, prefix="motor")
+        kw = {k: sec[k] for k in required}
+        kw["name"] = str(sec.get("name", "inline"))
+    try:
+        return MotorSpec(rotor_dynamics=rd, **kw)
+    except ConfigError as exc:
+        raise _relocate(exc, file, "motor") from None
+
+
 def _read_boundary(sec: Any, where: str, file: str, robot, reference):
     from sphere_ocp.ocp.problem import StateConstraint, spec_initial_state
     from sphere_ocp.sim.forward import STATE_NAMES
@@ -279,7 +340,7 @@ def problem_from_mapping(
         The problem file's content (keys: see ``problems/*.yaml``).
     file : str, optional
         Its path: errors name it, and relative paths (``robot``, ``reference.file``,
-        ``guess.file``) are relative to its folder.
+        ``guess.file``, ``motor.catalog``) are relative to its folder.
     robot : RobotParams, optional
         Overrides the problem's ``robot`` entry (the CLI's ``--robot``).
     """
@@ -342,13 +403,14 @@ def problem_from_mapping(
         g["file"] = str(gp if gp.is_absolute() else base / gp)
     guess = build("guess", P.Guess, **g)
     solver = build("solver", P.SolverOptions, **secs["solver"])
+    motor = _read_motor(data.get("motor"), fname, base)
     initial = _read_boundary(data.get("initial"), "initial", fname, robot, reference)
     final = _read_boundary(data.get("final"), "final", fname, robot, reference)
     try:
         return P.OcpProblem(
             name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
             discretisation=disc, limits=limits, cost=cost, reference=reference,
-            initial=initial, final=final, guess=guess, solver=solver,
+            initial=initial, final=final, guess=guess, solver=solver, motor=motor,
         )  # fmt: skip
     except ConfigError as exc:
         raise ConfigError(exc.reason, file=fname, key=exc.key) from None

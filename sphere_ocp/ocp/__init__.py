@@ -16,10 +16,12 @@ from sphere_ocp.ocp.problem import (
     Guess,
     Horizon,
     Limits,
+    MotorSpec,
     OcpProblem,
     Reference,
     SolverOptions,
     StateConstraint,
+    model_of,
 )
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.solver import solve
@@ -33,6 +35,7 @@ __all__ = [
     "Guess",
     "Horizon",
     "Limits",
+    "MotorSpec",
     "OcpProblem",
     "OcpResult",
     "Reference",
@@ -40,5 +43,6 @@ __all__ = [
     "StateConstraint",
     "Transcription",
     "certify",
+    "model_of",
     "solve",
 ]

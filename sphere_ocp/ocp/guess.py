@@ -19,11 +19,16 @@ _IDX = {n: i for i, n in enumerate(STATE_NAMES)}
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A guess: ``X_of_t(t) -> (n, 18)`` and ``tau_of_t(t) -> (n, 3)`` on ``[0, T]``."""
+    """A guess: ``X_of_t(t) -> (n, 18)`` and ``tau_of_t(t) -> (n, 3)`` on ``[0, T]``.
+
+    ``source`` is the earlier result it was taken from (:func:`from_result`, not
+    stretched): a solve of the same layout starts from its primal and dual vectors.
+    """
 
     T: float
     X_of_t: Callable[[np.ndarray], np.ndarray]
     tau_of_t: Callable[[np.ndarray], np.ndarray]
+    source: OcpResult | None = None
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -140,9 +145,16 @@ def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
 
 
 def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
-    """An earlier solution, stretched to horizon ``T`` if given."""
+    """An earlier solution, stretched to horizon ``T`` if given.
+
+    Unstretched, the trajectory keeps ``result`` as its ``source``: a problem with the
+    same scheme, mesh and constraint rows (a neighbouring robot, motor, reference or
+    weights) is then warm-started from the result's primal and dual vectors
+    (:func:`sphere_ocp.ocp.solver.solve`); otherwise from the sampled trajectory.
+    """
     Tr = result.final_time
     T = Tr if T is None else T
+    source = result if T == Tr else None
     scale = Tr / T
 
     def X_of_t(t):
@@ -150,7 +162,9 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
         X[:, 12:18] *= scale  # speeds scale with the time stretch
         return X
 
-    return Trajectory(T, X_of_t, lambda t: result.controls(np.asarray(t) * scale) * scale**2)
+    return Trajectory(
+        T, X_of_t, lambda t: result.controls(np.asarray(t) * scale) * scale**2, source=source
+    )
 
 
 def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.model.params import RobotParams
+from sphere_ocp.model.params import DriveParams, RobotParams
 from sphere_ocp.sim.forward import STATE_NAMES
 from sphere_ocp.sim.reference import SCurve
 
@@ -240,20 +240,142 @@ class CostWeights:
 
     ``J = tracking * int((x - x_r)^2 + (y - y_r)^2 + (q4 - q4_r)^2) dt
     + effort * int(sum tau_j^2) dt + work * int(sum max(tau_j q_{6+j}', 0)) dt
-    + time * t_f``.
+    + time * t_f + copper_loss * int(sum R_m (tau_j / (G eta k_t))^2) dt``.
+
+    The copper-loss term [J] needs a motor (:class:`MotorSpec`).
     """
 
     tracking: float = 0.0
     effort: float = 0.0
     work: float = 0.0
     time: float = 0.0
+    copper_loss: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("tracking", "effort", "work", "time"):
+        for name in ("tracking", "effort", "work", "time", "copper_loss"):
             v = _finite(getattr(self, name), f"cost.{name}")
             if v < 0:
                 raise ConfigError(f"expected a weight >= 0, got {v}", key=f"cost.{name}")
             object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
+class MotorSpec:
+    """The DC motor and gear driving each wheel (the same for the three wheels).
+
+    Wheel torque ``tau`` [N m] and wheel speed ``w`` [rad/s] are limited by the
+    motor's envelope through the gear,
+
+        |tau| <= G eta k_t min(I_max, (V - k_e G |w|) / R_m),   k_e = k_t,
+
+    which the planner imposes as the bound ``|tau| <= G eta k_t I_max``
+    (:attr:`tau_peak`) and ``|tau| + c |w| <= b`` (:attr:`c`, :attr:`b`).
+
+    Parameters
+    ----------
+    name : str
+        The motor's name (catalog entry, or "inline").
+    k_t : float
+        Torque constant [N m/A]; the back-EMF constant k_e [V s/rad] equals it.
+    R_m : float
+        Terminal resistance [ohm].
+    V : float
+        Supply voltage [V].
+    I_max : float
+        Current limit [A].
+    rotor_inertia : float
+        Rotor's axial inertia [kg m^2] (>= 0).
+    ratio : float
+        Gear ratio G (motor speed = G * wheel speed).
+    efficiency : float
+        Gear efficiency eta in (0, 1].
+    gearhead : str
+        The gearhead's name (catalog entry), or "".
+    rotor_dynamics : bool
+        Model the rotors (``SphereRobot(params, drive=DriveParams(G, rotor_inertia))``).
+    catalog : str
+        The catalog file the motor came from, or "".
+    """
+
+    name: str = "inline"
+    k_t: float = 0.0
+    R_m: float = 0.0
+    V: float = 0.0
+    I_max: float = 0.0
+    rotor_inertia: float = 0.0
+    ratio: float = 1.0
+    efficiency: float = 1.0
+    gearhead: str = ""
+    rotor_dynamics: bool = True
+    catalog: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("k_t", "R_m", "V", "I_max", "ratio", "efficiency"):
+            v = _positive_or_none(getattr(self, name), f"motor.{name}")
+            if v is None:
+                raise ConfigError("a positive number is required", key=f"motor.{name}")
+            object.__setattr__(self, name, v)
+        if self.efficiency > 1.0:
+            raise ConfigError(
+                f"expected an efficiency in (0, 1], got {self.efficiency}", key="motor.efficiency"
+            )
+        J = _finite(self.rotor_inertia, "motor.rotor_inertia")
+        if J < 0:
+            raise ConfigError(f"expected a value >= 0, got {J}", key="motor.rotor_inertia")
+        object.__setattr__(self, "rotor_inertia", J)
+        if not isinstance(self.rotor_dynamics, bool):
+            raise ConfigError(
+                f"expected true or false, got {self.rotor_dynamics!r}", key="motor.rotor_dynamics"
+            )
+
+    @property
+    def k_e(self) -> float:
+        """Back-EMF constant [V s/rad] (= k_t in SI units)."""
+        return self.k_t
+
+    @property
+    def tau_peak(self) -> float:
+        """Current-limited wheel torque ``G eta k_t I_max`` [N m]."""
+        return self.ratio * self.efficiency * self.k_t * self.I_max
+
+    @property
+    def c(self) -> float:
+        """Slope ``G eta k_t k_e G / R_m`` of the voltage limit [N m s/rad]."""
+        return self.ratio**2 * self.efficiency * self.k_t * self.k_e / self.R_m
+
+    @property
+    def b(self) -> float:
+        """Wheel stall torque of the voltage limit ``G eta k_t V / R_m`` [N m]."""
+        return self.ratio * self.efficiency * self.k_t * self.V / self.R_m
+
+    @property
+    def copper_coefficient(self) -> float:
+        """``R_m / (G eta k_t)^2`` [W/(N m)^2]: copper loss per wheel torque squared."""
+        return self.R_m / (self.ratio * self.efficiency * self.k_t) ** 2
+
+    def drive(self) -> DriveParams:
+        """The rotors as the model's drive, ``DriveParams(G, rotor_inertia)``."""
+        return DriveParams(self.ratio, self.rotor_inertia)
+
+    def torque_limit(self, w) -> np.ndarray:
+        """Envelope ``G eta k_t min(I_max, (V - k_e G |w|) / R_m)`` [N m] at wheel speeds ``w``."""
+        w = np.abs(np.asarray(w, dtype=float))
+        return np.minimum(self.tau_peak, self.b - self.c * w)
+
+    def envelope_margin(self, w, tau) -> np.ndarray:
+        """``torque_limit(w) - |tau|`` [N m]: >= 0 inside the envelope."""
+        return self.torque_limit(w) - np.abs(np.asarray(tau, dtype=float))
+
+    def to_dict(self) -> dict:
+        """Plain numbers for ``solve_info.json``."""
+        return {
+            "name": self.name, "gearhead": self.gearhead, "ratio": self.ratio,
+            "efficiency": self.efficiency, "k_t_Nm_A": self.k_t, "R_m_ohm": self.R_m,
+            "V_V": self.V, "I_max_A": self.I_max, "rotor_inertia_kg_m2": self.rotor_inertia,
+            "rotor_dynamics": self.rotor_dynamics, "catalog": self.catalog,
+            "tau_peak_Nm": self.tau_peak, "stall_torque_Nm": self.b,
+            "no_load_wheel_speed_rad_s": self.b / self.c,
+        }  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -352,6 +474,9 @@ class OcpProblem:
         Boundary conditions; states not named are free.
     guess : Guess
     solver : SolverOptions
+    motor : MotorSpec or None
+        Motor and gear of the wheels: the torque-speed envelope is imposed, and with
+        ``rotor_dynamics`` the rotors are part of the model (see :func:`model_of`).
     """
 
     name: str = "problem"
@@ -365,8 +490,11 @@ class OcpProblem:
     final: tuple[StateConstraint, ...] = ()
     guess: Guess = field(default_factory=Guess)
     solver: SolverOptions = field(default_factory=SolverOptions)
+    motor: MotorSpec | None = None
 
     def __post_init__(self) -> None:
+        if self.cost.copper_loss > 0 and self.motor is None:
+            raise ConfigError("a copper-loss cost needs a motor", key="cost.copper_loss")
         if self.cost.tracking > 0 and self.reference is None:
             raise ConfigError("a tracking cost needs a reference", key="reference")
         if self.cost.tracking > 0 and self.horizon.free:
@@ -398,6 +526,23 @@ class OcpProblem:
         if "N" in changes and self.discretisation.mesh is not None and "mesh" not in changes:
             disc = dataclasses.replace(disc, mesh=None)
         return self.replace(discretisation=disc)
+
+
+def model_of(problem: OcpProblem, robot=None):
+    """The model a problem defines: its robot, with the motor's rotors if modelled.
+
+    ``robot`` (a :class:`~sphere_ocp.model.SphereRobot`) replaces ``problem.robot``;
+    if it has no drive and the problem's motor models its rotors, they are added.
+    """
+    from sphere_ocp.model import SphereRobot
+
+    m = problem.motor
+    drive = m.drive() if m is not None and m.rotor_dynamics else None
+    if robot is None:
+        return SphereRobot(problem.robot, drive=drive)
+    if robot.drive is None and drive is not None:
+        return SphereRobot(robot.params, drive=drive)
+    return robot
 
 
 def spec_initial_state(robot, reference: Reference) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
-from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem
+from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.transcription import Transcription
 
@@ -21,6 +21,30 @@ log = logging.getLogger(__name__)
 
 _STAT_KEYS = ("t_wall_total", "t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_grad_f",
               "t_wall_nlp_g", "t_wall_nlp_f", "n_call_nlp_hess_l", "iter_count")  # fmt: skip
+
+
+#: IPOPT options of a primal-dual warm start from a solution of the same problem
+#: (``guess.kind: file``): it is already optimal, so start with a tiny barrier.
+WARM_START_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-7,
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.warm_start_slack_bound_push": 1e-9,
+}
+
+#: Warm start from a neighbouring problem (another robot, motor, reference; the same
+#: layout): its active set may differ, so the barrier starts higher. Measured on the
+#: S-curve, iterations warm (these options / mu_init 1e-7) against the default guess:
+#: A2 0.1 -> 0.15: 6 / 6 against 10; m1 + 10 % with the binding 12 V motor: 14 / 17
+#: against 18; its gear ratio 5.2 -> 3.7 (the envelope moves by 30 %): 32 / 72 against 19.
+NEIGHBOUR_WARM_START_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-3,
+    "ipopt.warm_start_bound_push": 1e-5,
+    "ipopt.warm_start_mult_bound_push": 1e-5,
+    "ipopt.warm_start_slack_bound_push": 1e-5,
+}
 
 
 def spral_env_set() -> bool:
@@ -91,11 +115,13 @@ def solve_transcription(
     verbose: bool = True,
     certificate: bool = True,
     warm: OcpResult | None = None,
+    warm_options: dict | None = None,
 ) -> OcpResult:
     """Run IPOPT (or fatrop, per ``problem.solver.nlp_solver``) on a built transcription.
 
     The start is ``guess``; ``warm``, an earlier result of the same layout, gives
-    the primal and dual starting point instead (IPOPT's warm start).
+    the primal and dual starting point instead (IPOPT's warm start, with
+    ``warm_options``, default :data:`WARM_START_OPTIONS`).
     """
     pb = tr.problem
     opts = ipopt_options(pb, verbose=verbose)
@@ -103,13 +129,7 @@ def solve_transcription(
     if warm is not None:
         w0 = np.clip(warm.w, tr.lbx, tr.ubx)
         duals = {"lam_x0": warm.lam_x, "lam_g0": warm.lam_g}
-        opts.update({
-            "ipopt.warm_start_init_point": "yes",
-            "ipopt.mu_init": 1e-7,
-            "ipopt.warm_start_bound_push": 1e-9,
-            "ipopt.warm_start_mult_bound_push": 1e-9,
-            "ipopt.warm_start_slack_bound_push": 1e-9,
-        })  # fmt: skip
+        opts.update(WARM_START_OPTIONS if warm_options is None else warm_options)
     else:
         n = tr.layout.N
         tmid = guess.T * 0.5 * (tr.fractions[:-1] + tr.fractions[1:])
@@ -117,12 +137,12 @@ def solve_transcription(
         w0 = tr.pack(guess.T, guess.X_of_t, U0)
     t0 = time.perf_counter()
     if pb.solver.nlp_solver == "fatrop":
-        solver = ca.nlpsol("planner", "fatrop", tr.nlp, fatrop_options(tr, verbose=verbose))
+        solver = ca.nlpsol("planner", "fatrop", tr.nlp_p, fatrop_options(tr, verbose=verbose))
         duals = {}
     else:
-        solver = ca.nlpsol("planner", "ipopt", tr.nlp, opts)
+        solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
     t_make = time.perf_counter() - t0
-    sol = solver(x0=w0, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
+    sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
     st = solver.stats()
     w = np.array(sol["x"]).ravel()
     parts = tr.unpack(w)
@@ -156,6 +176,17 @@ def solve_transcription(
     return result
 
 
+def warm_startable(tr: Transcription, earlier: OcpResult) -> bool:
+    """True if ``earlier`` has the layout of ``tr`` (same scheme, mesh and rows)."""
+    same = (earlier.scheme, earlier.N) == (tr.scheme.name, tr.layout.N)
+    return (
+        same
+        and earlier.w.size == tr.layout.nw
+        and earlier.lam_g.size == tr.lbg.size
+        and np.allclose(earlier.t, tr.times(earlier.final_time)["mesh"], rtol=1e-12, atol=1e-12)
+    )
+
+
 def solve(
     problem: OcpProblem,
     robot: SphereRobot | None = None,
@@ -171,20 +202,25 @@ def solve(
     ----------
     problem : OcpProblem
     robot : SphereRobot, optional
+        Replaces ``problem.robot`` (see :func:`sphere_ocp.ocp.problem.model_of`);
+        by default the problem defines the model (robot, and the motor's rotors).
+        The compiled code does not depend on the robot's numbers: solving for
+        another robot compiles nothing.
     verbose : bool
         Let IPOPT print its iteration log (stdout).
     certificate : bool
         Certify the result (:func:`sphere_ocp.ocp.certificate.certify`).
     guess : Trajectory, optional
         Replaces the problem's own guess and skips the fixed-time warm start, e.g.
-        :func:`sphere_ocp.ocp.guess.from_result` of a coarser mesh.
+        :func:`sphere_ocp.ocp.guess.from_result` of a coarser mesh, or of a
+        neighbouring problem of the same layout (then a primal-dual warm start).
 
     Returns
     -------
     OcpResult
         Also for a failed solve (``success`` False, the last iterate).
     """
-    robot = SphereRobot(problem.robot) if robot is None else robot
+    robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess
     build_extra = 0.0
@@ -203,12 +239,18 @@ def solve(
             guess = from_result(first)
     tr = Transcription(problem, robot)
     warm = None
-    if problem.guess.kind == "file":
+    warm_options = None
+    if given and guess.source is not None:
+        earlier, warm_options = guess.source, NEIGHBOUR_WARM_START_OPTIONS
+    elif problem.guess.kind == "file" and not given:
         earlier = OcpResult.load(problem.guess.file)
-        same = (earlier.scheme, earlier.N) == (tr.scheme.name, tr.layout.N)
-        if same and earlier.w.size == tr.layout.nw and earlier.lam_g.size == tr.lbg.size:
-            warm = earlier
-    result = solve_transcription(tr, guess, verbose=verbose, certificate=certificate, warm=warm)
+    else:
+        earlier = None
+    if earlier is not None and warm_startable(tr, earlier):
+        warm = earlier
+    result = solve_transcription(
+        tr, guess, verbose=verbose, certificate=certificate, warm=warm, warm_options=warm_options
+    )
     if build_extra:
         result = dataclasses.replace(result, stats={**result.stats, "warm_start_s": build_extra})
     return result

@@ -44,8 +44,21 @@ Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
             inverse dynamics residual    (6 * nd)
             cos q2 cos q3 at [X_k, Xs_k] (1 + ns)  only with a tilt limit
             tau_j q_{6+j}' at [X_k, Xs_k] (3 (1 + ns)) only with a power limit
-            s - tau_j q_{6+j}' at dyn pts (3 * nd)  only with a work cost ]
+            s - tau_j q_{6+j}' at dyn pts (3 * nd)  only with a work cost
+            (tau +- c w) / b at [X_k, Xs_k] (6 (1 + ns)) only with a motor: for each
+                                 point, (tau + c w)/b (3) then (tau - c w)/b (3),
+                                 in [-1, 1]; w = (q7', q8', q9') ]
     g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed)]
+
+Parameter ``p`` of the NLP (27), the numbers the compiled per-interval Function
+takes as inputs, so that one compiled library serves every robot, drive and motor::
+
+    p = [ p_robot (18)   sphere_ocp.model.params.PARAM_NAMES
+          p_drive (2)    (G, J_rotor); (1, 0) without rotors (the plain model)
+          p_motor (3)    (c, b, R_m / (G eta k_t)^2) of the motor; (0, 1, 0) without
+          p_cost  (4)    weights (tracking, effort, work, copper_loss) ]
+
+With a motor, the torque bound is also ``|tau| <= G eta k_t I_max``.
 
 Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for that last
 quaternion row, nothing couples a stage to another but the continuity rows, as
@@ -63,8 +76,10 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.params import N_DRIVE, N_PARAMS
+from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.collocation import Scheme, make_scheme
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
 
 log = logging.getLogger(__name__)
@@ -74,6 +89,14 @@ NU = 3
 #: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
 Q2_BOUND = 1.4
 _IDX = {n: i for i, n in enumerate(STATE_NAMES)}
+#: Entries of ``p_motor`` = (c, b, R_m / (G eta k_t)^2) and ``p_cost`` =
+#: (tracking, effort, work, copper_loss) weights.
+N_MOTOR = 3
+N_COST = 4
+#: (offset, length) of p_robot, p_drive, p_motor, p_cost in the NLP parameter ``p``.
+_P_SLICES = ((0, N_PARAMS), (N_PARAMS, N_DRIVE), (N_PARAMS + N_DRIVE, N_MOTOR),
+             (N_PARAMS + N_DRIVE + N_MOTOR, N_COST))  # fmt: skip
+N_P = N_PARAMS + N_DRIVE + N_MOTOR + N_COST
 
 
 def heading_q4(quat):
@@ -97,15 +120,46 @@ def shell_angles(quat: np.ndarray) -> np.ndarray:
     )
 
 
+def point_rates_p() -> ca.Function:
+    """``F(X, dv, p_robot, p_drive) -> dX``: the state derivative, speed derivatives given."""
+    fns = parametric_functions(True)
+    X = ca.SX.sym("X", NX)
+    dv = ca.SX.sym("dv", 6)
+    P = ca.SX.sym("p_robot", N_PARAMS)
+    Pd = ca.SX.sym("p_drive", N_DRIVE)
+    p, quat, v = X[2:5], X[5:9], X[12:18]
+    dp, dquat = fns["rates_sf"](p, v, quat, P, Pd)
+    return ca.Function(
+        "point_rates_p", [X, dv, P, Pd], [ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)],
+        ["X", "dv", "p_robot", "p_drive"], ["dX"],
+    )  # fmt: skip
+
+
 def point_rates(robot: SphereRobot) -> ca.Function:
     """``F(X, dv) -> dX``: the state derivative with the speed derivatives given."""
     X = ca.SX.sym("X", NX)
     dv = ca.SX.sym("dv", 6)
-    p, quat, v = X[2:5], X[5:9], X[12:18]
-    dp, dquat = robot.rates_sf(p, v, quat)
-    return ca.Function(
-        "point_rates", [X, dv], [ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)], ["X", "dv"], ["dX"]
-    )
+    dX = point_rates_p()(X, dv, robot.p_robot, drive_vector(robot))
+    return ca.Function("point_rates", [X, dv], [dX], ["X", "dv"], ["dX"])
+
+
+def drive_vector(robot: SphereRobot) -> np.ndarray:
+    """``p_drive`` of a robot; (1, 0) without a drive, which is exactly the plain model."""
+    return np.array([1.0, 0.0]) if robot.p_drive is None else np.asarray(robot.p_drive, float)
+
+
+def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
+    """The NLP's parameter vector ``p`` (see the module docstring), (N_P,)."""
+    m = problem.motor
+    p_motor = [0.0, 1.0, 0.0] if m is None else [m.c, m.b, m.copper_coefficient]
+    cw = problem.cost
+    p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss]
+    return np.r_[robot.p_robot, drive_vector(robot), p_motor, p_cost].astype(float)
+
+
+#: Compiled (or VM) per-interval Functions by their structure: the numbers of the
+#: robot, drive, motor and cost weights are inputs, so one entry serves every robot.
+_INTERVALS: dict[tuple, ca.Function] = {}
 
 
 @dataclass(frozen=True)
@@ -166,8 +220,13 @@ class Transcription:
 
     Attributes
     ----------
+    nlp_p : dict
+        ``{'x': w, 'p': p, 'f': J, 'g': g}`` (MX), the numbers as the parameter ``p``
+        (see the module docstring); solve with ``p=p_values``.
     nlp : dict
-        ``{'x': w, 'f': J, 'g': g}`` (MX).
+        ``{'x': w, 'f': J, 'g': g}``: the same with ``p = p_values`` built in.
+    p_values : np.ndarray
+        The parameter vector of this problem and robot.
     lbx, ubx, lbg, ubg : np.ndarray
     layout : Layout
     scheme : Scheme
@@ -178,7 +237,7 @@ class Transcription:
     def __init__(self, problem: OcpProblem, robot: SphereRobot | None = None):
         t0 = time.perf_counter()
         self.problem = problem
-        self.robot = SphereRobot(problem.robot) if robot is None else robot
+        self.robot = model_of(problem, robot)
         disc = problem.discretisation
         self.scheme: Scheme = make_scheme(disc.scheme, disc.degree)
         self.fractions = disc.fractions()
@@ -192,8 +251,12 @@ class Transcription:
             work=problem.cost.work > 0,
             free_time=problem.horizon.free,
         )
-        self.interval = _maybe_compile(self._interval_function(), problem.solver.compile)
-        self.rates = point_rates(self.robot)
+        self.p_values = parameter_vector(problem, self.robot)
+        key = (*self.structure(), bool(problem.solver.compile))
+        if key not in _INTERVALS:
+            _INTERVALS[key] = _maybe_compile(self._interval_function(), problem.solver.compile)
+        self.interval = _INTERVALS[key]
+        self.rates = point_rates_p()
         self._build_nlp()
         self._build_bounds()
         self.t_build_s = time.perf_counter() - t0
@@ -202,11 +265,26 @@ class Transcription:
             self.scheme.name, disc.N, self.layout.nw, self.lbg.size, self.t_build_s,
         )  # fmt: skip
 
+    def structure(self) -> tuple:
+        """What the per-interval Function's code depends on (not the robot's numbers)."""
+        pb, lim, cw = self.problem, self.problem.limits, self.problem.cost
+        return (
+            self.scheme.name, self.scheme.degree if self.scheme.name == "radau" else 0,
+            lim.tilt_max_deg is not None, lim.power_max is not None, pb.motor is not None,
+            cw.tracking > 0, cw.effort > 0, cw.work > 0, cw.copper_loss > 0,
+        )  # fmt: skip
+
     # ------------------------------------------------------------------ pieces
     def _interval_function(self) -> ca.Function:
-        """One interval: defects, implicit dynamics, path constraints and cost (SX)."""
+        """One interval: defects, implicit dynamics, path constraints and cost (SX).
+
+        The robot, drive, motor and cost numbers are inputs (``p_robot``, ``p_drive``,
+        ``p_motor``, ``p_cost``), so the generated code serves every robot. They are
+        marked non-differentiable: derivatives with respect to them are structurally
+        zero (the NLP never asks for them; a parametric sensitivity would need them).
+        """
         sc, pb, lay = self.scheme, self.problem, self.layout
-        rob = self.robot
+        fns = parametric_functions(True)
         Xk = ca.SX.sym("Xk", NX)
         U = ca.SX.sym("U", NU)
         Xs = ca.SX.sym("Xs", NX * sc.ns)
@@ -214,6 +292,10 @@ class Transcription:
         S = ca.SX.sym("s", 3 * sc.nd if lay.work else 0)
         h = ca.SX.sym("h")
         Rf = ca.SX.sym("ref", 3 * sc.nd)
+        P = ca.SX.sym("p_robot", N_PARAMS)
+        Pd = ca.SX.sym("p_drive", N_DRIVE)
+        Pm = ca.SX.sym("p_motor", N_MOTOR)
+        Pc = ca.SX.sym("p_cost", N_COST)
         xs = [Xs[NX * j : NX * (j + 1)] for j in range(sc.ns)]
         dyn_states = ([Xk] + xs) if sc.left_is_dyn else xs
         Qtau = ca.vertcat(0, 0, 0, U)
@@ -221,9 +303,9 @@ class Transcription:
         for l, Xl in enumerate(dyn_states):
             p, quat, v = Xl[2:5], Xl[5:9], Xl[12:18]
             dv = DV[6 * l : 6 * (l + 1)]
-            dp, dquat = rob.rates_sf(p, v, quat)
+            dp, dquat = fns["rates_sf"](p, v, quat, P, Pd)
             F.append(ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv))
-            ID.append(rob.inverse_dynamics_sf(p, v, dv) - Qtau)
+            ID.append(fns["inverse_dynamics_sf"](p, v, dv, P, Pd) - Qtau)
         defects = []
         for j in range(sc.ns):
             acc = 0
@@ -241,6 +323,12 @@ class Transcription:
             gin += [U * Xp[15:18] for Xp in path_states]
         if lay.work:
             gin += [S[3 * l : 3 * (l + 1)] - U * Xl[15:18] for l, Xl in enumerate(dyn_states)]
+        if pb.motor is not None:
+            # |tau| + c |w| <= b as -1 <= (tau +- c w) / b <= 1 (scaled to order one).
+            c, b = Pm[0], Pm[1]
+            for Xp in path_states:
+                w = Xp[15:18]
+                gin += [(U + c * w) / b, (U - c * w) / b]
         gin = ca.vertcat(*gin) if gin else ca.SX(0, 1)
         cw = pb.cost
         L = []
@@ -249,19 +337,25 @@ class Transcription:
             if cw.tracking > 0:
                 r = Rf[3 * l : 3 * (l + 1)]
                 q4 = heading_q4(Xl[5:9])
-                term += cw.tracking * ((Xl[0] - r[0]) ** 2 + (Xl[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
+                term += Pc[0] * ((Xl[0] - r[0]) ** 2 + (Xl[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
             if cw.effort > 0:
-                term += cw.effort * ca.sumsqr(U)
+                term += Pc[1] * ca.sumsqr(U)
             if lay.work:
-                term += cw.work * ca.sum1(S[3 * l : 3 * (l + 1)])
+                term += Pc[2] * ca.sum1(S[3 * l : 3 * (l + 1)])
             L.append(float(sc.b[l]) * term)
         J = h * sum(L)
+        if cw.copper_loss > 0:
+            # tau is constant on the interval: the integral is exact.
+            J = J + h * Pc[3] * Pm[2] * ca.sumsqr(U)
         return ca.Function(
             "ocp_interval",
-            [Xk, U, Xs, DV, S, h, Rf],
+            [Xk, U, Xs, DV, S, h, Rf, P, Pd, Pm, Pc],
             [geq, gin, J],
-            ["Xk", "U", "Xs", "dv", "s", "h", "ref"],
+            ["Xk", "U", "Xs", "dv", "s", "h", "ref", "p_robot", "p_drive", "p_motor", "p_cost"],
             ["geq", "gin", "J"],
+            # The solver differentiates with respect to w only: no derivative code for the
+            # numbers (measured: it doubled the compile time and cost 17 % of the solve).
+            {"is_diff_in": [True] * 7 + [False] * 4},
         )
 
     def _build_nlp(self) -> None:
@@ -282,8 +376,14 @@ class Transcription:
             T = self.problem.horizon.duration
             h = T * ca.DM(self.dtau).T
         ref = ca.DM(self.reference_values())
+        p = ca.MX.sym("p", N_P)
+        self.p = p
+        Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in _P_SLICES)
         Fm = self.interval.map(N)
-        geq, gin, J = Fm(Xk, W[sl["U"], :], Xs, W[sl["dv"], :], W[sl["s"], :], h, ref)
+        geq, gin, J = Fm(
+            Xk, W[sl["U"], :], Xs, W[sl["dv"], :], W[sl["s"], :], h, ref,
+            ca.repmat(Pr, 1, N), ca.repmat(Pd, 1, N), ca.repmat(Pm, 1, N), ca.repmat(Pc, 1, N),
+        )  # fmt: skip
         Xnext = ca.horzcat(Xk[:, 1:], XN) if N > 1 else XN
         cont = Xnext - Xs[NX * (sc.ns - 1) :, :]
         if lay.free_time and N > 1:
@@ -301,7 +401,12 @@ class Transcription:
             f = f + self.problem.cost.time * T
         self.n_eq_stage = NX + int(geq.size1())
         self.n_in_stage = int(gin.size1())
-        self.nlp = {"x": w, "f": f, "g": ca.vertcat(*g)}
+        g = ca.vertcat(*g)
+        self.nlp_p = {"x": w, "p": p, "f": f, "g": g}
+        # The same NLP with this problem's numbers as constants (for callers that pass
+        # no ``p``); the compiled per-interval code still takes them as inputs.
+        fc, gc = ca.substitute([f, g], [p], [ca.DM(self.p_values)])
+        self.nlp = {"x": w, "f": fc, "g": gc}
 
     def reference_values(self) -> np.ndarray:
         """Reference ``(x, y, q4)`` at the dynamics points, shape (3 nd, N); zero without one."""
@@ -329,7 +434,8 @@ class Transcription:
         blo = np.full(nb, -np.inf)
         bhi = np.full(nb, np.inf)
         blo[sl["X"]], bhi[sl["X"]] = xlo, xhi
-        blo[sl["U"]], bhi[sl["U"]] = -lim.tau_max, lim.tau_max
+        tau_max = lim.tau_max if pb.motor is None else min(lim.tau_max, pb.motor.tau_peak)
+        blo[sl["U"]], bhi[sl["U"]] = -tau_max, tau_max
         blo[sl["Xs"]], bhi[sl["Xs"]] = np.tile(xlo, lay.ns), np.tile(xhi, lay.ns)
         blo[sl["s"]] = 0.0
         if lay.free_time:
@@ -354,6 +460,9 @@ class Transcription:
         if lay.work:
             glo.append(np.zeros(3 * lay.nd))
             ghi.append(np.full(3 * lay.nd, np.inf))
+        if pb.motor is not None:
+            glo.append(np.full(6 * npath, -1.0))
+            ghi.append(np.full(6 * npath, 1.0))
         lbg = np.tile(np.concatenate(glo), N)
         ubg = np.tile(np.concatenate(ghi), N)
         if lay.free_time and N > 1:
@@ -394,8 +503,10 @@ class Transcription:
         Xd = X_of_t(tt["dyn"].ravel()).reshape(N, lay.nd, NX)
         Ud = np.repeat(U, lay.nd, axis=0)
         if dv_of_t is None:
-            fd = self.robot.forward_dynamics_sf.map(N * lay.nd)
-            dv = np.array(fd(Xd.reshape(-1, NX)[:, 2:5].T, Xd.reshape(-1, NX)[:, 12:18].T, Ud.T)).T
+            fd = parametric_functions(True)["forward_dynamics_sf"].map(N * lay.nd)
+            Xf = Xd.reshape(-1, NX)
+            pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
+            dv = np.array(fd(Xf[:, 2:5].T, Xf[:, 12:18].T, Ud.T, pr, pd)).T
         else:
             dv = dv_of_t(tt["dyn"].ravel())
         dv = dv.reshape(N, lay.nd, 6)
@@ -439,5 +550,6 @@ class Transcription:
         else:
             Xd = parts["Xs"]
         n = lay.N * lay.nd
-        F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, 6).T)
+        pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
+        F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, 6).T, pr, pd)
         return np.array(F).T.reshape(lay.N, lay.nd, NX)

@@ -9,6 +9,7 @@ import numpy as np
 
 from sphere_ocp.io import wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.certificate import THRESHOLDS
+from sphere_ocp.ocp.motor import motor_summary
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
@@ -114,7 +115,10 @@ def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None
             "power_max_W": problem.limits.power_max,
             "tilt_max_deg": problem.limits.tilt_max_deg,
         },
-        "cost": {k: getattr(problem.cost, k) for k in ("tracking", "effort", "work", "time")},
+        "cost": {
+            k: getattr(problem.cost, k)
+            for k in ("tracking", "effort", "work", "time", "copper_loss")
+        },
         "mesh": "uniform" if d.mesh is None else "user",
         "linear_solver": problem.solver.linear_solver,
         "ipopt_stats": result.stats,
@@ -122,6 +126,7 @@ def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None
         "quat_norm_error": None if cert is None else cert.quat_norm_error,
         "certificate_error": None if cert is None else cert.error,
         "robot": problem.robot.to_dict(),
+        "motor": None if problem.motor is None else motor_summary(result, problem.motor),
     }
     if extra:
         info.update(extra)

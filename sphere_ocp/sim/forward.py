@@ -16,7 +16,7 @@ import numpy as np
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.errors import SingularityError, SphereOcpError
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.model.params import N_PARAMS
+from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import check_margin
 
@@ -28,24 +28,35 @@ STATE_NAMES = (
 
 
 def state_derivative(robot: SphereRobot) -> ca.Function:
-    """``f(X, tau) -> dX``, the full-state ODE of the variant, this robot's numbers built in."""
+    """``f(X, tau) -> dX``, the full-state ODE of the variant, this robot's numbers built in
+    (its drive's too, if it has one)."""
     X = ca.SX.sym("X", N_STATE)
     tau = ca.SX.sym("tau", 3)
-    dX = state_derivative_p()(X, tau, robot.p_robot)
+    if robot.drive is None:
+        dX = state_derivative_p()(X, tau, robot.p_robot)
+    else:
+        dX = state_derivative_p(drive=True)(X, tau, robot.p_robot, robot.p_drive)
     return ca.Function("state_derivative_sf", [X, tau], [dX], ["X", "tau"], ["dX"])
 
 
-def state_derivative_p() -> ca.Function:
-    """``f(X, tau, p_robot) -> dX``, the full-state ODE of the variant for any robot."""
-    fns = parametric_functions()
+def state_derivative_p(drive: bool = False) -> ca.Function:
+    """``f(X, tau, p_robot) -> dX``, the full-state ODE of the variant for any robot.
+
+    With ``drive``: ``f(X, tau, p_robot, p_drive) -> dX`` (``state_derivative_sf_drive_p``),
+    the model with geared rotors, ``p_drive = (G, J_rotor)``.
+    """
+    fns = parametric_functions(drive)
     X = ca.SX.sym("X", N_STATE)
     tau = ca.SX.sym("tau", 3)
     P = ca.SX.sym("p_robot", N_PARAMS)
+    extra = [P, ca.SX.sym("p_drive", N_DRIVE)] if drive else [P]
+    names = ["X", "tau", "p_robot", "p_drive"] if drive else ["X", "tau", "p_robot"]
     p, quat, v = X[2:5], X[5:9], X[12:18]
-    dp, dquat = fns["rates_sf"](p, v, quat, P)
-    dv = fns["forward_dynamics_sf"](p, v, tau, P)
+    dp, dquat = fns["rates_sf"](p, v, quat, *extra)
+    dv = fns["forward_dynamics_sf"](p, v, tau, *extra)
     dX = ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)
-    return ca.Function("state_derivative_sf_p", [X, tau, P], [dX], ["X", "tau", "p_robot"], ["dX"])
+    name = "state_derivative_sf_drive_p" if drive else "state_derivative_sf_p"
+    return ca.Function(name, [X, tau, *extra], [dX], names, ["dX"])
 
 
 @dataclass
@@ -79,6 +90,7 @@ def simulate_sf(
     Parameters
     ----------
     robot : SphereRobot
+        With a drive, its rotors are simulated (``state_derivative_p(drive=True)``).
     X0 : array (18,)
         Initial state; the quaternion is normalised.
     t_grid : array (n,)
@@ -105,16 +117,19 @@ def simulate_sf(
         taus = np.tile(taus, (n - 1, 1))
     if taus.shape != (n - 1, 3):
         raise ValueError(f"tau must be None, (3,) or ({n - 1}, 3); got {taus.shape}")
-    f = compile_function(state_derivative_p(), derivatives=1, compile=compile)
+    drive = robot.drive is not None
+    f = compile_function(state_derivative_p(drive), derivatives=1, compile=compile)
     X = ca.MX.sym("X", N_STATE)
     u = ca.MX.sym("u", 3)
     h = ca.MX.sym("h")
-    P = ca.MX.sym("p_robot", N_PARAMS)
+    P = ca.MX.sym("p_robot", N_PARAMS + (N_DRIVE if drive else 0))
+    pars = [P[:N_PARAMS], P[N_PARAMS:]] if drive else [P]
+    p_num = np.r_[robot.p_robot, robot.p_drive] if drive else robot.p_robot
     # Time is scaled to [0, 1] per interval so one integrator serves every step length.
     dae = {
         "x": X,
         "p": ca.vertcat(u, h, P),
-        "ode": h * f(X, u, P),
+        "ode": h * f(X, u, *pars),
         "quad": h * ca.dot(u, X[15:18]),
     }
     integ = ca.integrator("sim_sf", "cvodes", dae, 0.0, 1.0, {"abstol": atol, "reltol": rtol})
@@ -123,7 +138,7 @@ def simulate_sf(
     out[0] = X0
     for k in range(n - 1):
         try:
-            res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k], robot.p_robot])
+            res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k], p_num])
         except RuntimeError as exc:
             if abs(np.cos(out[k, 3])) < 0.2:
                 raise SingularityError(

@@ -1,0 +1,40 @@
+"""Figures of a plan against its motor: envelope margins and copper-loss energy."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sphere_ocp.ocp.problem import MotorSpec
+from sphere_ocp.ocp.result import OcpResult
+
+
+def state_point_speeds(result: OcpResult) -> np.ndarray:
+    """Wheel speeds (q7', q8', q9') [rad/s] at every state point of each interval:
+    the mesh point X_k and the scheme's state points, (N, 1 + ns, 3)."""
+    return np.concatenate([result.X[:-1, None, 15:18], result.Xs[:, :, 15:18]], axis=1)
+
+
+def envelope_margins(result: OcpResult, motor: MotorSpec) -> np.ndarray:
+    """``torque_limit(w) - |tau|`` [N m] at every state point, (N, 1 + ns, 3).
+
+    The torque of interval k is held at all its state points, where the planner
+    imposes the envelope; >= 0 (to the solver's tolerance) for a feasible plan.
+    """
+    return motor.envelope_margin(state_point_speeds(result), result.U[:, None, :])
+
+
+def copper_loss_energy(result: OcpResult, motor: MotorSpec) -> float:
+    """``int sum_j R_m (tau_j / (G eta k_t))^2 dt`` [J] of the piecewise-constant torques."""
+    h = np.diff(result.t)
+    return float(motor.copper_coefficient * np.sum(h * np.sum(result.U**2, axis=1)))
+
+
+def motor_summary(result: OcpResult, motor: MotorSpec) -> dict:
+    """The ``motor`` entry of ``solve_info.json``."""
+    marg = envelope_margins(result, motor)
+    return {
+        **motor.to_dict(),
+        "min_envelope_margin_Nm": float(np.min(marg)),
+        "min_envelope_margin_rel": float(np.min(marg) / motor.tau_peak),
+        "copper_loss_J": copper_loss_energy(result, motor),
+    }
