@@ -22,7 +22,6 @@ The catalog (YAML)::
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -32,19 +31,7 @@ import numpy as np
 
 from sphere_ocp.config import check_keys, read_yaml_mapping
 from sphere_ocp.errors import ConfigError
-
-
-def _number(value: object, key: str, *, positive: bool = True) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"expected a number, got {value!r}", key=key)
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"expected a finite number, got {value!r}", key=key)
-    if positive and not out > 0:
-        raise ConfigError(f"expected a positive value, got {value!r}", key=key)
-    if not positive and out < 0:
-        raise ConfigError(f"expected a non-negative value, got {value!r}", key=key)
-    return out
+from sphere_ocp.values import number
 
 
 def _text(value: object, key: str) -> str:
@@ -95,7 +82,12 @@ class Motor:
             if f.name in ("name", "description"):
                 object.__setattr__(self, f.name, _text(getattr(self, f.name), f.name))
             else:
-                val = _number(getattr(self, f.name), f.name, positive=f.name != "price")
+                val = number(
+                    getattr(self, f.name),
+                    f.name,
+                    positive=f.name != "price",
+                    nonnegative=f.name == "price",
+                )
                 object.__setattr__(self, f.name, val)
 
     @property
@@ -180,15 +172,15 @@ class Gearhead:
         ratios = tuple(self.ratios)
         if not ratios:
             raise ConfigError("expected at least one ratio", key="ratios")
-        ratios = tuple(_number(g, f"ratios[{i}]") for i, g in enumerate(ratios))
+        ratios = tuple(number(g, f"ratios[{i}]", positive=True) for i, g in enumerate(ratios))
         if len(set(ratios)) != len(ratios):
             raise ConfigError(f"repeated ratio in {list(ratios)}", key="ratios")
         object.__setattr__(self, "ratios", ratios)
-        eta = _number(self.efficiency, "efficiency")
+        eta = number(self.efficiency, "efficiency", positive=True)
         if eta > 1:
             raise ConfigError(f"expected an efficiency in (0, 1], got {eta!r}", key="efficiency")
         object.__setattr__(self, "efficiency", eta)
-        object.__setattr__(self, "price", _number(self.price, "price", positive=False))
+        object.__setattr__(self, "price", number(self.price, "price", nonnegative=True))
 
     def to_dict(self) -> dict[str, Any]:
         return {

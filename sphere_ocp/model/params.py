@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.values import number
 
 #: Order of the parameter vector ``p_robot`` (input of every ``*_p`` Function).
 PARAM_NAMES: tuple[str, ...] = (
@@ -41,15 +42,6 @@ N_PARAMS = len(PARAM_NAMES)
 _SYM_TOL = 1e-12
 
 
-def _as_float(value: object, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ConfigError(f"expected a number, got {value!r}", key=key)
-    out = float(value)
-    if not math.isfinite(out):
-        raise ConfigError(f"expected a finite number, got {value!r}", key=key)
-    return out
-
-
 def _matrix3(value: object, key: str) -> tuple[tuple[float, float, float], ...]:
     try:
         arr = np.asarray(value, dtype=float)
@@ -68,7 +60,7 @@ def _matrix3(value: object, key: str) -> tuple[tuple[float, float, float], ...]:
 
 def _shell_inertia(value: object, key: str) -> float:
     if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
-        return _as_float(value, key)
+        return number(value, key)
     mat = np.array(_matrix3(value, key))
     iso = mat[0, 0]
     if np.max(np.abs(mat - iso * np.eye(3))) > _SYM_TOL * max(1.0, abs(iso)):
@@ -158,7 +150,7 @@ class RobotParams:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name in ("r", "l", "L1", "m1", "m2", "m3"):
-            val = _as_float(getattr(self, name), name)
+            val = number(getattr(self, name), name)
             if val <= 0.0:
                 raise ConfigError(f"expected a positive value, got {val!r}", key=name)
             set_(self, name, val)
@@ -181,7 +173,7 @@ class RobotParams:
         if jt <= 0.0 or ja <= 0.0:
             raise ConfigError(f"expected positive inertias, got {(jt, ja)!r}", key="J_B3")
         set_(self, "J_B3", (jt, ja))
-        alpha = _as_float(self.alpha_deg, "alpha_deg")
+        alpha = number(self.alpha_deg, "alpha_deg")
         if not 0.0 < alpha < 90.0:
             raise ConfigError(
                 "expected a value in (0, 90) degrees: at 0 or 90 the wheel axes "
@@ -189,8 +181,8 @@ class RobotParams:
                 key="alpha_deg",
             )
         set_(self, "alpha_deg", alpha)
-        set_(self, "psi0_deg", _as_float(self.psi0_deg, "psi0_deg"))
-        g = _as_float(self.g, "g")
+        set_(self, "psi0_deg", number(self.psi0_deg, "psi0_deg"))
+        g = number(self.g, "g")
         if g < 0.0:
             raise ConfigError(f"expected a non-negative value, got {g!r}", key="g")
         set_(self, "g", g)
@@ -327,10 +319,10 @@ class DriveParams:
     J_rotor: float
 
     def __post_init__(self) -> None:
-        G = _as_float(self.G, "G")
+        G = number(self.G, "G")
         if G <= 0.0:
             raise ConfigError(f"expected a positive gear ratio, got {G!r}", key="G")
-        J = _as_float(self.J_rotor, "J_rotor")
+        J = number(self.J_rotor, "J_rotor")
         if J < 0.0:
             raise ConfigError(f"expected a non-negative inertia, got {J!r}", key="J_rotor")
         object.__setattr__(self, "G", G)

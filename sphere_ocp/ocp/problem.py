@@ -6,7 +6,6 @@ Units: SI throughout (m, s, rad, N m, W); the tilt limit is in degrees
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,32 +14,12 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.params import DriveParams, RobotParams
 from sphere_ocp.sim.forward import STATE_NAMES
 from sphere_ocp.sim.reference import SCurve
+from sphere_ocp.values import number, optional_positive
 
 SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
 GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
 NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
-
-
-def _finite(value: float, key: str) -> float:
-    if isinstance(value, bool):
-        raise ConfigError(f"expected a number, got {value!r}", key=key)
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"expected a number, got {value!r}", key=key) from None
-    if not math.isfinite(out):
-        raise ConfigError(f"expected a finite number, got {value!r}", key=key)
-    return out
-
-
-def _positive_or_none(value, key: str) -> float | None:
-    if value is None:
-        return None
-    out = _finite(value, key)
-    if out <= 0:
-        raise ConfigError(f"expected a positive number, got {value!r}", key=key)
-    return out
 
 
 @dataclass(frozen=True)
@@ -118,10 +97,10 @@ class Horizon:
     guess: float | None = None
 
     def __post_init__(self) -> None:
-        d = _positive_or_none(self.duration, "horizon.duration")
-        lo = _positive_or_none(self.t_min, "horizon.min")
-        hi = _positive_or_none(self.t_max, "horizon.max")
-        gs = _positive_or_none(self.guess, "horizon.guess")
+        d = optional_positive(self.duration, "horizon.duration")
+        lo = optional_positive(self.t_min, "horizon.min")
+        hi = optional_positive(self.t_max, "horizon.max")
+        gs = optional_positive(self.guess, "horizon.guess")
         if d is None:
             if lo is None or hi is None:
                 raise ConfigError("give either duration or both min and max", key="horizon")
@@ -220,13 +199,13 @@ class Limits:
     tilt_max_deg: float | None = None
 
     def __post_init__(self) -> None:
-        tm = _positive_or_none(self.tau_max, "limits.tau_max")
+        tm = optional_positive(self.tau_max, "limits.tau_max")
         if tm is None:
             raise ConfigError("a torque limit is required", key="limits.tau_max")
         object.__setattr__(self, "tau_max", tm)
-        object.__setattr__(self, "speed_max", _positive_or_none(self.speed_max, "limits.speed_max"))
-        object.__setattr__(self, "power_max", _positive_or_none(self.power_max, "limits.power_max"))
-        tilt = _positive_or_none(self.tilt_max_deg, "limits.tilt_max_deg")
+        object.__setattr__(self, "speed_max", optional_positive(self.speed_max, "limits.speed_max"))
+        object.__setattr__(self, "power_max", optional_positive(self.power_max, "limits.power_max"))
+        tilt = optional_positive(self.tilt_max_deg, "limits.tilt_max_deg")
         if tilt is not None and tilt >= 85.0:
             raise ConfigError(
                 f"expected a tilt limit < 85 deg, got {tilt}", key="limits.tilt_max_deg"
@@ -253,7 +232,7 @@ class CostWeights:
 
     def __post_init__(self) -> None:
         for name in ("tracking", "effort", "work", "time", "copper_loss"):
-            v = _finite(getattr(self, name), f"cost.{name}")
+            v = number(getattr(self, name), f"cost.{name}")
             if v < 0:
                 raise ConfigError(f"expected a weight >= 0, got {v}", key=f"cost.{name}")
             object.__setattr__(self, name, v)
@@ -311,7 +290,7 @@ class MotorSpec:
 
     def __post_init__(self) -> None:
         for name in ("k_t", "R_m", "V", "I_max", "ratio", "efficiency"):
-            v = _positive_or_none(getattr(self, name), f"motor.{name}")
+            v = optional_positive(getattr(self, name), f"motor.{name}")
             if v is None:
                 raise ConfigError("a positive number is required", key=f"motor.{name}")
             object.__setattr__(self, name, v)
@@ -319,7 +298,7 @@ class MotorSpec:
             raise ConfigError(
                 f"expected an efficiency in (0, 1], got {self.efficiency}", key="motor.efficiency"
             )
-        J = _finite(self.rotor_inertia, "motor.rotor_inertia")
+        J = number(self.rotor_inertia, "motor.rotor_inertia")
         if J < 0:
             raise ConfigError(f"expected a value >= 0, got {J}", key="motor.rotor_inertia")
         object.__setattr__(self, "rotor_inertia", J)
@@ -452,7 +431,7 @@ class SolverOptions:
                 f"expected an integer >= 0, got {self.max_iter!r}", key="solver.max_iter"
             )
         object.__setattr__(self, "max_iter", int(self.max_iter))
-        tol = _positive_or_none(self.tol, "solver.tol")
+        tol = optional_positive(self.tol, "solver.tol")
         object.__setattr__(self, "tol", tol)
 
 
