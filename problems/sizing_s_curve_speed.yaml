@@ -11,4 +11,4 @@ axes:
   - name: s_curve.speed          # A1 [m/s]; the chain direction (warm starts run along it)
     values: {from: 0.2, to: 1.0, num: 9}
 discretisation:
-  N: 100
+  N: 200                         # every plan certified here (N = 100: the same figures within 0.2%, but the certificates fail above 0.8 m/s)
