@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
+
+from sphere_ocp.sweep.engine import casadi_blas
 
 
 def toy_point(payload, point, warm):
@@ -22,7 +23,8 @@ def toy_point(payload, point, warm):
         "status": "ok",
         "value": acc,
         "det": det,
-        "blas_threads": os.environ.get("OPENBLAS_NUM_THREADS", ""),
+        # what CasADi's own OpenBLAS (IPOPT's) actually runs with in this worker
+        "blas_threads": str(casadi_blas().openblas_get_num_threads()),
     }
     return row, acc
 

@@ -33,8 +33,8 @@ def test_unknown_option_exits_2():
 
 
 # Commands that build a robot take --robot; those that compile take --no-compile.
-BUILDS_ROBOT = {"paper", "export-c", "solve", "animate"}
-COMPILES = {"paper", "export-c", "solve"}
+BUILDS_ROBOT = {"paper", "export-c", "solve", "animate", "sweep"}
+COMPILES = {"paper", "export-c", "solve", "sweep"}
 
 
 def test_robot_and_no_compile_options():
@@ -46,6 +46,7 @@ def test_robot_and_no_compile_options():
             assert "--robot" in opts, name
         if name in COMPILES:
             assert "--no-compile" in opts, name
+    assert BUILDS_ROBOT | COMPILES <= set(sub.choices)
 
 
 def test_export_c_no_compile_writes_sources(tmp_path):

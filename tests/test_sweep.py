@@ -75,6 +75,12 @@ def test_bad_sweep_file_exits_2(tmp_path, capsys):
     path = _sweep_file(tmp_path, [{"name": "robot.colour", "values": [1]}], name="u")
     assert cli.main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "unknown sweep parameter" in capsys.readouterr().err
+    # a value that makes a bad robot is found before any solve, naming the sweep's axis
+    path = _sweep_file(tmp_path, [{"name": "robot.m1", "values": [17.57, -1.0]}], name="v")
+    assert cli.main(["sweep", str(path), "--out", str(tmp_path / "v")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and "axes[0].values" in err[0]
+    assert "m1" in err[0] and not (tmp_path / "v").exists()
 
 
 def test_sweep_cli_local_resume_and_dask_identical(tmp_path, capsys, dask_scheduler):
@@ -92,6 +98,8 @@ def test_sweep_cli_local_resume_and_dask_identical(tmp_path, capsys, dask_schedu
     # the parent compiled before dispatch: no point compiled anything
     assert all(int(r["compiles"]) == 0 for r in rows)
     assert all(r["motor"] for r in rows)  # a catalog motor drives these slow curves
+    assert all(r["motor_status"] == "ok" for r in rows)
+    assert not any(v.lower() == "nan" for r in rows for v in r.values())
     assert (local / "requirements.png").stat().st_size > 10_000
     # rerun: nothing to do
     assert cli.main(["sweep", str(path), "--out", str(local)]) == 0

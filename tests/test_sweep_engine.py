@@ -72,11 +72,16 @@ def test_rerun_skips_done_points(tmp_path):
         run_sweep(_spec(3, 2), tmp_path, toy_point, {}, workers=1)
 
 
-def test_failed_point_is_recorded_and_others_finish(tmp_path):
-    run = run_sweep(_spec(2, 2), tmp_path, failing_point, {"fail_at": 1}, workers=2)
+@pytest.mark.parametrize("fail_at", [0, 1])
+def test_failed_point_is_recorded_and_others_finish(tmp_path, fail_at):
+    """Also when the failed point is the first row written (fewer columns)."""
+    run = run_sweep(_spec(2, 2), tmp_path, failing_point, {"fail_at": fail_at}, workers=1)
     rows = {int(r["index"]): r for r in _read(tmp_path)}
     assert len(rows) == 4 and run.failed == 1
-    assert rows[1]["success"] == "False" and "boom" in rows[1]["status"]
+    assert rows[fail_at]["success"] == "False" and "boom" in rows[fail_at]["status"]
+    assert all(rows[i]["value"] != "" for i in rows if i != fail_at)
+    again = run_sweep(_spec(2, 2), tmp_path, failing_point, {"fail_at": fail_at}, workers=1)
+    assert again.computed == 0
 
 
 def test_interrupted_sweep_loses_nothing(tmp_path):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import logging
 import sys
 import time
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 from sphere_ocp.errors import ConfigError
 
 _BAR = 28
+log = logging.getLogger(__name__)
 
 
 class ProgressLine:
@@ -50,19 +52,27 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output directory (a rerun resumes it)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--robot", metavar="FILE", help="robot YAML file replacing the problem's")
     p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
     p.set_defaults(func=run)
     return p
 
 
-def _warm_cache(spec, payload) -> float:
+def _warm_cache(spec, payload, out: Path) -> float:
     """Solve the first point once here, so that everything a point compiles (the NLP's
     functions, the guess's and the certificate's ODEs) is in the cache before any
-    worker starts: no worker then compiles."""
+    worker starts: no worker then compiles. Skipped when resuming (the first run
+    warmed the cache); a failure here is left to the worker that meets it again."""
+    from sphere_ocp.errors import SphereOcpError
     from sphere_ocp.sweep.points import solve_point
 
+    if (out / "results.csv").is_file():
+        return 0.0
     t0 = time.perf_counter()
-    solve_point(payload, spec.points()[0], None)
+    try:
+        solve_point(payload, spec.points()[0], None)
+    except SphereOcpError as exc:
+        log.warning("warming the compile cache failed (%s); the workers will compile", exc)
     return time.perf_counter() - t0
 
 
@@ -71,15 +81,22 @@ def run(args: argparse.Namespace) -> int:
     from sphere_ocp.config import load_sweep
     from sphere_ocp.plots.sweep import requirements_figure
     from sphere_ocp.sweep import run_sweep
-    from sphere_ocp.sweep.points import make_payload, solve_point
+    from sphere_ocp.sweep.points import check_points, make_payload, solve_point
 
     spec = load_sweep(args.sweep)
     if args.workers < 1:
         raise ConfigError(f"expected at least 1 worker, got {args.workers}", key="--workers")
     catalog = None if spec.motors_file is None else load_catalog(spec.motors_file)
-    payload = make_payload(spec.problem_file, catalog, spec.overrides, compile=not args.no_compile)
-    t_warm = _warm_cache(spec, payload) if not args.no_compile else 0.0
+    payload = make_payload(
+        spec.problem_file,
+        catalog,
+        spec.overrides,
+        compile=not args.no_compile,
+        robot_file=args.robot,
+    )
+    check_points(spec, payload)
     out = Path(args.out)
+    t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
     run_ = run_sweep(
         spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
         progress=ProgressLine(),

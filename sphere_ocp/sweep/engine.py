@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sphere_ocp.errors import ConfigError, SphereOcpError
+from sphere_ocp.errors import ConfigError
 from sphere_ocp.sweep.spec import SweepPoint, SweepSpec
 
 log = logging.getLogger(__name__)
@@ -43,10 +43,31 @@ Progress = Callable[[int, int, float, float | None], None]
 _PIN = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
+def casadi_blas():
+    """CasADi's bundled OpenBLAS (the one IPOPT's MUMPS uses), or None if absent."""
+    import ctypes
+
+    import casadi
+
+    lib = Path(casadi.__file__).parent / "libcasadi-tp-openblas.so"
+    try:
+        return ctypes.CDLL(str(lib)) if lib.exists() else None
+    except OSError:
+        return None
+
+
+def pin_blas() -> None:
+    """One BLAS thread: through the environment (for libraries not loaded yet) and
+    through OpenBLAS's own call (for CasADi's, which a Dask worker may have loaded)."""
+    os.environ.update(_PIN)
+    blas = casadi_blas()
+    if blas is not None:
+        blas.openblas_set_num_threads(1)
+
+
 def _pinned_call(fn: PointFn, payload, point: SweepPoint, warm) -> tuple[dict, Any, float]:
     """Run one point in a worker with single-threaded BLAS; returns (row, warm, seconds)."""
-    for k, v in _PIN.items():
-        os.environ[k] = v
+    pin_blas()
     t0 = time.perf_counter()
     row, warm_out = fn(payload, point, warm)
     return row, warm_out, time.perf_counter() - t0
@@ -157,7 +178,8 @@ def _read_done(path: Path, points: list[SweepPoint]) -> dict[int, dict]:
 
 
 class _Writer:
-    """Appends rows to results.csv, fixing the header by the first row."""
+    """Appends rows to results.csv. A row with columns the file lacks (the first row
+    may be a failed point's, with fewer) rewrites the file with the union of columns."""
 
     def __init__(self, path: Path, existing: dict[int, dict]):
         self.path = path
@@ -166,13 +188,26 @@ class _Writer:
             with path.open(newline="") as fh:
                 self.fields = next(csv.reader(fh))
 
+    def _widen(self, extra: list[str]) -> None:
+        with self.path.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        self.fields = [*self.fields, *extra]
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with tmp.open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=self.fields, restval="")
+            w.writeheader()
+            w.writerows(rows)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, self.path)
+
     def write(self, row: dict) -> None:
         new = self.fields is None
         if new:
             self.fields = list(row)
         extra = [k for k in row if k not in self.fields]
         if extra:
-            raise SphereOcpError(f"sweep row has columns not in {self.path}: {extra}")
+            self._widen(extra)
         with self.path.open("a", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=self.fields, restval="")
             if new:

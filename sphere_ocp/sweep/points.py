@@ -41,11 +41,21 @@ class SweepPayload:
 
 
 def make_payload(
-    problem_file: str | Path, catalog: Catalog | None, overrides=(), *, compile: bool = True
+    problem_file: str | Path,
+    catalog: Catalog | None,
+    overrides=(),
+    *,
+    compile: bool = True,
+    robot_file: str | Path | None = None,
 ) -> SweepPayload:
-    """Read the base problem (and its robot file, if it names one) once."""
+    """Read the base problem (and its robot file, if it names one) once.
+
+    ``robot_file`` replaces the problem's robot (the CLI's ``--robot``).
+    """
     path = Path(problem_file)
     data = read_yaml_mapping(path)
+    if robot_file is not None:
+        data["robot"] = str(Path(robot_file).resolve())
     robot = data.get("robot")
     robot_data = None
     if isinstance(robot, str):
@@ -110,6 +120,20 @@ def apply_point(payload: SweepPayload, values: dict[str, float]) -> dict:
     return data
 
 
+def check_points(spec, payload: SweepPayload) -> None:
+    """Build every point's problem (cheap) so a bad value fails before any solve,
+    with a message naming the sweep file and the axis."""
+    for p in spec.points():
+        try:
+            problem_from_mapping(apply_point(payload, p.as_dict()), file=payload.problem_file)
+        except ConfigError as exc:
+            axis = next((i for i, a in enumerate(spec.axes) if a.name in (exc.key or "")), None)
+            where = f"axes[{axis}].values" if axis is not None else "axes"
+            raise ConfigError(
+                f"point {p.key} gives a bad problem: {exc}", file=spec.source, key=where
+            ) from None
+
+
 def _trajectory(result, problem) -> dict:
     from sphere_ocp.outputs.solve import sampled
 
@@ -129,7 +153,7 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
     data = apply_point(payload, point.as_dict())
     problem = problem_from_mapping(data, file=payload.problem_file)
     guess = None
-    if warm is not None:
+    if warm is not None and warm.success:  # a failed neighbour is no guess
         guess = from_result(warm, problem.horizon.duration)
     result = solve(problem, verbose=False, certificate=True, guess=guess)
     rms, worst = tracking_errors(result, problem)
@@ -159,14 +183,18 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
     row["peak_speed_rad_s"] = max(f.peak_abs_speed for f in figs)
     row["peak_power_W"] = max(f.peak_abs_power for f in figs)
     best = None
+    row["n_feasible"] = ""
+    row["motor_status"] = "no catalog"
     if payload.catalog is not None:
         sizing = size_motors(traj, payload.catalog)
         best = sizing.cheapest
         row["n_feasible"] = len(sizing.feasible)
+        row["motor_status"] = "ok" if best is not None else "none feasible"
+    # empty cells, never NaN, where there is no motor; motor_status says why
     row["motor"] = "" if best is None else best.motor.name
     row["gearhead"] = "" if best is None else best.gearhead.name
-    row["ratio"] = math.nan if best is None else best.ratio
-    row["price"] = math.nan if best is None else best.price
+    row["ratio"] = "" if best is None else best.ratio
+    row["price"] = "" if best is None else best.price
     row["compiles"] = compile_count() - c0
     row["compile_s"] = compile_seconds() - s0
     row["point_solve_wall_s"] = time.perf_counter() - t0
