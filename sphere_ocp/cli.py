@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import shutil
 import sys
 from collections.abc import Sequence
@@ -25,8 +26,7 @@ log = logging.getLogger("sphere_ocp")
 
 class _ArgumentParser(argparse.ArgumentParser):
     def error(self, message: str):  # exit 2 with one line, as for every bad input
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def _load_robot(path: str | None):
@@ -42,8 +42,18 @@ def _positive_float(text: str) -> float:
         val = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not val > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    if not (val > 0 and math.isfinite(val)):
+        raise argparse.ArgumentTypeError(f"expected a finite positive number, got {text!r}")
+    return val
+
+
+def _duration(text: str) -> float:
+    """A run length [s]: positive, finite, a whole number of 100 Hz samples."""
+    val = _positive_float(text)
+    if abs(val * 100 - round(val * 100)) > 1e-6 or round(val * 100) < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected a multiple of 0.01 s (the CSV's 100 Hz samples), got {text!r}"
+        )
     return val
 
 
@@ -183,9 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("paper", help="the paper's section 4: inverse dynamics of the S-curve")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--robot", metavar="FILE", help="robot YAML file (default: the paper's)")
-    p.add_argument(
-        "--duration", type=_positive_float, default=10.0, help="length of the run [s] (10)"
-    )
+    p.add_argument("--duration", type=_duration, default=10.0, help="length of the run [s] (10)")
     p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
     p.set_defaults(func=cmd_paper)
 

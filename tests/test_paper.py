@@ -95,12 +95,14 @@ def test_cli_paper_short(tmp_path):
     assert json.loads((out / "summary.json").read_text())["energy_residual_J"] < 1e-6
 
 
-def test_cli_bad_duration_exits_2(tmp_path):
+@pytest.mark.parametrize("value", ["-1", "0", "0.005", "1.234", "inf", "nan", "ten"])
+def test_cli_bad_duration_exits_2(tmp_path, value):
     proc = subprocess.run(
         [sys.executable, "-m", "sphere_ocp.cli", "paper", "--out", str(tmp_path), "--duration",
-         "-1"], capture_output=True, text=True, timeout=120,
+         value], capture_output=True, text=True, timeout=120,
     )  # fmt: skip
-    assert proc.returncode == 2 and "duration" in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "--duration" in lines[0], proc.stderr
 
 
 def test_cli_singular_run_writes_partial_and_exits_1(tmp_path, monkeypatch, capsys):

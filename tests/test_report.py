@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import base64
-import importlib.util
 import re
 import shutil
 import subprocess
@@ -121,13 +120,8 @@ def test_sizing_section_uses_the_hook_or_says_why_not(solve_dir, tmp_path, monke
         report.write_report(solve_dir, tmp_path / "c", motors=tmp_path / "none.yaml")
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("sphere_ocp.outputs.size") is None, reason="no sizing code"
-)
 def test_sizing_section_with_the_example_catalog(paper_dir, tmp_path):
     catalog = Path(__file__).resolve().parents[1] / "problems" / "motors.yaml"
-    if not catalog.is_file():
-        pytest.skip("no example catalog")
     text = report.write_report(paper_dir, tmp_path, motors=catalog).read_text()
     section = text[text.index('<section id="sizing">') :]
     section = section[: section.index("</section>")]
