@@ -19,10 +19,19 @@ WHEELS = (7, 8, 9)
 
 
 def sample_times(result: OcpResult) -> np.ndarray:
-    """100 Hz samples over the horizon, both ends included [s]."""
-    T = result.final_time
-    n = max(2, int(round(T * SAMPLE_RATE_HZ)) + 1)
-    return np.linspace(result.t[0], T, n)
+    """100 Hz samples from the start, both ends included [s].
+
+    With a horizon that is not a multiple of 0.01 s (a free final time) the rows
+    stay on the 100 Hz grid and the last row is the horizon's end itself.
+    """
+    t0, T = float(result.t[0]), result.final_time
+    n = int(np.floor((T - t0) * SAMPLE_RATE_HZ + 1e-4))
+    t = t0 + np.arange(n + 1) / SAMPLE_RATE_HZ
+    if T - t[-1] > 1e-6:
+        t = np.append(t, T)
+    else:  # within a microsecond of the grid: the grid's last point is the end
+        t[-1] = T
+    return t
 
 
 def sampled(result: OcpResult, problem: OcpProblem) -> dict[str, np.ndarray]:
