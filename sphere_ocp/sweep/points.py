@@ -135,7 +135,7 @@ def check_points(spec, payload: SweepPayload) -> None:
 
 
 def _trajectory(result, problem) -> dict:
-    from sphere_ocp.outputs.solve import sampled
+    from sphere_ocp.ocp.sampling import sampled
 
     s = sampled(result, problem)
     X = s["X"]
@@ -145,8 +145,8 @@ def _trajectory(result, problem) -> dict:
 def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, Any]:
     """Solve one grid point; the row holds success, requirements and the motor verdict."""
     from sphere_ocp.ocp.guess import from_result
+    from sphere_ocp.ocp.sampling import tracking_errors
     from sphere_ocp.ocp.solver import solve
-    from sphere_ocp.outputs.solve import tracking_errors
 
     t0 = time.perf_counter()
     c0, s0 = compile_count(), compile_seconds()
