@@ -15,8 +15,8 @@ evaluation to the next (random states with |q2|, |q5| < 1.2):
 2. ``VM map``: CasADi's SX virtual machine, batched with ``f.map(N)``;
 3. ``compiled map``: :func:`sphere_ocp.codegen.compile_function` into a fresh
    temporary cache (so the compile is real and timed), batched with ``map``;
-4. ``exported C``: :func:`sphere_ocp.codegen.export.export_c`, built with
-   :func:`~sphere_ocp.codegen.export.build_export` at -O2, timed in a C loop
+4. ``exported C``: :func:`sphere_ocp.export_c.export_c`, built with
+   :func:`~sphere_ocp.export_c.build_export` at -O2, timed in a C loop
    (``sphere_forward_dynamics_eval`` and the raw CasADi-convention
    ``sphere_forward_dynamics``) cycling over a table of states, summing the
    outputs so nothing is optimised away;
@@ -42,8 +42,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from sphere_ocp import export_c as ex
 from sphere_ocp.codegen import compile_count, compile_function
-from sphere_ocp.codegen import export as ex
 from sphere_ocp.codegen.build import DEFAULT_OPT_LEVEL
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams

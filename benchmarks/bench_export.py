@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sphere_ocp.codegen import export as ex
+from sphere_ocp import export_c as ex
 from sphere_ocp.model import SphereRobot
 
 TARGET_NS = 1000.0

@@ -90,7 +90,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 def cmd_export_c(args: argparse.Namespace) -> int:
     """Standalone C99 library of the model (sources, header, build files, example)."""
-    from sphere_ocp.codegen.export import build_export, export_c
+    from sphere_ocp.export_c import build_export, export_c
     from sphere_ocp.model import SphereRobot
 
     params = _load_robot(args.robot)

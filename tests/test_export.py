@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sphere_ocp.codegen import export as ex
+from sphere_ocp import export_c as ex
 from sphere_ocp.model import PARAM_NAMES, RobotParams, SphereRobot
 
 RTOL = 1e-12
