@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -143,8 +142,12 @@ def cmd_solve(args: argparse.Namespace) -> int:
     result = solve(problem, verbose=not args.quiet)
     src = Path(args.problem).resolve()
     paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": str(src)})
-    # the result directory carries its problem file, so it stands on its own
-    shutil.copyfile(src, Path(args.out) / "problem.yaml")
+    # the result directory carries its problem file (and the command line's changes to
+    # it), so it stands on its own
+    overrides = [f"--{k} {getattr(args, k)}" for k in ("N", "degree", "scheme", "robot")
+                 if getattr(args, k, None) is not None]  # fmt: skip
+    note = f"# solved with: {' '.join(overrides)}\n" if overrides else ""
+    (Path(args.out) / "problem.yaml").write_text(note + src.read_text(encoding="utf-8"))
     if not args.no_report:
         from sphere_ocp.outputs.report import write_report
 

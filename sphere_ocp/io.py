@@ -45,6 +45,8 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     path = Path(path)
     with path.open("r", encoding="utf-8") as fh:
         header = fh.readline().strip().split(",")
+        if not any(line.strip() for line in fh):
+            raise ValueError(f"{path}: no data rows after the header")
     mat = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     names = [h.split(" [")[0].strip() for h in header]
     if mat.shape[1] != len(names):

@@ -93,7 +93,8 @@ def test_solve_writes_report_and_its_problem(tmp_path):
     html = (out / "report.html").read_text()
     assert "certificate" in html and "data:image/png;base64," in html
     assert (out / "summary.png").is_file()
-    assert (out / "problem.yaml").read_text() == (PROBLEMS / "s_curve_tracking.yaml").read_text()
+    kept = (out / "problem.yaml").read_text()
+    assert kept == "# solved with: --N 20\n" + (PROBLEMS / "s_curve_tracking.yaml").read_text()
     proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(tmp_path / "n"),
                 "--N", "20", "--quiet", "--no-report")  # fmt: skip
     assert proc.returncode == 0 and not (tmp_path / "n" / "report.html").exists()
