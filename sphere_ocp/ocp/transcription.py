@@ -75,6 +75,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
@@ -197,18 +198,6 @@ class Layout:
                 "s": slice(d, e), "T": slice(e, f)}  # fmt: skip
 
 
-def _maybe_compile(f: ca.Function, compile_: bool) -> ca.Function:
-    """Compile ``f`` through :mod:`sphere_ocp.codegen` when asked and available."""
-    if not compile_:
-        return f
-    try:
-        from sphere_ocp.codegen import compile_function  # noqa: PLC0415
-    except ImportError:
-        log.info("sphere_ocp.codegen.compile_function not available: using the VM")
-        return f
-    return compile_function(f, derivatives=2)
-
-
 class Transcription:
     """The NLP of one problem: built once, solved by :mod:`sphere_ocp.ocp.solver`.
 
@@ -254,7 +243,9 @@ class Transcription:
         self.p_values = parameter_vector(problem, self.robot)
         key = (*self.structure(), bool(problem.solver.compile))
         if key not in _INTERVALS:
-            _INTERVALS[key] = _maybe_compile(self._interval_function(), problem.solver.compile)
+            _INTERVALS[key] = compile_function(
+                self._interval_function(), derivatives=2, compile=problem.solver.compile
+            )
         self.interval = _INTERVALS[key]
         self.rates = point_rates_p()
         self._build_nlp()
