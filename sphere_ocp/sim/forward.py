@@ -16,47 +16,19 @@ import numpy as np
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.errors import SingularityError, SphereOcpError
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.ode import state_derivative, state_derivative_p
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
-from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import check_margin
+from sphere_ocp.state import N_STATE, STATE_NAMES
 
-N_STATE = 18
-STATE_NAMES = (
-    "x", "y", "q1", "q2", "q3", "quat_w", "quat_x", "quat_y", "quat_z",
-    "q7", "q8", "q9", "dx", "dy", "w2z", "dq7", "dq8", "dq9",
-)  # fmt: skip
-
-
-def state_derivative(robot: SphereRobot) -> ca.Function:
-    """``f(X, tau) -> dX``, the full-state ODE of the variant, this robot's numbers built in
-    (its drive's too, if it has one)."""
-    X = ca.SX.sym("X", N_STATE)
-    tau = ca.SX.sym("tau", 3)
-    if robot.drive is None:
-        dX = state_derivative_p()(X, tau, robot.p_robot)
-    else:
-        dX = state_derivative_p(drive=True)(X, tau, robot.p_robot, robot.p_drive)
-    return ca.Function("state_derivative_sf", [X, tau], [dX], ["X", "tau"], ["dX"])
-
-
-def state_derivative_p(drive: bool = False) -> ca.Function:
-    """``f(X, tau, p_robot) -> dX``, the full-state ODE of the variant for any robot.
-
-    With ``drive``: ``f(X, tau, p_robot, p_drive) -> dX`` (``state_derivative_sf_drive_p``),
-    the model with geared rotors, ``p_drive = (G, J_rotor)``.
-    """
-    fns = parametric_functions(drive)
-    X = ca.SX.sym("X", N_STATE)
-    tau = ca.SX.sym("tau", 3)
-    P = ca.SX.sym("p_robot", N_PARAMS)
-    extra = [P, ca.SX.sym("p_drive", N_DRIVE)] if drive else [P]
-    names = ["X", "tau", "p_robot", "p_drive"] if drive else ["X", "tau", "p_robot"]
-    p, quat, v = X[2:5], X[5:9], X[12:18]
-    dp, dquat = fns["rates_sf"](p, v, quat, *extra)
-    dv = fns["forward_dynamics_sf"](p, v, tau, *extra)
-    dX = ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)
-    name = "state_derivative_sf_drive_p" if drive else "state_derivative_sf_p"
-    return ca.Function(name, [X, tau, *extra], [dX], names, ["dX"])
+__all__ = [
+    "N_STATE",
+    "STATE_NAMES",
+    "Simulation",
+    "simulate_sf",
+    "state_derivative",
+    "state_derivative_p",
+]
 
 
 @dataclass
