@@ -1,0 +1,24 @@
+# Maneuver suite: a 0.4 m circle at 0.6 m/s, from rest to rest (lateral 0.9 m/s^2)
+# Run: sphere-ocp solve problems/suite/circle_r04_v06.yaml --out out/suite/circle_r04_v06
+name: circle_r04_v06
+robot: ../robot_paper.yaml
+horizon:
+  duration: 10.0                   # [s], fixed
+discretisation:
+  scheme: radau
+  N: 100                          # 0.1 s mesh
+  degree: 3
+reference:
+  kind: circle
+  radius: 0.4
+  speed: 0.6
+  ramp_s: 2.0
+cost:
+  tracking: 1000.0
+  effort: 0.01
+limits:
+  tau_max: 1.0                   # [N m]
+initial:
+  preset: reference_start
+guess:
+  kind: reference
