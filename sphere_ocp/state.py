@@ -89,3 +89,7 @@ def assemble_derivative(v, dp, dquat, dv):
     Works on CasADi symbols and numbers alike (the result is a CasADi column).
     """
     return ca.vertcat(v[V_XY], dp, dquat, v[V_WHEELS], dv)
+
+
+QUAT_NAMES: tuple[str, ...] = STATE_NAMES[QUAT]
+"""Names of the quaternion's entries, ``("quat_w", "quat_x", "quat_y", "quat_z")``."""

@@ -10,7 +10,8 @@ Two independent checks:
    ``f(P, tau)`` halfway between consecutive collocation points, where the NLP
    imposes nothing.
 
-Thresholds (:data:`THRESHOLDS`) and why:
+Thresholds (:data:`THRESHOLDS`, owned by :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`)
+and why:
 
 * ``max_dev_xy_m <= 1e-3``: 1 mm, a hundredth of the S-curve's 0.1 m amplitude
   and well under any tracking error that matters for a 0.31 m ball.
@@ -38,17 +39,14 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
-from sphere_ocp.sim.forward import N_STATE, simulate_sf, state_derivative
+from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_THRESHOLDS, DEVIATION_CRITERIA
+from sphere_ocp.sim.forward import simulate_sf, state_derivative
+from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
 
 log = logging.getLogger(__name__)
 
-THRESHOLDS = {
-    "max_dev_xy_m": 1e-3,
-    "max_dev_q4_rad": 1e-3,
-    "max_dev_platform_rad": 1e-3,
-    "max_midpoint_residual": 1e-2,
-    "quat_norm_error": 1e-4,
-}
+THRESHOLDS = CERTIFICATE_THRESHOLDS
+"""Each criterion's threshold (re-exported from :mod:`sphere_ocp.schema`; why: above)."""
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -57,13 +55,14 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 def deviations(plan_X: np.ndarray, sim_X: np.ndarray) -> dict[str, float]:
     """Largest xy, q4 and platform-angle differences between two state arrays (n, 18)."""
-    dxy = np.hypot(plan_X[:, 0] - sim_X[:, 0], plan_X[:, 1] - sim_X[:, 1])
-    q4p = shell_angles(plan_X[:, 5:9])[:, 0]
-    q4s = shell_angles(sim_X[:, 5:9])[:, 0]
+    d = plan_X[:, XY] - sim_X[:, XY]
+    dxy = np.hypot(d[:, 0], d[:, 1])
+    q4p = shell_angles(plan_X[:, QUAT])[:, 0]
+    q4s = shell_angles(sim_X[:, QUAT])[:, 0]
     return {
         "max_dev_xy_m": float(np.max(dxy)),
         "max_dev_q4_rad": float(np.max(np.abs(_wrap(q4p - q4s)))),
-        "max_dev_platform_rad": float(np.max(np.abs(plan_X[:, 2:5] - sim_X[:, 2:5]))),
+        "max_dev_platform_rad": float(np.max(np.abs(plan_X[:, PLATFORM] - sim_X[:, PLATFORM]))),
     }
 
 
@@ -99,7 +98,7 @@ def certify(
     ``passed = False`` and the reason in ``error``.
     """
     th = dict(THRESHOLDS if thresholds is None else thresholds)
-    qn = float(np.max(np.abs(np.linalg.norm(result.X[:, 5:9], axis=1) - 1.0)))
+    qn = float(np.max(np.abs(np.linalg.norm(result.X[:, QUAT], axis=1) - 1.0)))
     error = ""
     try:
         sim = simulate_sf(robot, result.X[0], result.t, result.U, rtol=rtol, atol=atol)
@@ -108,9 +107,9 @@ def certify(
     except (SphereOcpError, RuntimeError) as exc:
         error = str(exc)
         log.warning("certificate: re-simulation failed: %s", exc)
-        dev = {k: float("inf") for k in ("max_dev_xy_m", "max_dev_q4_rad", "max_dev_platform_rad")}
+        dev = {k: float("inf") for k in DEVIATION_CRITERIA}
         resim = np.zeros((0, N_STATE))
     res = midpoint_residual(result, robot)
     figures = {**dev, "max_midpoint_residual": res, "quat_norm_error": qn}
-    passed = all(np.isfinite(v) and v <= th[k] for k, v in figures.items())
+    passed = all(np.isfinite(figures[k]) and figures[k] <= th[k] for k in CERTIFICATE_CRITERIA)
     return Certificate(**figures, passed=bool(passed), resim_X=resim, error=error)

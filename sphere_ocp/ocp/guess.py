@@ -11,10 +11,19 @@ import numpy as np
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
+from sphere_ocp.state import (
+    N_STATE,
+    PLATFORM,
+    QUAT,
+    SPEEDS,
+    W2Z,
+    WHEEL_ANGLES,
+    WHEEL_RATES,
+    XY,
+    XY_RATES,
+)
 
 log = logging.getLogger(__name__)
-_IDX = {n: i for i, n in enumerate(STATE_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -91,7 +100,15 @@ def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     q = run.q_full
     quat = quat_from_zxy(q[:, 5], q[:, 6], q[:, 7])
     w2z = run.dq[:, 2] + np.sin(q[:, 6]) * run.rates[:, 4]
-    X = np.column_stack([q[:, 0:5], quat, q[:, 8:11], run.dq[:, 0:2], w2z, run.dq[:, 3:6]])
+    # q_full = (x, y, q1 .. q9), dq = (x', y', q4', q7', q8', q9'): the paper's coordinates.
+    X = np.empty((len(run.t), N_STATE))
+    X[:, XY] = q[:, 0:2]
+    X[:, PLATFORM] = q[:, 2:5]
+    X[:, QUAT] = quat
+    X[:, WHEEL_ANGLES] = q[:, 8:11]
+    X[:, XY_RATES] = run.dq[:, 0:2]
+    X[:, W2Z] = w2z
+    X[:, WHEEL_RATES] = run.dq[:, 3:6]
     return Trajectory(T, _interpolator(run.t, X), _interpolator(run.t, run.tau))
 
 
@@ -106,12 +123,12 @@ def kinematic(robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray) -> T
         [np.zeros(3), np.cumsum(0.5 * (wr[1:] + wr[:-1]) * np.diff(t)[:, None], axis=0)]
     )
     X = np.zeros((len(t), N_STATE))
-    X[:, 0:2] = pos[:, 0:2]
-    X[:, 5:9] = quat
-    X[:, 9:12] = ang
-    X[:, 12:14] = vel[:, 0:2]
-    X[:, 14] = vel[:, 2]
-    X[:, 15:18] = wr
+    X[:, XY] = pos[:, 0:2]
+    X[:, QUAT] = quat
+    X[:, WHEEL_ANGLES] = ang
+    X[:, XY_RATES] = vel[:, 0:2]
+    X[:, W2Z] = vel[:, 2]
+    X[:, WHEEL_RATES] = wr
     return Trajectory(T, _interpolator(t, X), lambda tq: np.zeros((len(np.atleast_1d(tq)), 3)))
 
 
@@ -159,7 +176,7 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
 
     def X_of_t(t):
         X = result.sample(np.asarray(t) * scale)
-        X[:, 12:18] *= scale  # speeds scale with the time stretch
+        X[:, SPEEDS] *= scale  # speeds scale with the time stretch
         return X
 
     return Trajectory(

@@ -9,7 +9,8 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.sim.forward import N_STATE
+from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS
+from sphere_ocp.state import N_STATE
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ class Certificate:
     quat_norm_error : float
         Largest ``| |quat| - 1 |`` at the plan's mesh points.
     passed : bool
-        Every figure within its threshold (:data:`sphere_ocp.ocp.certificate.THRESHOLDS`).
+        Every criterion within its threshold (:data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`).
     resim_X : (N+1, 18) array
         The re-simulated states at the mesh points (empty if it failed).
     error : str
@@ -48,15 +49,12 @@ class Certificate:
     resim_X: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
     error: str = ""
 
-    def summary(self) -> dict:
-        """The ``certificate`` entry of ``summary.json``."""
-        return {
-            "max_dev_xy_m": self.max_dev_xy_m,
-            "max_dev_q4_rad": self.max_dev_q4_rad,
-            "max_dev_platform_rad": self.max_dev_platform_rad,
-            "max_midpoint_residual": self.max_midpoint_residual,
-            "passed": bool(self.passed),
-        }
+    def summary(self) -> dict[str, float | bool]:
+        """The ``certificate`` entry of ``summary.json``: the keys
+        :data:`sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS`, in that order."""
+        out: dict[str, float | bool] = {k: getattr(self, k) for k in CERTIFICATE_SUMMARY_KEYS}
+        out["passed"] = bool(self.passed)
+        return out
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.sim.paper import SAMPLE_RATE_HZ
+from sphere_ocp.state import QUAT, WHEEL_RATES, XY
 
 
 def sample_times(result: OcpResult) -> np.ndarray:
@@ -34,9 +35,9 @@ def sampled(result: OcpResult, problem: OcpProblem) -> dict[str, np.ndarray]:
     out = {
         "t": t,
         "X": X,
-        "shell": shell_angles(X[:, 5:9]),
+        "shell": shell_angles(X[:, QUAT]),
         "tau": tau,
-        "power": tau * X[:, 15:18],
+        "power": tau * X[:, WHEEL_RATES],
     }
     if problem.reference is not None:
         out["ref"] = problem.reference.evaluate(t)
@@ -48,5 +49,6 @@ def tracking_errors(result: OcpResult, problem: OcpProblem) -> tuple[float | Non
     if problem.reference is None:
         return None, None
     s = sampled(result, problem)
-    e = np.hypot(s["X"][:, 0] - s["ref"][:, 0], s["X"][:, 1] - s["ref"][:, 1])
+    xy = s["X"][:, XY]
+    e = np.hypot(xy[:, 0] - s["ref"][:, 0], xy[:, 1] - s["ref"][:, 1])
     return float(np.sqrt(np.mean(e**2))), float(np.max(e))

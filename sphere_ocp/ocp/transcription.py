@@ -5,7 +5,7 @@ derivatives ``dv`` (6) are variables, and the NLP requires
 
 * ``inverse_dynamics_sf(p, v, dv) - (0, 0, 0, tau) = 0`` (6 rows), and
 * the collocation defects of the full state ``X`` (18, see
-  :data:`sphere_ocp.sim.forward.STATE_NAMES`), whose derivative is
+  :mod:`sphere_ocp.state`), whose derivative is
   ``(x', y', dp, dquat, q7', q8', q9', dv)`` with ``(dp, dquat)`` from
   ``rates_sf``: every coordinate, angles included, is in the solution.
 
@@ -77,19 +77,31 @@ import numpy as np
 
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.ode import N_DV, state_rates, state_rates_p
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.collocation import Scheme, make_scheme
 from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
+from sphere_ocp.state import (
+    INDEX,
+    N_STATE,
+    PLATFORM,
+    Q2,
+    QUAT,
+    QUAT_NAMES,
+    SPEEDS,
+    WHEEL_RATES,
+    XY,
+    index,
+)
 
 log = logging.getLogger(__name__)
 
 NX = N_STATE
 NU = 3
+_Q3 = index("q3")
 #: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
 Q2_BOUND = 1.4
-_IDX = {n: i for i, n in enumerate(STATE_NAMES)}
 #: Entries of ``p_motor`` = (c, b, R_m / (G eta k_t)^2) and ``p_cost`` =
 #: (tracking, effort, work, copper_loss) weights.
 N_MOTOR = 3
@@ -122,24 +134,15 @@ def shell_angles(quat: np.ndarray) -> np.ndarray:
 
 
 def point_rates_p() -> ca.Function:
-    """``F(X, dv, p_robot, p_drive) -> dX``: the state derivative, speed derivatives given."""
-    fns = parametric_functions(True)
-    X = ca.SX.sym("X", NX)
-    dv = ca.SX.sym("dv", 6)
-    P = ca.SX.sym("p_robot", N_PARAMS)
-    Pd = ca.SX.sym("p_drive", N_DRIVE)
-    p, quat, v = X[2:5], X[5:9], X[12:18]
-    dp, dquat = fns["rates_sf"](p, v, quat, P, Pd)
-    return ca.Function(
-        "point_rates_p", [X, dv, P, Pd], [ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv)],
-        ["X", "dv", "p_robot", "p_drive"], ["dX"],
-    )  # fmt: skip
+    """``F(X, dv, p_robot, p_drive) -> dX``: the state derivative, speed derivatives given
+    (:func:`sphere_ocp.model.ode.state_rates_p` with the drive's parameters)."""
+    return state_rates_p(drive=True)
 
 
 def point_rates(robot: SphereRobot) -> ca.Function:
     """``F(X, dv) -> dX``: the state derivative with the speed derivatives given."""
     X = ca.SX.sym("X", NX)
-    dv = ca.SX.sym("dv", 6)
+    dv = ca.SX.sym("dv", N_DV)
     dX = point_rates_p()(X, dv, robot.p_robot, drive_vector(robot))
     return ca.Function("point_rates", [X, dv], [dX], ["X", "dv"], ["dX"])
 
@@ -177,7 +180,7 @@ class Layout:
     def nb(self) -> int:
         """Entries of one stage block ``W_k``."""
         return (
-            NX + NU + NX * self.ns + 6 * self.nd + (3 * self.nd if self.work else 0)
+            NX + NU + NX * self.ns + N_DV * self.nd + (3 * self.nd if self.work else 0)
             + (1 if self.free_time else 0)
         )  # fmt: skip
 
@@ -191,7 +194,7 @@ class Layout:
         a = NX
         b = a + NU
         c = b + NX * self.ns
-        d = c + 6 * self.nd
+        d = c + N_DV * self.nd
         e = d + (3 * self.nd if self.work else 0)
         f = e + (1 if self.free_time else 0)
         return {"X": slice(0, a), "U": slice(a, b), "Xs": slice(b, c), "dv": slice(c, d),
@@ -232,7 +235,7 @@ class Transcription:
         self.fractions = disc.fractions()
         self.dtau = np.diff(self.fractions)
         fixed0 = {c.name for c in problem.initial if c.lower == c.upper}
-        self.quat_constraint = not {"quat_w", "quat_x", "quat_y", "quat_z"} <= fixed0
+        self.quat_constraint = not set(QUAT_NAMES) <= fixed0
         self.layout = Layout(
             N=disc.N,
             ns=self.scheme.ns,
@@ -279,7 +282,7 @@ class Transcription:
         Xk = ca.SX.sym("Xk", NX)
         U = ca.SX.sym("U", NU)
         Xs = ca.SX.sym("Xs", NX * sc.ns)
-        DV = ca.SX.sym("dv", 6 * sc.nd)
+        DV = ca.SX.sym("dv", N_DV * sc.nd)
         S = ca.SX.sym("s", 3 * sc.nd if lay.work else 0)
         h = ca.SX.sym("h")
         Rf = ca.SX.sym("ref", 3 * sc.nd)
@@ -292,11 +295,9 @@ class Transcription:
         Qtau = ca.vertcat(0, 0, 0, U)
         F, ID = [], []
         for l, Xl in enumerate(dyn_states):
-            p, quat, v = Xl[2:5], Xl[5:9], Xl[12:18]
-            dv = DV[6 * l : 6 * (l + 1)]
-            dp, dquat = fns["rates_sf"](p, v, quat, P, Pd)
-            F.append(ca.vertcat(v[0], v[1], dp, dquat, v[3:6], dv))
-            ID.append(fns["inverse_dynamics_sf"](p, v, dv, P, Pd) - Qtau)
+            dv = DV[N_DV * l : N_DV * (l + 1)]
+            F.append(state_rates(Xl, dv, (P, Pd), drive=True))
+            ID.append(fns["inverse_dynamics_sf"](Xl[PLATFORM], Xl[SPEEDS], dv, P, Pd) - Qtau)
         defects = []
         for j in range(sc.ns):
             acc = 0
@@ -309,16 +310,16 @@ class Transcription:
         path_states = [Xk] + xs
         lim = pb.limits
         if lim.tilt_max_deg is not None:
-            gin += [ca.cos(Xp[3]) * ca.cos(Xp[4]) for Xp in path_states]
+            gin += [ca.cos(Xp[Q2]) * ca.cos(Xp[_Q3]) for Xp in path_states]
         if lim.power_max is not None:
-            gin += [U * Xp[15:18] for Xp in path_states]
+            gin += [U * Xp[WHEEL_RATES] for Xp in path_states]
         if lay.work:
-            gin += [S[3 * l : 3 * (l + 1)] - U * Xl[15:18] for l, Xl in enumerate(dyn_states)]
+            gin += [S[3 * l : 3 * (l + 1)] - U * Xl[WHEEL_RATES] for l, Xl in enumerate(dyn_states)]
         if pb.motor is not None:
             # |tau| + c |w| <= b as -1 <= (tau +- c w) / b <= 1 (scaled to order one).
             c, b = Pm[0], Pm[1]
             for Xp in path_states:
-                w = Xp[15:18]
+                w = Xp[WHEEL_RATES]
                 gin += [(U + c * w) / b, (U - c * w) / b]
         gin = ca.vertcat(*gin) if gin else ca.SX(0, 1)
         cw = pb.cost
@@ -327,8 +328,8 @@ class Transcription:
             term = 0
             if cw.tracking > 0:
                 r = Rf[3 * l : 3 * (l + 1)]
-                q4 = heading_q4(Xl[5:9])
-                term += Pc[0] * ((Xl[0] - r[0]) ** 2 + (Xl[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
+                xy, q4 = Xl[XY], heading_q4(Xl[QUAT])
+                term += Pc[0] * ((xy[0] - r[0]) ** 2 + (xy[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
             if cw.effort > 0:
                 term += Pc[1] * ca.sumsqr(U)
             if lay.work:
@@ -386,7 +387,7 @@ class Transcription:
             G = ca.vertcat(cont, geq, gin)
             g = [ca.vec(G)]
         if self.quat_constraint:
-            g.append(ca.sumsqr(w[5:9]) - 1)
+            g.append(ca.sumsqr(w[QUAT]) - 1)  # X_0 leads w
         f = ca.sum2(J)
         if lay.free_time and self.problem.cost.time > 0:
             f = f + self.problem.cost.time * T
@@ -419,9 +420,9 @@ class Transcription:
         lim = pb.limits
         xlo = np.full(NX, -np.inf)
         xhi = np.full(NX, np.inf)
-        xlo[3], xhi[3] = -Q2_BOUND, Q2_BOUND
+        xlo[Q2], xhi[Q2] = -Q2_BOUND, Q2_BOUND
         if lim.speed_max is not None:
-            xlo[15:18], xhi[15:18] = -lim.speed_max, lim.speed_max
+            xlo[WHEEL_RATES], xhi[WHEEL_RATES] = -lim.speed_max, lim.speed_max
         blo = np.full(nb, -np.inf)
         bhi = np.full(nb, np.inf)
         blo[sl["X"]], bhi[sl["X"]] = xlo, xhi
@@ -434,11 +435,11 @@ class Transcription:
         lbx = np.r_[np.tile(blo, N), xlo]
         ubx = np.r_[np.tile(bhi, N), xhi]
         for c in pb.initial:
-            i = _IDX[c.name]
+            i = INDEX[c.name]
             lbx[i], ubx[i] = max(lbx[i], c.lower), min(ubx[i], c.upper)
         off = N * nb
         for c in pb.final:
-            i = off + _IDX[c.name]
+            i = off + INDEX[c.name]
             lbx[i], ubx[i] = max(lbx[i], c.lower), min(ubx[i], c.upper)
         glo, ghi = [np.zeros(self.n_eq_stage)], [np.zeros(self.n_eq_stage)]
         npath = 1 + lay.ns
@@ -497,17 +498,17 @@ class Transcription:
             fd = parametric_functions(True)["forward_dynamics_sf"].map(N * lay.nd)
             Xf = Xd.reshape(-1, NX)
             pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
-            dv = np.array(fd(Xf[:, 2:5].T, Xf[:, 12:18].T, Ud.T, pr, pd)).T
+            dv = np.array(fd(Xf[:, PLATFORM].T, Xf[:, SPEEDS].T, Ud.T, pr, pd)).T
         else:
             dv = dv_of_t(tt["dyn"].ravel())
-        dv = dv.reshape(N, lay.nd, 6)
+        dv = dv.reshape(N, lay.nd, N_DV)
         W = np.zeros((N, nb))
         W[:, sl["X"]] = Xm[:-1]
         W[:, sl["U"]] = U
         W[:, sl["Xs"]] = Xs.reshape(N, -1)
         W[:, sl["dv"]] = dv.reshape(N, -1)
         if lay.work:
-            pw = np.repeat(U[:, None, :], lay.nd, axis=1) * Xd[:, :, 15:18]
+            pw = np.repeat(U[:, None, :], lay.nd, axis=1) * Xd[:, :, WHEEL_RATES]
             W[:, sl["s"]] = np.maximum(pw, 0.0).reshape(N, -1) + 1e-6
         if lay.free_time:
             W[:, sl["T"]] = T
@@ -528,7 +529,7 @@ class Transcription:
             "X": np.vstack([W[:, sl["X"]], XN]),
             "U": W[:, sl["U"]].copy(),
             "Xs": W[:, sl["Xs"]].reshape(N, lay.ns, NX),
-            "dv": W[:, sl["dv"]].reshape(N, lay.nd, 6),
+            "dv": W[:, sl["dv"]].reshape(N, lay.nd, N_DV),
             "s": W[:, sl["s"]].copy(),
             "T": T,
         }
@@ -542,5 +543,5 @@ class Transcription:
             Xd = parts["Xs"]
         n = lay.N * lay.nd
         pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
-        F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, 6).T, pr, pd)
+        F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, N_DV).T, pr, pd)
         return np.array(F).T.reshape(lay.N, lay.nd, NX)

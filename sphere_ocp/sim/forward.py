@@ -1,6 +1,6 @@
 """Forward simulation of the singularity-free formulation with CVODES.
 
-State ``X`` (18), the same as the exported RK4 step:
+State ``X`` (18), the same as the exported RK4 step, laid out by :mod:`sphere_ocp.state`:
 ``(x, y [m], q1, q2, q3 [rad], quat_w, quat_x, quat_y, quat_z, q7, q8, q9 [rad],
 x', y' [m/s], w2z, q7', q8', q9' [rad/s])``.
 The motor work ``W = integral of tau . (q7', q8', q9')`` [J] is integrated as a quadrature.
@@ -19,7 +19,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import state_derivative, state_derivative_p
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.sim.checks import check_margin
-from sphere_ocp.state import N_STATE, STATE_NAMES
+from sphere_ocp.state import N_STATE, Q2, QUAT, STATE_NAMES, WHEEL_RATES
 
 __all__ = [
     "N_STATE",
@@ -82,7 +82,7 @@ def simulate_sf(
     """
     t_grid = np.asarray(t_grid, dtype=float)
     X0 = np.array(X0, dtype=float).ravel()
-    X0[5:9] /= np.linalg.norm(X0[5:9])
+    X0[QUAT] /= np.linalg.norm(X0[QUAT])
     n = len(t_grid)
     taus = np.zeros((n - 1, 3)) if tau is None else np.asarray(tau, dtype=float)
     if taus.shape == (3,):
@@ -102,7 +102,7 @@ def simulate_sf(
         "x": X,
         "p": ca.vertcat(u, h, P),
         "ode": h * f(X, u, *pars),
-        "quad": h * ca.dot(u, X[15:18]),
+        "quad": h * ca.dot(u, X[WHEEL_RATES]),
     }
     integ = ca.integrator("sim_sf", "cvodes", dae, 0.0, 1.0, {"abstol": atol, "reltol": rtol})
     out = np.empty((n, N_STATE))
@@ -112,17 +112,17 @@ def simulate_sf(
         try:
             res = integ(x0=out[k], p=np.r_[taus[k], t_grid[k + 1] - t_grid[k], p_num])
         except RuntimeError as exc:
-            if abs(np.cos(out[k, 3])) < 0.2:
+            if abs(np.cos(out[k, Q2])) < 0.2:
                 raise SingularityError(
                     f"integration failed at t = {t_grid[k]:.3f} s near cos(q2) = 0 "
-                    f"(cos(q2) = {np.cos(out[k, 3]):.3g}): the platform has rolled about 90 deg"
+                    f"(cos(q2) = {np.cos(out[k, Q2]):.3g}): the platform has rolled about 90 deg"
                 ) from None
             raise SphereOcpError(f"CVODES failed at t = {t_grid[k]:.3f} s: {exc}") from None
         out[k + 1] = np.array(res["xf"]).ravel()
         work[k + 1] = work[k] + float(res["qf"])
         check_margin(
             t_grid[k + 1 : k + 2],
-            np.cos(out[k + 1 : k + 2, 3]),
+            np.cos(out[k + 1 : k + 2, Q2]),
             "cos(q2)",
             "the platform has rolled about 90 deg; no plan should get there",
         )
