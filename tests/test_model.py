@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import inspect
+
 import casadi as ca
 import numpy as np
 import pytest
 from conftest import random_states
 
-from sphere_ocp.model import FUNCTION_NAMES, SIGNATURES
+from sphere_ocp.model import FUNCTION_NAMES, SIGNATURES, DriveParams, SphereRobot
+from sphere_ocp.model.robot import ModelFunction, model_function_names
 from sphere_ocp.sim.forward import simulate_sf
+from sphere_ocp.state import PLATFORM, Q2, QUAT, SPEEDS
 
 
 def _robots(paper_robot, odd_robot):
@@ -26,6 +30,38 @@ def test_signatures(paper_robot):
             assert f.size1_in(i) * f.size2_in(i) == size
         fp = getattr(paper_robot, name + "_p")
         assert fp.name_in()[-1] == "p_robot" and fp.size1_in(fp.n_in() - 1) == 18
+
+
+def test_functions_are_declared_attributes(paper_robot):
+    """Every model Function (and its _p, _drive_p twins) is declared on SphereRobot, so IDEs,
+    type checkers and ``inspect`` see it; its doc names the I/O, and it has those I/O names."""
+    geared = SphereRobot(drive=DriveParams(G=20.0, J_rotor=1e-5))
+    members = dict(inspect.getmembers(SphereRobot))
+    for name in FUNCTION_NAMES:
+        spec = SIGNATURES[name]
+        names_in = [n for n, _, _ in spec["in"]]
+        names_out = [n for n, _, _ in spec["out"]]
+        for suffix, extra in (("", []), ("_p", ["p_robot"]), ("_drive_p", ["p_robot", "p_drive"])):
+            attr = name + suffix
+            desc = vars(SphereRobot).get(attr)
+            assert isinstance(desc, ModelFunction), attr
+            assert members[attr] is desc
+            doc = inspect.getdoc(desc)
+            for io_name, size, unit in spec["in"] + spec["out"]:
+                assert f"{io_name} ({size}) [{unit}]" in doc, (attr, io_name)
+            for robot in (paper_robot, geared):
+                f = getattr(robot, attr)
+                assert isinstance(f, ca.Function), attr
+                assert f.name() == (name if suffix == "" else attr)
+                assert f.name_in() == names_in + extra, attr
+                assert f.name_out() == names_out, attr
+            assert getattr(paper_robot, attr) is getattr(paper_robot, attr)  # built once
+    assert set(model_function_names()) == {
+        n for n, v in vars(SphereRobot).items() if isinstance(v, ModelFunction)
+    }
+    assert set(paper_robot.functions()) == set(FUNCTION_NAMES)
+    with pytest.raises(AttributeError):
+        paper_robot.forward_dynamics_q  # noqa: B018
 
 
 def test_parametric_equals_fixed(paper_robot, odd_robot):
@@ -102,18 +138,18 @@ def test_passive_energy_conservation(paper_robot):
     The singularity-free variant is used: a lively shell would cross cos(q5) = 0.
     """
     X0 = np.zeros(18)
-    X0[5] = 1.0
-    X0[2:5] = [0.1, 0.3, -0.2]
-    X0[12:18] = [0.3, -0.2, 0.5, 3.0, -2.0, 1.0]
+    X0[QUAT] = [1.0, 0.0, 0.0, 0.0]
+    X0[PLATFORM] = [0.1, 0.3, -0.2]
+    X0[SPEEDS] = [0.3, -0.2, 0.5, 3.0, -2.0, 1.0]
     t = np.linspace(0.0, 10.0, 201)
     sim = simulate_sf(paper_robot, X0, t, rtol=1e-12, atol=1e-13)
-    T, V = paper_robot.energy_sf.map(len(t))(sim.X[:, 2:5].T, sim.X[:, 12:18].T)
+    T, V = paper_robot.energy_sf.map(len(t))(sim.X[:, PLATFORM].T, sim.X[:, SPEEDS].T)
     E = np.array(T + V).ravel()
     Tmax = float(np.max(np.array(T)))
     assert Tmax > 1.0  # lively indeed
     assert np.max(np.abs(E - E[0])) <= 1e-8 * Tmax
-    assert np.max(np.abs(sim.X[:, 3])) < 1.2  # well clear of cos(q2) = 0
-    assert np.ptp(sim.X[:, 3]) > 0.1  # and the platform did swing
+    assert np.max(np.abs(sim.X[:, Q2])) < 1.2  # well clear of cos(q2) = 0
+    assert np.ptp(sim.X[:, Q2]) > 0.1  # and the platform did swing
 
 
 def test_non_rotating_platform_wheel_rates(paper_robot, odd_robot):

@@ -63,7 +63,7 @@ def state_derivative(robot: SphereRobot) -> ca.Function:
     (its drive's too, if it has one)."""
     X = ca.SX.sym("X", N_STATE)
     tau = ca.SX.sym("tau", 3)
-    if robot.drive is None:
+    if robot.p_drive is None:
         dX = state_derivative_p()(X, tau, robot.p_robot)
     else:
         dX = state_derivative_p(drive=True)(X, tau, robot.p_robot, robot.p_drive)

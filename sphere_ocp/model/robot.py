@@ -20,6 +20,7 @@ Every Function has a ``*_p`` twin taking the 18-entry parameter vector
 from __future__ import annotations
 
 from functools import cached_property
+from typing import overload
 
 import casadi as ca
 import numpy as np
@@ -33,6 +34,9 @@ from sphere_ocp.model.dynamics import (
 from sphere_ocp.model.dynamics import sf_terms as _sf_terms
 from sphere_ocp.model.kinematics import quat_rate
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS, DriveParams, RobotParams
+
+#: Where the paper's configuration ``q`` = (q1, ..., q5) sits in ``q_full`` = (x, y, q1, ..., q9).
+Q_IN_Q_FULL = slice(2, 7)
 
 #: Names of the model Functions, in a stable order (the C export follows it).
 FUNCTION_NAMES: tuple[str, ...] = (
@@ -165,9 +169,11 @@ def _build_parametric(with_drive: bool = False) -> dict[str, ca.Function]:
     q5d, q6d = shell_rates(q, dq, R)
     prates = platform_rates(q[0:3], tq["w1"])
     make("dependent_rates", [q, dq], [ca.vertcat(prates, q5d, q6d)])
-    tf = sf_terms(q_full[2:5], ca.mtimes(*paper_speed_map(q_full[2:7], dq, R)[:1], dq), P)
-    pr_full = platform_rates(q_full[2:5], tf["w1"])
-    q5f, q6f = shell_rates(q_full[2:7], dq, R)
+    qf = q_full[Q_IN_Q_FULL]
+    Sf, _ = paper_speed_map(qf, dq, R)
+    tf = sf_terms(qf[0:3], ca.mtimes(Sf, dq), P)
+    pr_full = platform_rates(qf[0:3], tf["w1"])
+    q5f, q6f = shell_rates(qf, dq, R)
     make(
         "full_rates",
         [q_full, dq],
@@ -196,6 +202,83 @@ def _bind(fp: ca.Function, name: str, values: list[np.ndarray]) -> ca.Function:
     return ca.Function(name, ins, outs, fp.name_in()[:n], fp.name_out())
 
 
+#: Kinds of model Function and the suffix of their attribute names on :class:`SphereRobot`.
+_KINDS = {"fixed": "", "p": "_p", "drive_p": "_drive_p"}
+_EXTRA_INPUTS: dict[str, tuple[str, ...]] = {
+    "fixed": (),
+    "p": ("p_robot (18)",),
+    "drive_p": ("p_robot (18)", "p_drive (2)"),
+}
+_KIND_NOTES = {
+    "fixed": "This robot's numbers (and its drive's, if any) are built in.",
+    "p": "The plain model (no drive) for any robot: ``p_robot`` in the order of ``PARAM_NAMES``.",
+    "drive_p": "The model with geared rotors for any robot: ``p_robot`` in the order of "
+    "``PARAM_NAMES``, ``p_drive = (G, J_rotor)``.",
+}
+
+
+def _signature_text(base: str, extra: tuple[str, ...] = ()) -> str:
+    """``name(in (size) [unit], ...) -> out (size) [unit], ...`` from :data:`SIGNATURES`."""
+    spec = SIGNATURES[base]
+
+    def part(items):
+        return ", ".join(f"{n} ({k}) [{u}]" for n, k, u in items)
+
+    ins = part(spec["in"]) + "".join(f", {e}" for e in extra)
+    return f"{base}({ins}) -> {part(spec['out'])}"
+
+
+class ModelFunction:
+    """A model Function as an attribute of :class:`SphereRobot`, built on first use.
+
+    Declared once per name in the class body, so IDEs, type checkers and
+    :func:`inspect.getmembers` see every Function; on an instance it gives a
+    ``casadi.Function``, on the class the descriptor itself (its ``__doc__`` names
+    the inputs and outputs with their sizes and units, from :data:`SIGNATURES`).
+
+    Parameters
+    ----------
+    summary : str
+        What the Function computes (one line).
+    kind : {"fixed", "p", "drive_p"}
+        ``fixed``: this robot's numbers (its drive's too) built in; ``p``: the plain
+        model with ``p_robot`` (18) as the last input; ``drive_p``: the model with
+        geared rotors, inputs ``..., p_robot (18), p_drive (2)``.
+    """
+
+    def __init__(self, summary: str, kind: str = "fixed"):
+        if kind not in _KINDS:
+            raise ValueError(f"kind must be one of {sorted(_KINDS)}, got {kind!r}")
+        self.summary = summary
+        self.kind = kind
+        self.base = ""
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        suffix = _KINDS[self.kind]
+        base = name[: len(name) - len(suffix)] if suffix else name
+        if not name.endswith(suffix) or base not in FUNCTION_NAMES:
+            raise TypeError(f"{name!r} is not a model Function of kind {self.kind!r}")
+        self.base, self.name = base, name
+        self.__doc__ = (
+            f"{self.summary}\n\n``{_signature_text(base, _EXTRA_INPUTS[self.kind])}``"
+            f" (casadi.Function ``{name}``).\n\n{_KIND_NOTES[self.kind]}"
+        )
+
+    @overload
+    def __get__(self, obj: None, owner: type | None = None) -> ModelFunction: ...
+
+    @overload
+    def __get__(self, obj: SphereRobot, owner: type | None = None) -> ca.Function: ...
+
+    def __get__(self, obj: SphereRobot | None, owner: type | None = None):
+        if obj is None:
+            return self
+        if self.kind == "fixed":
+            return obj._fixed_function(self.base)
+        return parametric_functions(self.kind == "drive_p")[self.base]
+
+
 class SphereRobot:
     """The robot model for one set of parameters.
 
@@ -214,33 +297,68 @@ class SphereRobot:
     dependent_rates, full_rates, energy, forward_dynamics_sf, inverse_dynamics_sf,
     energy_sf, rates_sf : casadi.Function
         Numbers built in (the drive's too, if any); named inputs and outputs as in
-        :data:`SIGNATURES`.
+        :data:`SIGNATURES`. Built on first use and kept.
     <name>_p : casadi.Function
-        The paper's model (no drive) with ``p_robot`` (18,) as the last input.
+        The paper's model (no drive) with ``p_robot`` (18) as the last input.
     <name>_drive_p : casadi.Function
         With drives: inputs ``..., p_robot (18), p_drive (2) = (G, J_rotor)``.
     """
 
+    # --- this robot's numbers built in
+    dynamics_terms = ModelFunction("Terms of D(q) ddq + C(q, dq) dq + G(q) = Q, paper's speeds.")
+    forward_dynamics = ModelFunction("Accelerations ddq under the torques, paper's coordinates.")
+    inverse_dynamics = ModelFunction("Generalised forces Q = D ddq + C dq + G, paper's speeds.")
+    underactuated_inverse = ModelFunction(
+        "The paper's eqs. (26)-(28): wheel accelerations and torques from the shell's."
+    )
+    dependent_rates = ModelFunction("Platform and shell rates (q1', q2', q3', q5', q6').")
+    full_rates = ModelFunction("Rates of the 11 full coordinates from the independent speeds.")
+    energy = ModelFunction("Kinetic and potential energy, paper's coordinates.")
+    forward_dynamics_sf = ModelFunction("Variant: speed derivatives dv under the torques.")
+    inverse_dynamics_sf = ModelFunction("Variant: generalised forces Q = D(p) dv + C v + G.")
+    energy_sf = ModelFunction("Variant: kinetic and potential energy.")
+    rates_sf = ModelFunction("Variant: platform angle rates and the shell quaternion's rate.")
+
+    # --- the plain model, p_robot last
+    dynamics_terms_p = ModelFunction(dynamics_terms.summary, "p")
+    forward_dynamics_p = ModelFunction(forward_dynamics.summary, "p")
+    inverse_dynamics_p = ModelFunction(inverse_dynamics.summary, "p")
+    underactuated_inverse_p = ModelFunction(underactuated_inverse.summary, "p")
+    dependent_rates_p = ModelFunction(dependent_rates.summary, "p")
+    full_rates_p = ModelFunction(full_rates.summary, "p")
+    energy_p = ModelFunction(energy.summary, "p")
+    forward_dynamics_sf_p = ModelFunction(forward_dynamics_sf.summary, "p")
+    inverse_dynamics_sf_p = ModelFunction(inverse_dynamics_sf.summary, "p")
+    energy_sf_p = ModelFunction(energy_sf.summary, "p")
+    rates_sf_p = ModelFunction(rates_sf.summary, "p")
+
+    # --- the model with geared rotors, p_robot and p_drive last
+    dynamics_terms_drive_p = ModelFunction(dynamics_terms.summary, "drive_p")
+    forward_dynamics_drive_p = ModelFunction(forward_dynamics.summary, "drive_p")
+    inverse_dynamics_drive_p = ModelFunction(inverse_dynamics.summary, "drive_p")
+    underactuated_inverse_drive_p = ModelFunction(underactuated_inverse.summary, "drive_p")
+    dependent_rates_drive_p = ModelFunction(dependent_rates.summary, "drive_p")
+    full_rates_drive_p = ModelFunction(full_rates.summary, "drive_p")
+    energy_drive_p = ModelFunction(energy.summary, "drive_p")
+    forward_dynamics_sf_drive_p = ModelFunction(forward_dynamics_sf.summary, "drive_p")
+    inverse_dynamics_sf_drive_p = ModelFunction(inverse_dynamics_sf.summary, "drive_p")
+    energy_sf_drive_p = ModelFunction(energy_sf.summary, "drive_p")
+    rates_sf_drive_p = ModelFunction(rates_sf.summary, "drive_p")
+
     def __init__(self, params: RobotParams | None = None, drive: DriveParams | None = None):
         self.params = RobotParams.paper() if params is None else params
         self.drive = drive
-        self.p_robot = self.params.to_vector()
-        self.p_drive = None if drive is None else drive.to_vector()
+        self.p_robot: np.ndarray = self.params.to_vector()
+        self.p_drive: np.ndarray | None = None if drive is None else drive.to_vector()
         self._fixed: dict[str, ca.Function] = {}
 
     def __repr__(self) -> str:
         return f"SphereRobot({self.params!r}, drive={self.drive!r})"
 
-    def __getattr__(self, name: str) -> ca.Function:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        for suffix, with_drive in (("_drive_p", True), ("_p", False)):
-            if name.endswith(suffix) and name[: -len(suffix)] in FUNCTION_NAMES:
-                return parametric_functions(with_drive)[name[: -len(suffix)]]
-        if name not in FUNCTION_NAMES:
-            raise AttributeError(f"SphereRobot has no attribute {name!r}")
+    def _fixed_function(self, name: str) -> ca.Function:
+        """Model Function ``name`` with this robot's numbers built in (built once)."""
         if name not in self._fixed:
-            if self.drive is None:
+            if self.p_drive is None:
                 fp, values = parametric_functions(False)[name], [self.p_robot]
             else:
                 fp, values = parametric_functions(True)[name], [self.p_robot, self.p_drive]
@@ -249,7 +367,7 @@ class SphereRobot:
 
     def functions(self) -> dict[str, ca.Function]:
         """All model Functions with this robot's numbers built in."""
-        return {n: getattr(self, n) for n in FUNCTION_NAMES}
+        return {n: self._fixed_function(n) for n in FUNCTION_NAMES}
 
     def functions_p(self) -> dict[str, ca.Function]:
         """All ``*_p`` Functions (``p_robot`` last), keyed ``<name>_p``."""
@@ -259,3 +377,16 @@ class SphereRobot:
     def R(self) -> float:
         """Shell radius ``l + r`` [m]."""
         return self.params.R
+
+
+def model_function_names() -> tuple[str, ...]:
+    """Every model Function attribute of :class:`SphereRobot`: each of
+    :data:`FUNCTION_NAMES` and its ``_p`` and ``_drive_p`` twins."""
+    return tuple(n + suffix for suffix in _KINDS.values() for n in FUNCTION_NAMES)
+
+
+_undeclared = [
+    n for n in model_function_names() if not isinstance(vars(SphereRobot).get(n), ModelFunction)
+]
+if _undeclared:  # a name added to FUNCTION_NAMES needs its attributes on SphereRobot
+    raise TypeError(f"SphereRobot does not declare {_undeclared}")
