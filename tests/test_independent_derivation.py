@@ -22,6 +22,8 @@ import lagrange_oracle as lo
 import numpy as np
 import pytest
 
+from sphere_ocp.model.robot import Q_IN_Q_FULL
+
 REL_TOL = 1e-9
 ABS_FLOOR = 1e-12
 N_STATES = 25
@@ -268,7 +270,7 @@ def test_forward_dynamics_matches_oracle(case):
     for i, (q, dqi, tau) in enumerate(case.states):
         qdd = lo.oracle_accelerations(case.params, q, dqi, tau)
         ref = qdd[list(lo.INDEP)]
-        got = _num(case.robot.forward_dynamics(q[2:7], dqi, tau))
+        got = _num(case.robot.forward_dynamics(q[Q_IN_Q_FULL], dqi, tau))
         err = _rel_err(got, ref)
         if err > worst:
             worst, where, detail = err, i, (got - ref)
@@ -279,7 +281,7 @@ def test_dependent_and_full_rates_match_oracle(case):
     worst_dep, worst_full = 0.0, 0.0
     for q, dqi, _ in case.states:
         ref = lo.oracle_full_rates(case.params, q, dqi)
-        dep = _num(case.robot.dependent_rates(q[2:7], dqi))
+        dep = _num(case.robot.dependent_rates(q[Q_IN_Q_FULL], dqi))
         full = _num(case.robot.full_rates(q, dqi))
         worst_dep = max(worst_dep, _rel_err(dep, ref[list(lo.DEP)]))
         worst_full = max(worst_full, _rel_err(full, ref))
@@ -291,7 +293,7 @@ def test_energy_matches_oracle(case):
     worst_t, worst_v = 0.0, 0.0
     for q, dqi, _ in case.states:
         T_ref, V_ref = lo.oracle_energy(case.params, q, lo.oracle_full_rates(case.params, q, dqi))
-        T, V = (float(v) for v in case.robot.energy(q[2:7], dqi))
+        T, V = (float(v) for v in case.robot.energy(q[Q_IN_Q_FULL], dqi))
         worst_t = max(worst_t, abs(T - T_ref) / (abs(T_ref) + ABS_FLOOR))
         worst_v = max(worst_v, abs(V - V_ref) / (abs(V_ref) + ABS_FLOOR))
     assert worst_t <= REL_TOL, worst_t
@@ -303,7 +305,7 @@ def test_dynamics_terms_match_projected_lagrangian(case):
     worst = {"D": 0.0, "Cdq": 0.0, "G": 0.0}
     for q, dqi, _ in case.states:
         D_ref, cdq_ref, G_ref = case.oracle.projected_terms(q, dqi)
-        D, cdq, G = case.robot.dynamics_terms(q[2:7], dqi)
+        D, cdq, G = case.robot.dynamics_terms(q[Q_IN_Q_FULL], dqi)
         worst["D"] = max(worst["D"], _rel_err(np.array(D, float), D_ref))
         worst["Cdq"] = max(worst["Cdq"], _rel_err(_num(cdq), cdq_ref))
         worst["G"] = max(worst["G"], _rel_err(_num(G), G_ref))
@@ -321,12 +323,12 @@ def test_singularity_free_variant_matches_oracle(case):
         dw2z = qdd[5] + c5 * qd[6] * qd[7] + s5 * qdd[7]
         v = np.array([qd[0], qd[1], w2z, *qd[8:11]])
         ref = np.array([qdd[0], qdd[1], dw2z, *qdd[8:11]])
-        got = _num(case.robot.forward_dynamics_sf(q[2:5], v, tau))
+        got = _num(case.robot.forward_dynamics_sf(q[Q_IN_Q_FULL][:3], v, tau))
         err = _rel_err(got, ref)
         if err > worst_dv:
             worst_dv, where = err, i
         T_ref, V_ref = lo.oracle_energy(case.params, q, qd)
-        T, V = (float(x) for x in case.robot.energy_sf(q[2:5], v))
+        T, V = (float(x) for x in case.robot.energy_sf(q[Q_IN_Q_FULL][:3], v))
         worst_e = max(worst_e, abs(T - T_ref) / abs(T_ref), abs(V - V_ref) / abs(V_ref))
     assert worst_dv <= REL_TOL, _report(case.name, worst_dv, where)
     assert worst_e <= REL_TOL, worst_e
@@ -341,6 +343,6 @@ def test_comparison_detects_a_small_model_error(case):
     worst = 0.0
     for q, dqi, tau in case.states[:5]:
         ref = lo.oracle_accelerations(wrong, q, dqi, tau)[list(lo.INDEP)]
-        got = _num(case.robot.forward_dynamics(q[2:7], dqi, tau))
+        got = _num(case.robot.forward_dynamics(q[Q_IN_Q_FULL], dqi, tau))
         worst = max(worst, _rel_err(got, ref))
     assert worst > 1e3 * REL_TOL, worst

@@ -23,7 +23,7 @@ from sphere_ocp.ocp.problem import (
 )
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.sim import run_paper
-from sphere_ocp.sim.forward import STATE_NAMES
+from sphere_ocp.state import Q2, SPEEDS, STATE_NAMES, WHEEL_RATES, XY, index
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -109,12 +109,12 @@ def test_min_time_mesh_independent():
         assert res.success, res.status
         assert res.certificate.passed
         assert np.max(np.abs(res.U)) <= lim.tau_max * (1 + 1e-6)
-        speeds = np.concatenate([res.X[:, 15:18], res.Xs[:, :, 15:18].reshape(-1, 3)])
+        speeds = np.concatenate([res.X[:, WHEEL_RATES], res.Xs[:, :, WHEEL_RATES].reshape(-1, 3)])
         assert np.max(np.abs(speeds)) <= lim.speed_max * (1 + 1e-6)
-        tilt = np.degrees(np.arccos(np.cos(res.X[:, 3]) * np.cos(res.X[:, 4])))
+        tilt = np.degrees(np.arccos(np.cos(res.X[:, Q2]) * np.cos(res.X[:, index("q3")])))
         assert np.max(tilt) <= lim.tilt_max_deg * (1 + 1e-6)
-        np.testing.assert_allclose(res.X[-1, :2], [2.0, 1.0], atol=1e-8)
-        np.testing.assert_allclose(res.X[-1, 12:18], 0.0, atol=1e-8)
+        np.testing.assert_allclose(res.X[-1, XY], [2.0, 1.0], atol=1e-8)
+        np.testing.assert_allclose(res.X[-1, SPEEDS], 0.0, atol=1e-8)
         times.append(res.final_time)
         prev = res
     assert max(times) / min(times) - 1 < 0.02, times

@@ -14,16 +14,13 @@ from sphere_ocp.config import load_problem
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS
 from sphere_ocp.sim.forward import simulate_sf
+from sphere_ocp.state import STATE_NAMES, WHEEL_RATES, XY
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-SUMMARY_KEYS = {
-    "success", "status", "max_abs_tau_Nm", "max_abs_speed_rad_s", "max_abs_power_W",
-    "iterations", "t_build_s", "t_solve_s", "objective", "tracking_rms_m", "tracking_max_m",
-    "final_time_s", "certificate",
-}  # fmt: skip
-CERT_KEYS = {"max_dev_xy_m", "max_dev_q4_rad", "max_dev_platform_rad", "max_midpoint_residual",
-             "passed"}  # fmt: skip
+SUMMARY_KEYS = set(SOLVE_SUMMARY_KEYS)
+CERT_KEYS = set(CERTIFICATE_SUMMARY_KEYS)
 
 
 def _run(problem: Path, out: Path, *extra: str) -> tuple[int, dict]:
@@ -108,7 +105,7 @@ def test_tight_limit_binds_and_holds(loose, tight):
     assert np.max(np.abs(res.U)) > 0.999 * tau_max  # the limit binds
     # Re-simulation under the plan's torques stays on the plan.
     sim = simulate_sf(SphereRobot(), res.X[0], res.t, res.U)
-    assert np.max(np.hypot(*(sim.X[:, :2] - res.X[:, :2]).T)) < 1e-3
+    assert np.max(np.hypot(*(sim.X[:, XY] - res.X[:, XY]).T)) < 1e-3
     assert s["tracking_rms_m"] > 10 * loose[1]["tracking_rms_m"]
 
 
@@ -159,7 +156,6 @@ def _short_s_curve(robot, **limits_and_cost):
         fixed,
         spec_initial_state,
     )
-    from sphere_ocp.sim.forward import STATE_NAMES
 
     ref = Reference()
     X0 = spec_initial_state(robot, ref)
@@ -190,7 +186,7 @@ def test_power_limit_and_work_cost(paper_robot):
     # A 0.15 W limit binds at the constrained points and holds (to 2 %) in between.
     lim = solve(_short_s_curve(paper_robot, power_max=0.15), paper_robot, verbose=False)
     assert lim.success and lim.certificate.passed
-    pts = np.concatenate([lim.X[:-1, None, 15:18], lim.Xs[:, :, 15:18]], axis=1)
+    pts = np.concatenate([lim.X[:-1, None, WHEEL_RATES], lim.Xs[:, :, WHEEL_RATES]], axis=1)
     p_pts = lim.U[:, None, :] * pts
     assert 0.1499 < np.max(np.abs(p_pts)) <= 0.15 * (1 + 1e-6)
     assert np.max(np.abs(_positive_work(lim)[1])) < 0.15 * 1.02
@@ -229,6 +225,23 @@ def test_user_mesh(paper_robot):
     np.testing.assert_allclose(res.t, 3.0 * frac, atol=1e-12)
 
 
+def test_certificate_schema():
+    """A certificate has a field per criterion of the schema, and its summary has the schema's
+    keys in order."""
+    from sphere_ocp.ocp.certificate import THRESHOLDS
+    from sphere_ocp.ocp.result import Certificate
+    from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_THRESHOLDS
+
+    assert THRESHOLDS is CERTIFICATE_THRESHOLDS
+    assert tuple(THRESHOLDS) == CERTIFICATE_CRITERIA
+    figures = {k: 0.5 * v for k, v in THRESHOLDS.items()}
+    cert = Certificate(**figures, passed=True)
+    summary = cert.summary()
+    assert tuple(summary) == CERTIFICATE_SUMMARY_KEYS
+    assert summary["passed"] is True
+    assert all(summary[k] == figures[k] for k in CERTIFICATE_SUMMARY_KEYS if k != "passed")
+
+
 def test_certificate_rejects_a_coarse_mesh(paper_robot):
     """Implicit Euler on 10 intervals over 3 s: the plan is off the true motion."""
     import dataclasses
@@ -263,6 +276,5 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     tab = solve(dataclasses.replace(pb, reference=table, guess=Guess(kind="reference")),
                 paper_robot, verbose=False, certificate=False)  # fmt: skip
     assert analytic.success and tab.success
-    np.testing.assert_allclose(tab.X[:, :2], analytic.X[:, :2], atol=1e-5)
-    print("DIFF", np.abs(tab.X[:, :2] - analytic.X[:, :2]).max(), np.abs(tab.U - analytic.U).max())
+    np.testing.assert_allclose(tab.X[:, XY], analytic.X[:, XY], atol=1e-5)
     np.testing.assert_allclose(tab.U, analytic.U, atol=2e-3)

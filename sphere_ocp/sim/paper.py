@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -18,6 +19,7 @@ import numpy as np
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.errors import SingularityError, SphereOcpError
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.kinematics import wheel_geometry
 from sphere_ocp.model.params import N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import COS_MARGIN, check_margin
@@ -30,6 +32,11 @@ SAMPLE_RATE_HZ = 100
 
 # State of the ODE: dependent coordinates, wheel angles, wheel rates, work, time.
 _STATE = ("q1", "q2", "q3", "q5", "q6", "q7", "q8", "q9", "w7", "w8", "w9", "work", "t")
+_Q2, _Q5 = _STATE.index("q2"), _STATE.index("q5")
+_ANGLES_1_3 = slice(_STATE.index("q1"), _STATE.index("q3") + 1)  # platform q1, q2, q3
+_ANGLES_5_9 = slice(_Q5, _STATE.index("q9") + 1)  # shell q5, q6 and the wheels' q7, q8, q9
+_RATES = slice(_STATE.index("w7"), _STATE.index("w9") + 1)  # wheel rates [rad/s]
+_WORK, _TIME = _STATE.index("work"), _STATE.index("t")
 
 
 @dataclass
@@ -87,12 +94,16 @@ def initial_wheel_rates(robot: SphereRobot, v_xy: tuple[float, float], w2z: floa
     p = robot.params
     R = p.R
     w2 = np.array([-v_xy[1] / R, v_xy[0] / R, w2z])
-    al, ps0 = p.alpha, p.psi0
-    axes = []
-    for j in range(3):
-        psi = ps0 + j * 2 * np.pi / 3
-        axes.append([-np.sin(al) * np.cos(psi), -np.sin(al) * np.sin(psi), np.cos(al)])
-    return (R / p.r) * np.array(axes) @ w2
+    return (R / p.r) * _wheel_axes(p.alpha, p.psi0) @ w2
+
+
+@lru_cache(maxsize=64)
+def _wheel_axes(alpha: float, psi0: float) -> np.ndarray:
+    """The wheels' spin axes as rows a_j^T (3x3) in the platform frame (read-only)."""
+    _, a = wheel_geometry(alpha, psi0)
+    axes = np.ascontiguousarray(np.array(a).T)
+    axes.flags.writeable = False
+    return axes
 
 
 def _ode_function() -> ca.Function:
@@ -105,11 +116,10 @@ def _ode_function() -> ca.Function:
     X = ca.SX.sym("X", len(_STATE))
     pref = ca.SX.sym("p_ref", 5)
     P = ca.SX.sym("p_robot", N_PARAMS)
-    q1, q2, q3, q5 = X[0], X[1], X[2], X[3]
-    w = X[8:11]
-    t = X[12]
+    w = X[_RATES]
+    t = X[_TIME]
     pos, vel, acc = SCurve(*(pref[i] for i in range(5))).symbolic(t)
-    q = ca.vertcat(q1, q2, q3, pos[2], q5)
+    q = ca.vertcat(X[_ANGLES_1_3], pos[2], X[_Q5])
     dq = ca.vertcat(vel[0], vel[1], vel[2], w)
     ddq_a, tau = fns["underactuated_inverse"](q, dq, ca.vertcat(*acc), P)
     rates = fns["dependent_rates"](q, dq, P)
@@ -168,7 +178,7 @@ def run_paper(
     # reference velocity.
     (x0, y0, q40), (vx0, vy0, q4d0), _ = ref.evaluate(0.0)
     X0 = np.zeros(len(_STATE))
-    X0[8:11] = initial_wheel_rates(robot, (vx0, vy0), q4d0)
+    X0[_RATES] = initial_wheel_rates(robot, (vx0, vy0), q4d0)
 
     per_chunk = max(1, int(round(chunk_s * SAMPLE_RATE_HZ)))
     h = 1.0 / SAMPLE_RATE_HZ
@@ -195,7 +205,7 @@ def run_paper(
             try:
                 out = np.array(integrator(m)(x0=Xk, p=pvals)["xf"]).T
             except RuntimeError as exc:
-                c5, c2 = np.cos(Xk[3]), np.cos(Xk[1])
+                c5, c2 = np.cos(Xk[_Q5]), np.cos(Xk[_Q2])
                 if min(abs(c5), abs(c2)) < 0.2:
                     raise SingularityError(
                         f"integration failed at t = {t_grid[k]:.3f} s with cos(q5) = {c5:.3g}, "
@@ -221,12 +231,12 @@ def run_paper(
 
 _MARGINS = (
     (
-        3,
+        _Q5,
         "cos(q5)",
         "the shell has rolled about 90 deg sideways in the paper's angles; "
         "the singularity-free variant (planner) has no such limit",
     ),
-    (1, "cos(q2)", "the platform has rolled about 90 deg"),
+    (_Q2, "cos(q2)", "the platform has rolled about 90 deg"),
 )
 
 
@@ -234,8 +244,8 @@ def _assemble(robot, ref, t_grid, X, t_start, rtol) -> PaperRun:
     """Torques (eq. 28), rates and energies on the samples, batched with map."""
     # Post-processing: references, eq. (28) torques, energies (batched with map).
     pos, vel, acc = ref.evaluate(t_grid)
-    qk = np.column_stack([X[:, 0], X[:, 1], X[:, 2], pos[2], X[:, 3]])
-    dq = np.column_stack([vel[0], vel[1], vel[2], X[:, 8:11]])
+    qk = np.column_stack([X[:, _ANGLES_1_3], pos[2], X[:, _Q5]])
+    dq = np.column_stack([vel[0], vel[1], vel[2], X[:, _RATES]])
     ddq_u = np.column_stack(acc)
     N = len(t_grid)
     ddq_a, tau = robot.underactuated_inverse.map(N)(qk.T, dq.T, ddq_u.T)
@@ -243,7 +253,7 @@ def _assemble(robot, ref, t_grid, X, t_start, rtol) -> PaperRun:
     T, V = robot.energy.map(N)(qk.T, dq.T)
     ddq_a, tau, rates = (np.array(a).T for a in (ddq_a, tau, rates))
     T, V = np.array(T).ravel(), np.array(V).ravel()
-    q_full = np.column_stack([pos[0], pos[1], X[:, 0:3], pos[2], X[:, 3:8]])
+    q_full = np.column_stack([pos[0], pos[1], X[:, _ANGLES_1_3], pos[2], X[:, _ANGLES_5_9]])
     power = tau * dq[:, 3:6]
     wall = time.perf_counter() - t_start
     log.info("paper run: %d samples in %.2f s", N, wall)
@@ -257,7 +267,7 @@ def _assemble(robot, ref, t_grid, X, t_start, rtol) -> PaperRun:
         power=power,
         T=T,
         V=V,
-        work=X[:, 11],
+        work=X[:, _WORK],
         reference=ref,
         wall_time_s=wall,
         rtol=rtol,
