@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class SphereOcpError(Exception):
     """Base class of every error raised on purpose by sphere_ocp."""
+
+    partial: Any = None
+    """What a run had computed before it failed, where it keeps it (e.g. a paper run's
+    samples up to a singularity), else None."""
 
 
 class ConfigError(SphereOcpError, ValueError):

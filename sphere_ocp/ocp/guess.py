@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem import OcpProblem, Reference
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.state import (
     N_STATE,
@@ -96,7 +96,8 @@ def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     from sphere_ocp.sim.paper import run_paper
 
     T = float(problem.horizon.initial)
-    run = run_paper(robot, duration=round(T * 100) / 100, reference=problem.reference.s_curve)
+    ref = _reference(problem)
+    run = run_paper(robot, duration=round(T * 100) / 100, reference=ref.s_curve)
     q = run.q_full
     quat = quat_from_zxy(q[:, 5], q[:, 6], q[:, 7])
     w2z = run.dq[:, 2] + np.sin(q[:, 6]) * run.rates[:, 4]
@@ -151,9 +152,16 @@ def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     return kinematic(robot, T, t, pos)
 
 
+def _reference(problem: OcpProblem) -> Reference:
+    """The problem's reference; a guess taken from it needs one."""
+    if problem.reference is None:
+        raise ValueError(f"problem {problem.name!r} has no reference to take a guess from")
+    return problem.reference
+
+
 def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """From the reference: the paper's inverse dynamics for an S-curve, else kinematic."""
-    ref = problem.reference
+    ref = _reference(problem)
     T = float(problem.horizon.initial)
     if ref.kind == "s_curve":
         return from_paper_run(robot, problem)
@@ -188,6 +196,8 @@ def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """The guess the problem asks for."""
     g = problem.guess
     if g.kind == "file":
+        if g.file is None:
+            raise ValueError("a guess of kind 'file' needs its file")
         return from_result(OcpResult.load(g.file), problem.horizon.initial)
     if g.kind == "reference":
         return from_reference(robot, problem)

@@ -6,6 +6,7 @@ import dataclasses
 import logging
 import os
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -60,13 +61,13 @@ def spral_env_set() -> bool:
     )
 
 
-def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict:
+def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any]:
     """The nlpsol options of a problem (IPOPT prints its log to stdout when verbose)."""
     so = problem.solver
     lin = so.linear_solver
     if lin == "spral" and not spral_env_set():
         log.debug("SPRAL without OMP_CANCELLATION/OMP_PROC_BIND (fine for a serial SPRAL)")
-    opts = {
+    opts: dict[str, Any] = {
         "print_time": False,
         "record_time": True,
         "ipopt.print_level": 5 if verbose else 0,
@@ -93,7 +94,7 @@ def _status(stats: dict) -> str:
     return str(rs)
 
 
-def fatrop_options(tr: Transcription, *, verbose: bool = True) -> dict:
+def fatrop_options(tr: Transcription, *, verbose: bool = True) -> dict[str, Any]:
     """nlpsol options for fatrop on the stage-wise transcription."""
     so = tr.problem.solver
     return {
@@ -242,7 +243,7 @@ def solve(
     warm_options = None
     if given and guess.source is not None:
         earlier, warm_options = guess.source, NEIGHBOUR_WARM_START_OPTIONS
-    elif problem.guess.kind == "file" and not given:
+    elif problem.guess.kind == "file" and problem.guess.file is not None and not given:
         earlier = OcpResult.load(problem.guess.file)
     else:
         earlier = None

@@ -71,6 +71,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -306,26 +307,28 @@ class Transcription:
                     acc = acc + float(sc.A[j, l]) * F[l]
             defects.append(xs[j] - Xk - h * acc)
         geq = ca.vertcat(*defects, *ID)
-        gin = []
+        gin_rows: list[ca.SX] = []
         path_states = [Xk] + xs
         lim = pb.limits
         if lim.tilt_max_deg is not None:
-            gin += [ca.cos(Xp[Q2]) * ca.cos(Xp[_Q3]) for Xp in path_states]
+            gin_rows += [ca.cos(Xp[Q2]) * ca.cos(Xp[_Q3]) for Xp in path_states]
         if lim.power_max is not None:
-            gin += [U * Xp[WHEEL_RATES] for Xp in path_states]
+            gin_rows += [U * Xp[WHEEL_RATES] for Xp in path_states]
         if lay.work:
-            gin += [S[3 * l : 3 * (l + 1)] - U * Xl[WHEEL_RATES] for l, Xl in enumerate(dyn_states)]
+            gin_rows += [
+                S[3 * l : 3 * (l + 1)] - U * Xl[WHEEL_RATES] for l, Xl in enumerate(dyn_states)
+            ]
         if pb.motor is not None:
             # |tau| + c |w| <= b as -1 <= (tau +- c w) / b <= 1 (scaled to order one).
             c, b = Pm[0], Pm[1]
             for Xp in path_states:
                 w = Xp[WHEEL_RATES]
-                gin += [(U + c * w) / b, (U - c * w) / b]
-        gin = ca.vertcat(*gin) if gin else ca.SX(0, 1)
+                gin_rows += [(U + c * w) / b, (U - c * w) / b]
+        gin = ca.vertcat(*gin_rows) if gin_rows else ca.SX(0, 1)
         cw = pb.cost
         L = []
         for l, Xl in enumerate(dyn_states):
-            term = 0
+            term: ca.SX | int = 0
             if cw.tracking > 0:
                 r = Rf[3 * l : 3 * (l + 1)]
                 xy, q4 = Xl[XY], heading_q4(Xl[QUAT])
@@ -360,12 +363,14 @@ class Transcription:
         self.w = w
         Xk = W[sl["X"], :]
         Xs = W[sl["Xs"], :]
+        T: ca.MX | float
+        h: ca.MX | ca.DM
         if lay.free_time:
             Tk = W[sl["T"], :]
             T = Tk[0, N - 1]
             h = Tk * ca.DM(self.dtau).T
         else:
-            T = self.problem.horizon.duration
+            T = self._fixed_duration()
             h = T * ca.DM(self.dtau).T
         ref = ca.DM(self.reference_values())
         p = ca.MX.sym("p", N_P)
@@ -393,11 +398,11 @@ class Transcription:
             f = f + self.problem.cost.time * T
         self.n_eq_stage = NX + int(geq.size1())
         self.n_in_stage = int(gin.size1())
-        g = ca.vertcat(*g)
-        self.nlp_p = {"x": w, "p": p, "f": f, "g": g}
+        g_all = ca.vertcat(*g)
+        self.nlp_p = {"x": w, "p": p, "f": f, "g": g_all}
         # The same NLP with this problem's numbers as constants (for callers that pass
         # no ``p``); the compiled per-interval code still takes them as inputs.
-        fc, gc = ca.substitute([f, g], [p], [ca.DM(self.p_values)])
+        fc, gc = ca.substitute([f, g_all], [p], [ca.DM(self.p_values)])
         self.nlp = {"x": w, "f": fc, "g": gc}
 
     def reference_values(self) -> np.ndarray:
@@ -469,6 +474,13 @@ class Transcription:
             lbg, ubg = np.r_[lbg, 0.0], np.r_[ubg, 0.0]
         self.lbx, self.ubx, self.lbg, self.ubg = lbx, ubx, lbg, ubg
 
+    def _fixed_duration(self) -> float:
+        """The horizon [s] of a problem whose horizon is fixed."""
+        d = self.problem.horizon.duration
+        if d is None:
+            raise ValueError("the horizon is free: it has no fixed duration")
+        return float(d)
+
     # ------------------------------------------------------------------ numbers in and out
     def times(self, T: float) -> dict[str, np.ndarray]:
         """Mesh times (N+1,), dynamics-point times (N, nd), state-point times (N, ns) [s]."""
@@ -515,7 +527,7 @@ class Transcription:
         w0 = np.r_[W.ravel(), Xm[-1]]
         return np.clip(w0, self.lbx, self.ubx)
 
-    def unpack(self, w: np.ndarray) -> dict[str, np.ndarray]:
+    def unpack(self, w: np.ndarray) -> dict[str, Any]:
         """Split a decision vector into ``X`` (N+1, 18), ``U`` (N, 3), ``Xs`` (N, ns, 18),
         ``dv`` (N, nd, 6), ``s`` (N, 3 nd) and ``T``."""
         lay = self.layout
@@ -524,7 +536,7 @@ class Transcription:
         w = np.asarray(w, dtype=float).ravel()
         W = w[: N * nb].reshape(N, nb)
         XN = w[N * nb : N * nb + NX]
-        T = float(W[-1, sl["T"]][0]) if lay.free_time else float(self.problem.horizon.duration)
+        T = float(W[-1, sl["T"]][0]) if lay.free_time else self._fixed_duration()
         return {
             "X": np.vstack([W[:, sl["X"]], XN]),
             "U": W[:, sl["U"]].copy(),

@@ -23,7 +23,7 @@ from sphere_ocp.model.kinematics import wheel_geometry
 from sphere_ocp.model.params import N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import COS_MARGIN, check_margin
-from sphere_ocp.sim.reference import SCurve
+from sphere_ocp.sim.reference import SCurve, s_curve_motion
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,8 @@ def _ode_function() -> ca.Function:
     P = ca.SX.sym("p_robot", N_PARAMS)
     w = X[_RATES]
     t = X[_TIME]
-    pos, vel, acc = SCurve(*(pref[i] for i in range(5))).symbolic(t)
+    A1, A2, sigma, omega, phi = (pref[i] for i in range(5))
+    pos, vel, acc = s_curve_motion(t, A1, A2, sigma, omega, phi, lib=ca)
     q = ca.vertcat(X[_ANGLES_1_3], pos[2], X[_Q5])
     dq = ca.vertcat(vel[0], vel[1], vel[2], w)
     ddq_a, tau = fns["underactuated_inverse"](q, dq, ca.vertcat(*acc), P)
@@ -185,9 +186,9 @@ def run_paper(
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
     integ_cache: dict[int, ca.Function] = {}
     f = compile_function(_ode_function(), derivatives=1, compile=compile)
-    X = ca.MX.sym("X", len(_STATE))
+    x_sym = ca.MX.sym("X", len(_STATE))
     params = ca.MX.sym("params", 5 + N_PARAMS)
-    dae = {"x": X, "p": params, "ode": f(X, params[:5], params[5:])}
+    dae = {"x": x_sym, "p": params, "ode": f(x_sym, params[:5], params[5:])}
     pvals = np.r_[ref.A1, ref.A2, ref.sigma, ref.omega, ref.phi, robot.p_robot]
 
     def integrator(m: int) -> ca.Function:

@@ -4,9 +4,26 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
+
+
+def s_curve_motion(t, A1, A2, sigma, omega, phi, lib: Any = np):
+    """``(pos, vel, acc)`` of the S-curve, each ``(x, y, q4)``, at time(s) ``t``.
+
+    The parameters are those of :class:`SCurve`; numbers with ``lib = numpy``, or CasADi
+    symbols (the curve's parameters too) with ``lib = casadi``.
+    """
+    e = lib.exp(-sigma * t)
+    arg = omega * t + phi
+    s, c = lib.sin(arg), lib.cos(arg)
+    zero = 0 * t
+    pos = (A1 * t, A2 * e * s, zero)
+    vel = (A1 + zero, A2 * e * (omega * c - sigma * s), zero)
+    acc = (zero, A2 * e * ((sigma * sigma - omega * omega) * s - 2 * sigma * omega * c), zero)
+    return pos, vel, acc
 
 
 @dataclass(frozen=True)
@@ -38,15 +55,7 @@ class SCurve:
 
         ``lib`` is ``numpy`` for numbers or ``casadi`` for symbols.
         """
-        e = lib.exp(-self.sigma * t)
-        arg = self.omega * t + self.phi
-        s, c = lib.sin(arg), lib.cos(arg)
-        A1, A2, sg, om = self.A1, self.A2, self.sigma, self.omega
-        zero = 0 * t
-        pos = (A1 * t, A2 * e * s, zero)
-        vel = (A1 + zero, A2 * e * (om * c - sg * s), zero)
-        acc = (zero, A2 * e * ((sg * sg - om * om) * s - 2 * sg * om * c), zero)
-        return pos, vel, acc
+        return s_curve_motion(t, self.A1, self.A2, self.sigma, self.omega, self.phi, lib=lib)
 
     def symbolic(self, t: ca.SX):
         """The same as :meth:`evaluate` with CasADi symbols."""
