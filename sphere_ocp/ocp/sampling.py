@@ -7,7 +7,7 @@ import numpy as np
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
-from sphere_ocp.sim.paper import SAMPLE_RATE_HZ
+from sphere_ocp.schema import SAMPLE_RATE_HZ
 from sphere_ocp.state import QUAT, WHEEL_RATES, XY
 
 

@@ -22,13 +22,12 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.kinematics import wheel_geometry
 from sphere_ocp.model.params import N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
+from sphere_ocp.schema import SAMPLE_RATE_HZ  # the CSVs' rate, re-exported here
 from sphere_ocp.sim.checks import COS_MARGIN, check_margin
 from sphere_ocp.sim.reference import SCurve, s_curve_motion
 
 log = logging.getLogger(__name__)
 
-#: Output sample rate [Hz] of every CSV (both ends included).
-SAMPLE_RATE_HZ = 100
 
 # State of the ODE: dependent coordinates, wheel angles, wheel rates, work, time.
 _STATE = ("q1", "q2", "q3", "q5", "q6", "q7", "q8", "q9", "w7", "w8", "w9", "work", "t")
