@@ -9,12 +9,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem import OcpProblem, Reference
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.sim.forward import N_STATE, STATE_NAMES
+from sphere_ocp.state import (
+    N_STATE,
+    PLATFORM,
+    QUAT,
+    SPEEDS,
+    W2Z,
+    WHEEL_ANGLES,
+    WHEEL_RATES,
+    XY,
+    XY_RATES,
+)
 
 log = logging.getLogger(__name__)
-_IDX = {n: i for i, n in enumerate(STATE_NAMES)}
 
 
 @dataclass(frozen=True)
@@ -87,11 +96,20 @@ def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     from sphere_ocp.sim.paper import run_paper
 
     T = float(problem.horizon.initial)
-    run = run_paper(robot, duration=round(T * 100) / 100, reference=problem.reference.s_curve)
+    ref = _reference(problem)
+    run = run_paper(robot, duration=round(T * 100) / 100, reference=ref.s_curve)
     q = run.q_full
     quat = quat_from_zxy(q[:, 5], q[:, 6], q[:, 7])
     w2z = run.dq[:, 2] + np.sin(q[:, 6]) * run.rates[:, 4]
-    X = np.column_stack([q[:, 0:5], quat, q[:, 8:11], run.dq[:, 0:2], w2z, run.dq[:, 3:6]])
+    # q_full = (x, y, q1 .. q9), dq = (x', y', q4', q7', q8', q9'): the paper's coordinates.
+    X = np.empty((len(run.t), N_STATE))
+    X[:, XY] = q[:, 0:2]
+    X[:, PLATFORM] = q[:, 2:5]
+    X[:, QUAT] = quat
+    X[:, WHEEL_ANGLES] = q[:, 8:11]
+    X[:, XY_RATES] = run.dq[:, 0:2]
+    X[:, W2Z] = w2z
+    X[:, WHEEL_RATES] = run.dq[:, 3:6]
     return Trajectory(T, _interpolator(run.t, X), _interpolator(run.t, run.tau))
 
 
@@ -106,12 +124,12 @@ def kinematic(robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray) -> T
         [np.zeros(3), np.cumsum(0.5 * (wr[1:] + wr[:-1]) * np.diff(t)[:, None], axis=0)]
     )
     X = np.zeros((len(t), N_STATE))
-    X[:, 0:2] = pos[:, 0:2]
-    X[:, 5:9] = quat
-    X[:, 9:12] = ang
-    X[:, 12:14] = vel[:, 0:2]
-    X[:, 14] = vel[:, 2]
-    X[:, 15:18] = wr
+    X[:, XY] = pos[:, 0:2]
+    X[:, QUAT] = quat
+    X[:, WHEEL_ANGLES] = ang
+    X[:, XY_RATES] = vel[:, 0:2]
+    X[:, W2Z] = vel[:, 2]
+    X[:, WHEEL_RATES] = wr
     return Trajectory(T, _interpolator(t, X), lambda tq: np.zeros((len(np.atleast_1d(tq)), 3)))
 
 
@@ -134,9 +152,16 @@ def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     return kinematic(robot, T, t, pos)
 
 
+def _reference(problem: OcpProblem) -> Reference:
+    """The problem's reference; a guess taken from it needs one."""
+    if problem.reference is None:
+        raise ValueError(f"problem {problem.name!r} has no reference to take a guess from")
+    return problem.reference
+
+
 def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """From the reference: the paper's inverse dynamics for an S-curve, else kinematic."""
-    ref = problem.reference
+    ref = _reference(problem)
     T = float(problem.horizon.initial)
     if ref.kind == "s_curve":
         return from_paper_run(robot, problem)
@@ -159,7 +184,7 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
 
     def X_of_t(t):
         X = result.sample(np.asarray(t) * scale)
-        X[:, 12:18] *= scale  # speeds scale with the time stretch
+        X[:, SPEEDS] *= scale  # speeds scale with the time stretch
         return X
 
     return Trajectory(
@@ -171,6 +196,8 @@ def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """The guess the problem asks for."""
     g = problem.guess
     if g.kind == "file":
+        if g.file is None:
+            raise ValueError("a guess of kind 'file' needs its file")
         return from_result(OcpResult.load(g.file), problem.horizon.initial)
     if g.kind == "reference":
         return from_reference(robot, problem)
