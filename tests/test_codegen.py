@@ -12,14 +12,18 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
 import pytest
+from gcc_only import gcc_only_path
 
 from sphere_ocp.codegen import (
     DEFAULT_OPT_LEVEL,
+    cclean,
     compile_count,
     compile_function,
     compile_library,
@@ -27,16 +31,24 @@ from sphere_ocp.codegen import (
     derivative_names,
 )
 from sphere_ocp.codegen import build as cg_build
+from sphere_ocp.codegen.compiler import (
+    CANDIDATES,
+    _forget_identities,
+    compiler_identity,
+    find_compiler,
+)
 from sphere_ocp.errors import CompileError
 
 REPO = Path(__file__).resolve().parents[1]
 LOGGER = "sphere_ocp.codegen"
 
-needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler ($CC or cc)")
+needs_cc = pytest.mark.skipif(
+    not compiler_available(), reason="no C compiler ($CC, cc, gcc, clang)"
+)
 
 
 @pytest.fixture(autouse=True)
-def fresh_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+def fresh_state(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
     """Point the cache into tmp_path and forget memo, counter and the warned flag."""
     cache = tmp_path / "cache"
     monkeypatch.setenv("SPHERE_OCP_CACHE", str(cache))
@@ -161,7 +173,7 @@ def solve_swing(fun: ca.Function, n: int = 20) -> tuple[ca.Function, np.ndarray,
     d, ell = fun.map(n)(xs[:, :-1], us[:, :-1], xs[:, 1:], us[:, 1:])
     g = ca.vertcat(ca.vec(d), xs[:, 0], xs[:, -1] - ca.DM([1.0, 0.0]))
     z = ca.vertcat(ca.vec(xs), ca.vec(us))
-    opts = {
+    opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
@@ -327,7 +339,9 @@ def test_reader_never_sees_half_written_library(tmp_path: Path) -> None:
     wrapper.chmod(0o755)
     marker = tmp_path / "writing"
     env = child_env(cache)
-    env["REAL_CC"] = cg_build._compiler_command()[0]
+    real = find_compiler()
+    assert real is not None
+    env["REAL_CC"] = real[0]
     env["CC"] = str(wrapper)
     env["SLOW_CC_MARKER"] = str(marker)
 
@@ -421,3 +435,105 @@ def test_argument_validation() -> None:
     clash = [ca.Function("h", [x], [x**2]), ca.Function("jac_h", [x], [x**3])]
     with pytest.raises(ValueError, match="clash"):
         compile_library(clash, name="clashing", derivatives=1)
+
+
+# --------------------------------------------------------------------------- compiler policy
+def test_compiler_policy_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """$CC decides when set (found or not); else cc, gcc, clang in this order."""
+    assert CANDIDATES == ("cc", "gcc", "clang")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    for name in ("gcc", "clang", "my-cc"):
+        tool = bin_dir / name
+        tool.write_text("#!/bin/sh\nexit 0\n")
+        tool.chmod(0o755)
+    monkeypatch.setenv("PATH", str(bin_dir))
+    monkeypatch.delenv("CC", raising=False)
+    assert find_compiler() == [str(bin_dir / "gcc")]
+    (bin_dir / "gcc").unlink()
+    assert find_compiler() == [str(bin_dir / "clang")]
+    monkeypatch.setenv("CC", "my-cc -m64")
+    assert find_compiler() == [str(bin_dir / "my-cc"), "-m64"]
+    assert find_compiler("clang") == [str(bin_dir / "clang")]
+    monkeypatch.setenv("CC", "no-such-cc")
+    assert find_compiler() is None, "a $CC that is not found must not fall through to clang"
+    assert not compiler_available()
+    monkeypatch.setenv("CC", "  ")
+    assert find_compiler() == [str(bin_dir / "clang")]
+
+
+def test_planner_compile_finds_gcc_without_cc(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On a PATH with gcc and no cc, compile_function compiles (no fallback to the VM)."""
+    gcc = gcc_only_path(tmp_path / "gcc_only", monkeypatch)
+    cmd = find_compiler()
+    assert cmd == [str(gcc)]
+    assert compiler_available()
+    # The cache key names the real compiler behind the symlink.
+    assert os.path.realpath(gcc) in compiler_identity(cmd)
+    f = sparse_function()
+    compiled = compile_function(f, derivatives=0)
+    assert compiled.class_name() == "External"
+    assert compile_count() == 1
+    args = random_inputs(f, np.random.default_rng(3))
+    for got, want in zip(compiled.call(args), f.call(args), strict=True):
+        assert_close(got, want)
+
+
+def test_compiler_identity_changes_with_the_compiler(tmp_path: Path) -> None:
+    """The same ``cc`` symlink pointing at another compiler gives another identity (cache key)."""
+    for version in ("12.2", "13.1"):
+        real = tmp_path / f"gcc-{version}"
+        real.write_text(f"#!/bin/sh\necho 'fake gcc {version}'\n")
+        real.chmod(0o755)
+    link = tmp_path / "cc"
+    identities = []
+    for version in ("12.2", "13.1"):
+        link.unlink(missing_ok=True)
+        link.symlink_to(tmp_path / f"gcc-{version}")
+        _forget_identities()
+        identities.append(compiler_identity([str(link)]))
+        assert f"fake gcc {version}" in identities[-1]
+        assert str(tmp_path / f"gcc-{version}") in identities[-1]
+    assert identities[0] != identities[1]
+
+
+# --------------------------------------------------------------------------- C cleaner
+def test_clean_generated_c_parses_definitions() -> None:
+    code = """#ifdef __cplusplus
+extern "C" {
+#endif
+#define casadi_sq CASADI_PREFIX(sq)
+/* a comment with a brace { and a fake f(int x) { */
+casadi_real casadi_sq(casadi_real x) { return x*x;}
+casadi_real casadi_unused(casadi_real y) { return y;}
+static const char* s = "}{";
+CASADI_SYMBOL_EXPORT int sphere_f(const casadi_real** arg, casadi_real** res,
+                                  casadi_int* iw, casadi_real* w, int mem) {
+  if (res[0]) res[0][0] = casadi_sq(arg[0][0]);
+  return 0;
+}
+CASADI_SYMBOL_EXPORT void sphere_f_release(int mem) {
+}
+#ifdef __cplusplus
+} /* extern "C" */
+#endif
+"""
+    out = cclean.clean_generated_c(code)
+    assert "static casadi_real casadi_sq(casadi_real x)" in out
+    assert "casadi_unused" not in out.split("*/", 1)[1]
+    body_f = out.split("int mem) {", 1)[1].split("return 0;", 1)[0]
+    assert "(void)iw;" in body_f and "(void)w;" in body_f and "(void)mem;" in body_f
+    assert "(void)arg;" not in body_f and "(void)res;" not in body_f
+    assert "(void)mem;" in out.split("sphere_f_release(int mem) {", 1)[1]
+    assert 'static const char* s = "}{";' in out
+    assert cclean.mutable_statics(out) == []
+    stateful = out.replace('static const char* s = "}{";', "static casadi_real state[3];")
+    assert cclean.mutable_statics(stateful) == ["static casadi_real state[3]"]
+    protos = cclean.exported_definitions(out)
+    assert protos == [
+        "int sphere_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+        "casadi_real* w, int mem);",
+        "void sphere_f_release(int mem);",
+    ]
