@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from sphere_ocp import export_c as ex
+from sphere_ocp.codegen import find_compiler
 from sphere_ocp.model import SphereRobot
 
 TARGET_NS = 1000.0
@@ -161,7 +162,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--n", type=int, default=1_000_000, help="evaluations per timing loop")
     ap.add_argument("--keep", type=Path, default=None, help="directory to keep the exports in")
     args = ap.parse_args(argv)
-    cc = ex.find_c_compiler()
+    cc = find_compiler()
     if cc is None:
         raise SystemExit("no C compiler found")
     robot = SphereRobot()

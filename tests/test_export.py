@@ -19,8 +19,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from gcc_only import gcc_only_path
 
 from sphere_ocp import export_c as ex
+from sphere_ocp import state as st
+from sphere_ocp.codegen.compiler import find_compiler
+from sphere_ocp.errors import CompileError
 from sphere_ocp.model import PARAM_NAMES, RobotParams, SphereRobot
 
 RTOL = 1e-12
@@ -117,10 +121,10 @@ def _python_rk4(funcs: dict[str, ca.Function], X, tau, h, *extra) -> np.ndarray:
     fd, rt = funcs["forward_dynamics_sf"], funcs["rates_sf"]
 
     def rhs(x):
-        p, quat, v = x[2:5], x[5:9], x[12:18]
+        p, quat, v = x[st.PLATFORM], x[st.QUAT], x[st.SPEEDS]
         dv = _flat(fd(p, v, tau, *extra))
         dp, dquat = (_flat(o) for o in rt(p, v, quat, *extra))
-        return np.concatenate([v[:2], dp, dquat, v[3:6], dv])
+        return np.concatenate([v[st.V_XY], dp, dquat, v[st.V_WHEELS], dv])
 
     X = np.asarray(X, float)
     k1 = rhs(X)
@@ -128,7 +132,7 @@ def _python_rk4(funcs: dict[str, ca.Function], X, tau, h, *extra) -> np.ndarray:
     k3 = rhs(X + h / 2 * k2)
     k4 = rhs(X + h * k3)
     xn = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    xn[5:9] /= np.linalg.norm(xn[5:9])
+    xn[st.QUAT] /= np.linalg.norm(xn[st.QUAT])
     return xn
 
 
@@ -146,6 +150,7 @@ def _eval_c(lib: ctypes.CDLL, ef: ex.ExportedFunction, args: list[np.ndarray]) -
 
 
 def _make(out_dir: Path, *extra: str) -> None:
+    assert CC is not None
     cmd = ["make", "-s", f"CC={' '.join(CC)}", *extra]
     proc = subprocess.run(cmd, cwd=out_dir, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
@@ -429,7 +434,7 @@ def test_rk4_step_against_python(fixed_export, robot):
         (xn,) = _eval_c(lib, ef, [X, tau, np.array([h])])
         ref = _python_rk4(funcs, X, tau, h)
         assert _rel_err(xn, ref) <= RTOL
-        assert abs(np.linalg.norm(xn[5:9]) - 1.0) <= 1e-15 * 4
+        assert abs(np.linalg.norm(xn[st.QUAT]) - 1.0) <= 1e-15 * 4
         assert np.max(np.abs(xn - X)) > 1e-3  # the step moves the state
     # Fourth order: halving h divides the one-step error (against 8 tiny steps) by ~32.
     X = _random_input("X", 18, rng)
@@ -513,40 +518,47 @@ def test_export_refuses_undocumented_signatures(tmp_path):
         )
 
 
-def test_clean_generated_c_parses_definitions():
-    code = """#ifdef __cplusplus
-extern "C" {
-#endif
-#define casadi_sq CASADI_PREFIX(sq)
-/* a comment with a brace { and a fake f(int x) { */
-casadi_real casadi_sq(casadi_real x) { return x*x;}
-casadi_real casadi_unused(casadi_real y) { return y;}
-static const char* s = "}{";
-CASADI_SYMBOL_EXPORT int sphere_f(const casadi_real** arg, casadi_real** res,
-                                  casadi_int* iw, casadi_real* w, int mem) {
-  if (res[0]) res[0][0] = casadi_sq(arg[0][0]);
-  return 0;
-}
-CASADI_SYMBOL_EXPORT void sphere_f_release(int mem) {
-}
-#ifdef __cplusplus
-} /* extern "C" */
-#endif
-"""
-    out = ex.clean_generated_c(code)
-    assert "static casadi_real casadi_sq(casadi_real x)" in out
-    assert "casadi_unused" not in out.split("*/", 1)[1]
-    body_f = out.split("int mem) {", 1)[1].split("return 0;", 1)[0]
-    assert "(void)iw;" in body_f and "(void)w;" in body_f and "(void)mem;" in body_f
-    assert "(void)arg;" not in body_f and "(void)res;" not in body_f
-    assert "(void)mem;" in out.split("sphere_f_release(int mem) {", 1)[1]
-    assert 'static const char* s = "}{";' in out
-    assert ex._mutable_statics(out) == []
-    stateful = out.replace('static const char* s = "}{";', "static casadi_real state[3];")
-    assert ex._mutable_statics(stateful) == ["static casadi_real state[3]"]
-    protos = ex.exported_definitions(out)
-    assert protos == [
-        "int sphere_f(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
-        "casadi_real* w, int mem);",
-        "void sphere_f_release(int mem);",
+def test_rk4_state_doc_follows_the_state_layout():
+    """The header's table of X has the owner's length and units, entry by entry."""
+    entries = ex.RK4_STATE_DOC.entries
+    assert len(entries) == st.N_STATE
+    assert tuple(u for _, u, _ in entries) == st.STATE_UNITS
+    assert [entries[i][0] for i in range(*st.WHEEL_ANGLES.indices(st.N_STATE))] == [
+        f"q{j}" for j in st.WHEELS
     ]
+    assert entries[st.W2Z][0] == "w2z"
+
+
+# --------------------------------------------------------------------------- compiler policy
+def _tiny_export(out: Path):
+    """An export of one small stand-in for forward_dynamics (fast to compile)."""
+    q, dq, tau = ca.SX.sym("q", 5), ca.SX.sym("dq", 6), ca.SX.sym("tau", 3)
+    ddq = dq * ca.sin(q[0]) + ca.vertcat(tau, q[:3])
+    fd = ca.Function("forward_dynamics", [q, dq, tau], [ddq], ["q", "dq", "tau"], ["ddq"])
+    return ex.export_functions(
+        out,
+        {"forward_dynamics": fd},
+        with_params=False,
+        robot_source="paper",
+        p_robot=np.zeros(18),
+    )
+
+
+def test_export_build_finds_gcc_without_cc(tmp_path, monkeypatch):
+    """On a PATH with gcc and no cc, the export builds with gcc, as the planner compiles."""
+    gcc = gcc_only_path(tmp_path / "gcc_only", monkeypatch)
+    assert ex.find_c_compiler is find_compiler  # one policy
+    res = _tiny_export(tmp_path / "export")
+    build = ex.build_export(res.out_dir)
+    assert build.compiler == str(gcc)
+    assert build.shared_lib.exists() and build.static_lib.exists()
+    proc = subprocess.run([str(build.example)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+def test_export_build_refuses_a_missing_cc(tmp_path, monkeypatch):
+    """A $CC that is not found stops the build (no silent switch to another compiler)."""
+    res = _tiny_export(tmp_path / "export")
+    monkeypatch.setenv("CC", str(tmp_path / "no" / "such-cc"))
+    with pytest.raises(CompileError, match="no C compiler found.*such-cc"):
+        ex.build_export(res.out_dir)

@@ -1,4 +1,4 @@
-"""Text templates of the standalone C export (build files).
+"""Renderers of the export's build files: ``Makefile`` and ``CMakeLists.txt``.
 
 The templates use ``@NAME@`` markers, filled by :func:`fill`; the build files
 are full of ``$`` signs, which rules out :class:`string.Template`.
@@ -7,6 +7,7 @@ are full of ``$`` signs, which rules out :class:`string.Template`.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 _MARKER = re.compile(r"@([A-Z_]+)@")
 
@@ -102,3 +103,13 @@ endforeach()
 add_executable(example example.c)
 target_link_libraries(example PRIVATE sphere_static)
 """
+
+
+def render_makefile(sources: Sequence[str]) -> str:
+    """The ``Makefile`` building ``libsphere.a``, ``libsphere.so`` and ``example``."""
+    return fill(MAKEFILE, SOURCES=" ".join(sources))
+
+
+def render_cmakelists(sources: Sequence[str]) -> str:
+    """The ``CMakeLists.txt`` building the same targets."""
+    return fill(CMAKELISTS, SOURCES=" ".join(sources))
