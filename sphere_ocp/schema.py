@@ -9,7 +9,16 @@ users' scripts (model-spec, "Interfaces").
 
 from __future__ import annotations
 
-from sphere_ocp.state import WHEELS
+from sphere_ocp.state import (
+    PLATFORM,
+    QUAT,
+    SPEEDS,
+    STATE_NAMES,
+    STATE_UNITS,
+    WHEEL_ANGLES,
+    WHEELS,
+    XY,
+)
 
 # ------------------------------------------------------------------ files of a result
 SUMMARY_FILE = "summary.json"
@@ -90,3 +99,80 @@ TIME_COLUMN = "t"
 """The first column of every result CSV [s]."""
 SAMPLE_RATE_HZ = 100
 """Result CSVs are sampled at 100 Hz, both ends included."""
+
+
+# --------------------------------------------------------------- full CSV layouts
+def _state_columns(part: slice) -> tuple[tuple[str, str], ...]:
+    return tuple(zip(STATE_NAMES[part], STATE_UNITS[part], strict=True))
+
+
+SHELL_EULER_COLUMNS: tuple[tuple[str, str], ...] = (("q4", "rad"), ("q5", "rad"), ("q6", "rad"))
+"""The shell's Euler angles ``R02 = Rz(q4) Rx(q5) Ry(q6)`` [rad]."""
+
+SOLUTION_COLUMNS: tuple[tuple[str, str], ...] = (
+    (TIME_COLUMN, "s"),
+    *_state_columns(XY),
+    *_state_columns(PLATFORM),
+    *SHELL_EULER_COLUMNS,
+    *_state_columns(QUAT),
+    *_state_columns(WHEEL_ANGLES),
+    *_state_columns(SPEEDS),
+    *((name, "N m") for name in TORQUE_COLUMNS),
+    *((name, "W") for name in POWER_COLUMNS),
+)
+"""The columns ``(name, unit)`` of a solve's ``solution.csv``, in order: the time, the
+18 states in the order of :data:`sphere_ocp.state.STATE_NAMES` with the shell's Euler
+angles after the platform's, the torques and the powers; a plan with a reference adds
+:data:`REFERENCE_COLUMNS`."""
+
+REFERENCE_COLUMNS: tuple[tuple[str, str], ...] = (("x_ref", "m"), ("y_ref", "m"), ("q4_ref", "rad"))
+"""The reference's columns at the end of ``solution.csv`` (only with a reference)."""
+
+PAPER_COORDINATE_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("x", "m"),
+    ("y", "m"),
+    *((f"q{i}", "rad") for i in range(1, 10)),
+)
+"""The paper's generalised coordinates (x, y, q1..q9), columns of ``run.q_full``."""
+PAPER_SPEED_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("dx", "m/s"),
+    ("dy", "m/s"),
+    ("dq4", "rad/s"),
+    *((name, "rad/s") for name in WHEEL_RATE_COLUMNS),
+)
+"""The paper's independent speeds (x', y', q4', q7', q8', q9'), columns of ``run.dq``."""
+PAPER_ACCELERATION_COLUMNS: tuple[tuple[str, str], ...] = tuple(
+    (name, "rad/s^2") for name in wheel_columns("ddq")
+)
+"""The wheels' angular accelerations, columns of ``run.ddq_a``."""
+PAPER_DEPENDENT_RATE_COLUMNS: tuple[tuple[str, str], ...] = tuple(
+    (f"dq{j}", "rad/s") for j in (1, 2, 3, 5, 6)
+)
+"""The rates the constraints give (q1', q2', q3', q5', q6'), columns of ``run.rates``."""
+PAPER_ENERGY_COLUMNS: tuple[tuple[str, str], ...] = (("T", "J"), ("V", "J"), ("work", "J"))
+"""Kinetic and potential energy and the work done by the motors."""
+
+PAPER_COLUMNS: tuple[tuple[str, str], ...] = (
+    (TIME_COLUMN, "s"),
+    *PAPER_COORDINATE_COLUMNS,
+    *PAPER_SPEED_COLUMNS,
+    *PAPER_ACCELERATION_COLUMNS,
+    *PAPER_DEPENDENT_RATE_COLUMNS,
+    *((name, "N m") for name in TORQUE_COLUMNS),
+    *((name, "W") for name in POWER_COLUMNS),
+    *PAPER_ENERGY_COLUMNS,
+)
+"""The columns ``(name, unit)`` of ``paper_s_curve.csv``, in order."""
+
+SHELL_QUAT_COLUMNS: tuple[str, ...] = STATE_NAMES[QUAT]
+"""The shell quaternion's columns (scalar first)."""
+PLATFORM_COLUMNS: tuple[str, ...] = STATE_NAMES[PLATFORM]
+"""The platform angles' columns ``q1, q2, q3``."""
+
+# ------------------------------------------------------------------- sweep files
+SWEEP_RESULTS_CSV = "results.csv"
+"""One row per sweep point, appended as points finish."""
+SWEEP_RESULTS_JSON = "results.json"
+"""The sweep's metadata, timings and rows."""
+SWEEP_REQUIREMENTS_PNG = "requirements.png"
+"""The requirements per wheel against the sweep's first axis."""

@@ -1,0 +1,205 @@
+"""Reading a RESULT directory: its CSV, ``summary.json``, ``solve_info.json`` and problem.
+
+A RESULT directory is the output of ``paper`` (``paper_s_curve.csv``) or of
+``solve`` (``solution.csv``); both have a ``summary.json``. :func:`load_result`
+reads either; the animation, the report and the sizing read results through it.
+The file names come from :mod:`sphere_ocp.schema`.
+
+This is a ground module: it knows files and the result schema, not the model.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sphere_ocp import schema
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.io import read_csv
+from sphere_ocp.yaml_io import read_yaml_mapping
+
+log = logging.getLogger(__name__)
+
+CSV_NAMES: tuple[str, ...] = schema.RESULT_CSVS
+"""Result CSV names, in order of preference."""
+
+TAU_LIMIT_KEYS: tuple[str, ...] = (
+    "tau_max_Nm",
+    "tau_max",
+    "tau_limit_Nm",
+    "tau_limit",
+    "torque_limit_Nm",
+    "torque_limit",
+    "max_torque_Nm",
+    "max_torque",
+    "torque_max",
+)
+"""Keys read as symmetric torque limits [N m] (a number or one per wheel), searched in
+``summary.json``, ``solve_info.json`` and then the problem YAML, at any depth."""
+
+
+@dataclass
+class ResultFiles:
+    """The contents of a RESULT directory.
+
+    Attributes
+    ----------
+    root : Path
+    kind : str
+        ``"solve"`` or ``"paper"`` (from the CSV name).
+    csv_path : Path
+    columns : dict of str to ndarray
+        The CSV's columns by bare name.
+    summary : dict
+        ``summary.json`` (empty if absent).
+    problem_path : Path or None
+        The problem YAML: one in RESULT, else the ``problem_file`` that
+        ``solve_info.json`` names, if it still exists.
+    problem : dict or None
+        Its parsed contents.
+    info : dict
+        ``solve_info.json`` of a solve (limits, cost, robot, ...); empty if absent.
+    """
+
+    root: Path
+    kind: str
+    csv_path: Path
+    columns: dict[str, np.ndarray]
+    summary: dict[str, Any] = field(default_factory=dict)
+    problem_path: Path | None = None
+    problem: dict[str, Any] | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def figures(self) -> list[Path]:
+        """Every image in RESULT, sorted by name."""
+        exts = {".png", ".jpg", ".jpeg", ".gif", ".svg"}
+        return sorted(p for p in self.root.iterdir() if p.is_file() and p.suffix.lower() in exts)
+
+
+def load_result(result_dir: str | Path) -> ResultFiles:
+    """Read a RESULT directory of ``paper`` or ``solve``.
+
+    Raises
+    ------
+    ConfigError
+        If the directory, its CSV or a readable ``summary.json`` is missing or bad.
+    """
+    root = Path(result_dir)
+    if not root.is_dir():
+        raise ConfigError("result directory not found", file=str(root))
+    csv_path = next((root / n for n in CSV_NAMES if (root / n).is_file()), None)
+    if csv_path is None:
+        raise ConfigError(f"no result CSV: expected one of {', '.join(CSV_NAMES)}", file=str(root))
+    try:
+        columns = read_csv(csv_path)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read the CSV ({exc})", file=str(csv_path)) from None
+    spath = root / schema.SUMMARY_FILE
+    summary = read_json(spath)
+    if not spath.is_file():
+        log.warning("%s: no %s", root, schema.SUMMARY_FILE)
+    info = read_json(root / schema.SOLVE_INFO_FILE)
+    problem_path, problem = _find_problem(root, info)
+    kind = "solve" if csv_path.name == schema.SOLUTION_CSV else "paper"
+    return ResultFiles(root, kind, csv_path, columns, summary, problem_path, problem, info)
+
+
+def read_json(path: str | Path) -> dict[str, Any]:
+    """A JSON object from ``path``; empty if the file does not exist.
+
+    Raises
+    ------
+    ConfigError
+        If the file is not valid JSON or not an object.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"not valid JSON ({exc})", file=str(path)) from None
+    if not isinstance(data, dict):
+        raise ConfigError("expected a JSON object", file=str(path))
+    return data
+
+
+def read_summary(result_dir: str | Path) -> dict[str, Any]:
+    """``summary.json`` of a RESULT directory (empty if absent)."""
+    return read_json(Path(result_dir) / schema.SUMMARY_FILE)
+
+
+def _find_problem(root: Path, info: Mapping[str, Any]) -> tuple[Path | None, dict | None]:
+    yamls = sorted([*root.glob("*.yaml"), *root.glob("*.yml")])
+    preferred = [p for p in yamls if "problem" in p.name.lower()] or yamls
+    if preferred:
+        path = preferred[0]
+        return path, read_yaml_mapping(path)
+    named = info.get("problem_file")
+    if isinstance(named, str):
+        path = Path(named)
+        if path.is_file():
+            return path, read_yaml_mapping(path)
+        log.info("the problem file %s named in %s is gone", named, schema.SOLVE_INFO_FILE)
+    return None, None
+
+
+def _find_key(data: Any, keys: tuple[str, ...]) -> Any:
+    if isinstance(data, Mapping):
+        for k in keys:
+            if k in data:
+                return data[k]
+        for v in data.values():
+            found = _find_key(v, keys)
+            if found is not None:
+                return found
+    return None
+
+
+def _as_limits(value: Any) -> np.ndarray | None:
+    try:
+        arr = np.abs(np.asarray(value, dtype=float).ravel())
+    except (TypeError, ValueError):
+        return None
+    if arr.size == 1:
+        arr = np.repeat(arr, 3)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        return None
+    return arr
+
+
+def torque_limits(res: ResultFiles) -> np.ndarray | None:
+    """Torque limits [N m] per wheel from summary.json, solve_info.json or the problem.
+
+    The keys searched, at any depth, are :data:`TAU_LIMIT_KEYS` (``limits.tau_max_Nm``
+    of ``solve_info.json``, ``limits.tau_max`` of a problem file); a null value
+    means no limit.
+    """
+    for source in (res.summary, res.info, res.problem):
+        if source:
+            val = _find_key(source, TAU_LIMIT_KEYS)
+            lim = _as_limits(val) if val is not None else None
+            if lim is not None:
+                return lim
+    return None
+
+
+def reference_path(res: ResultFiles) -> np.ndarray | None:
+    """The reference (x, y) path of a paper run (its S-curve), sampled on the CSV's grid."""
+    ref = res.summary.get("reference")
+    if not isinstance(ref, Mapping) or ref.get("kind") != "s_curve":
+        return None
+    try:
+        t = res.columns[schema.TIME_COLUMN]
+        a1, a2 = float(ref["A1"]), float(ref["A2"])
+        sig, om, phi = float(ref["sigma"]), float(ref["omega"]), float(ref["phi"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    return np.column_stack([a1 * t, a2 * np.exp(-sig * t) * np.sin(om * t + phi)])
