@@ -1,4 +1,6 @@
 """Figures. Everything here reads results; nothing builds them.
 
-The non-interactive Agg backend is used; every figure is closed after saving.
+No module selects a matplotlib backend or uses pyplot: figures are
+:class:`matplotlib.figure.Figure` objects drawn by Agg
+(:mod:`sphere_ocp.plots.figures`).
 """

@@ -18,28 +18,31 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib import animation
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from numpy.typing import ArrayLike
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib import animation  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from sphere_ocp.errors import ConfigError  # noqa: E402
-from sphere_ocp.model.params import RobotParams  # noqa: E402
-from sphere_ocp.plots import scene  # noqa: E402
+from sphere_ocp import schema
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.model.params import RobotParams
+from sphere_ocp.plots import scene
+from sphere_ocp.state import WHEELS as WHEELS  # re-exported, the wheel list's owner is state
 
 log = logging.getLogger(__name__)
 
-WHEELS = (7, 8, 9)
 WHEEL_COLOURS = ("tab:red", "tab:green", "tab:blue")
 
-#: Column names accepted for the reference path, in order of preference.
+SHELL_EULER: tuple[str, ...] = tuple(name for name, _ in schema.SHELL_EULER_COLUMNS)
+
+#: Column names accepted for the reference path, in order of preference (the first
+#: pair is the one a solve writes).
 REFERENCE_COLUMNS = (
-    ("x_ref", "y_ref"),
+    (schema.REFERENCE_COLUMNS[0][0], schema.REFERENCE_COLUMNS[1][0]),
     ("xref", "yref"),
     ("x_reference", "y_reference"),
     ("ref_x", "ref_y"),
@@ -146,13 +149,13 @@ def trajectory_from_columns(
     ConfigError
         If a needed column is missing or the time grid is not increasing.
     """
-    t = _column(cols, "t", source)
+    t = _column(cols, schema.TIME_COLUMN, source)
     if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
         raise ConfigError("expected at least 2 rows with increasing 't'", file=source or None)
     x, y = _column(cols, "x", source), _column(cols, "y", source)
-    platform = np.column_stack([_column(cols, f"q{i}", source) for i in (1, 2, 3)])
+    platform = np.column_stack([_column(cols, n, source) for n in schema.PLATFORM_COLUMNS])
     quat = euler = None
-    qnames = ("quat_w", "quat_x", "quat_y", "quat_z")
+    qnames = schema.SHELL_QUAT_COLUMNS
     if all(n in cols for n in qnames):
         quat = np.column_stack([_column(cols, n, source) for n in qnames])
         norms = np.linalg.norm(quat, axis=1)
@@ -168,27 +171,27 @@ def trajectory_from_columns(
         flips = np.sum(quat[1:] * quat[:-1], axis=1) < 0.0
         sign = np.concatenate([[1.0], np.where(np.cumsum(flips) % 2 == 1, -1.0, 1.0)])
         quat = quat * sign[:, None]
-    elif "q4" in cols:
+    elif SHELL_EULER[0] in cols:
         euler = np.column_stack(
-            [np.asarray(cols.get(n, np.zeros_like(t)), dtype=float) for n in ("q4", "q5", "q6")]
+            [np.asarray(cols.get(n, np.zeros_like(t)), dtype=float) for n in SHELL_EULER]
         )
     else:
         raise ConfigError(
             "no shell orientation: expected columns quat_w, quat_x, quat_y, quat_z or q4, q5, q6",
             file=source or None,
         )
-    if all(f"q{j}" in cols for j in WHEELS):
-        wheels = np.column_stack([_column(cols, f"q{j}", source) for j in WHEELS])
-    elif all(f"dq{j}" in cols for j in WHEELS):
-        rates = np.column_stack([_column(cols, f"dq{j}", source) for j in WHEELS])
+    if all(n in cols for n in schema.WHEEL_ANGLE_COLUMNS):
+        wheels = np.column_stack([_column(cols, n, source) for n in schema.WHEEL_ANGLE_COLUMNS])
+    elif all(n in cols for n in schema.WHEEL_RATE_COLUMNS):
+        rates = np.column_stack([_column(cols, n, source) for n in schema.WHEEL_RATE_COLUMNS])
         steps = 0.5 * (rates[1:] + rates[:-1]) * np.diff(t)[:, None]
         wheels = np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
     else:
         log.warning("%s: no wheel angles or rates; the spokes stay still", source or "result")
         wheels = np.zeros((len(t), 3))
     tau = None
-    if all(f"tau{j}" in cols for j in WHEELS):
-        tau = np.column_stack([_column(cols, f"tau{j}", source) for j in WHEELS])
+    if all(n in cols for n in schema.TORQUE_COLUMNS):
+        tau = np.column_stack([_column(cols, n, source) for n in schema.TORQUE_COLUMNS])
     ref = None
     for xn, yn in REFERENCE_COLUMNS:
         if xn in cols and yn in cols:
@@ -263,7 +266,9 @@ class RobotScene:
         self.traj = traj
         self.params = params
         self.window = 1.2 * params.R if window is None else float(window)
-        self.fig = plt.figure(figsize=figsize, dpi=dpi)
+        # A figure of its own with an Agg canvas: no pyplot, no backend to select.
+        self.fig = Figure(figsize=figsize, dpi=dpi)
+        FigureCanvasAgg(self.fig)
         grid = self.fig.add_gridspec(2, 1, height_ratios=(3.2, 1.0), hspace=0.12)
         self.ax = self.fig.add_subplot(grid[0], projection="3d")
         self.ax_tau = self.fig.add_subplot(grid[1])
@@ -337,8 +342,8 @@ class RobotScene:
                 fontsize=8,
             )
         else:
-            for i, (j, c) in enumerate(zip(WHEELS, WHEEL_COLOURS, strict=True)):
-                ax.plot(tr.t, tr.tau[:, i], color=c, lw=1.0, label=f"tau{j}")
+            for i, (name, c) in enumerate(zip(schema.TORQUE_COLUMNS, WHEEL_COLOURS, strict=True)):
+                ax.plot(tr.t, tr.tau[:, i], color=c, lw=1.0, label=name)
         if tr.tau_limit is not None:
             lims = tr.tau_limit
             if np.allclose(lims, lims[0]):
@@ -355,9 +360,9 @@ class RobotScene:
 
     # ------------------------------------------------------------------ updating
     @staticmethod
-    def _set(line, pts: np.ndarray) -> None:
-        pts = np.asarray(pts, dtype=float).reshape(-1, 3)
-        line.set_data_3d(pts[:, 0], pts[:, 1], pts[:, 2])
+    def _set(line, pts: ArrayLike) -> None:
+        xyz = np.asarray(pts, dtype=float).reshape(-1, 3)
+        line.set_data_3d(xyz[:, 0], xyz[:, 1], xyz[:, 2])
 
     def _clip_xy(self, xy: np.ndarray, cx: float, cy: float) -> np.ndarray:
         w = self.window
@@ -402,8 +407,8 @@ class RobotScene:
         return [self.cursor, self.time_text]
 
     def close(self) -> None:
-        """Close the figure."""
-        plt.close(self.fig)
+        """Release the figure's artists (the figure belongs to no pyplot registry)."""
+        self.fig.clear()
 
 
 @dataclass(frozen=True)
@@ -437,17 +442,22 @@ class _GifWriter(animation.PillowWriter):
             self._frames[-1] = im.quantize(256, method=Image.Quantize.FASTOCTREE)
 
 
-def _writer(path: Path, fps: float):
+def _writer(path: Path, fps: float) -> animation.MovieWriter | animation.PillowWriter:
+    # The writers take a fractional frame rate (``--fps 2.5``); their stubs say int.
     ext = path.suffix.lower()
     if ext == ".gif":
-        return _GifWriter(fps=fps)
+        return _GifWriter(fps=fps)  # type: ignore[arg-type]
     if ext == ".mp4":
         if not animation.FFMpegWriter.isAvailable():
             raise ConfigError(
                 "writing MP4 needs ffmpeg, which was not found on PATH; install it "
                 "(e.g. 'apt-get install ffmpeg' or 'conda install ffmpeg') or write a .gif"
             )
-        return animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
+        return animation.FFMpegWriter(
+            fps=fps,  # type: ignore[arg-type]
+            codec="libx264",
+            extra_args=["-pix_fmt", "yuv420p"],
+        )
     raise ConfigError(
         f"unknown animation format '{ext or path.name}': expected .gif or .mp4", file=str(path)
     )

@@ -4,29 +4,21 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-WHEELS = (7, 8, 9)
-
-
-def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+from sphere_ocp.plots.figures import new_figure, save
+from sphere_ocp.state import V_WHEELS, WHEELS
 
 
 def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     """Write fig3_path.png ... fig8_energy_balance.png into ``out_dir``; return their paths."""
     out = Path(out_dir)
     t = run.t
+    wheel_rates = run.dq[:, V_WHEELS]
     paths = {}
 
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    fig = new_figure(figsize=(11, 4))
+    ax = fig.subplots(1, 2)
     ax[0].plot(run.q_full[:, 0], run.q_full[:, 1])
     ax[0].set(xlabel="x [m]", ylabel="y [m]", title="Planned path of the shell centre")
     ax[0].axis("equal")
@@ -36,20 +28,22 @@ def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     ax[1].set(xlabel="t [s]", ylabel="[m]", title="x and y against time")
     ax[1].legend()
     ax[1].grid(True)
-    paths["fig3"] = _save(fig, out / "fig3_path.png")
+    paths["fig3"] = save(fig, out / "fig3_path.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = new_figure(figsize=(8, 6))
+    ax = fig.subplots(2, 1, sharex=True)
     for i, j in enumerate(WHEELS):
-        ax[0].plot(t, run.dq[:, 3 + i], label=f"q{j}'")
+        ax[0].plot(t, wheel_rates[:, i], label=f"q{j}'")
         ax[1].plot(t, run.ddq_a[:, i], label=f"q{j}''")
     ax[0].set(ylabel="[rad/s]", title="Wheel angular velocities")
     ax[1].set(xlabel="t [s]", ylabel="[rad/s^2]", title="Wheel angular accelerations")
     for a in ax:
         a.legend()
         a.grid(True)
-    paths["fig4"] = _save(fig, out / "fig4_wheel_rates.png")
+    paths["fig4"] = save(fig, out / "fig4_wheel_rates.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = new_figure(figsize=(8, 6))
+    ax = fig.subplots(2, 1, sharex=True)
     for i, j in enumerate((1, 2, 3)):
         ax[0].plot(t, run.rates[:, i], label=f"q{j}'")
     for i, j in enumerate((5, 6)):
@@ -59,9 +53,10 @@ def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     for a in ax:
         a.legend()
         a.grid(True)
-    paths["fig5"] = _save(fig, out / "fig5_constraint_rates.png")
+    paths["fig5"] = save(fig, out / "fig5_constraint_rates.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = new_figure(figsize=(8, 6))
+    ax = fig.subplots(2, 1, sharex=True)
     for i, j in enumerate(WHEELS):
         ax[0].plot(t, run.tau[:, i], label=f"tau{j}")
         ax[1].plot(t, run.power[:, i], label=f"power{j}")
@@ -70,9 +65,10 @@ def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     for a in ax:
         a.legend()
         a.grid(True)
-    paths["fig6"] = _save(fig, out / "fig6_torques_powers.png")
+    paths["fig6"] = save(fig, out / "fig6_torques_powers.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = new_figure(figsize=(8, 6))
+    ax = fig.subplots(2, 1, sharex=True)
     T2 = run.T2
     ax[0].plot(t, run.T, label="T1 (from the state)")
     ax[0].plot(t, T2, "--", label="T2 = T1(t-) + dW - dV")
@@ -82,9 +78,10 @@ def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     ax[1].set(xlabel="t [s]", ylabel="T2 - T1 [J]", title="Their difference")
     for a in ax:
         a.grid(True)
-    paths["fig7"] = _save(fig, out / "fig7_kinetic_energy.png")
+    paths["fig7"] = save(fig, out / "fig7_kinetic_energy.png")
 
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig = new_figure(figsize=(8, 6))
+    ax = fig.subplots(2, 1, sharex=True)
     E = run.T + run.V
     dE = np.diff(E)
     dW = np.diff(run.work)
@@ -100,5 +97,5 @@ def paper_figures(run, out_dir: str | Path) -> dict[str, Path]:
     )
     for a in ax:
         a.grid(True)
-    paths["fig8"] = _save(fig, out / "fig8_energy_balance.png")
+    paths["fig8"] = save(fig, out / "fig8_energy_balance.png")
     return paths

@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
+from sphere_ocp.model.kinematics import wheel_geometry
 from sphere_ocp.model.params import RobotParams
 
 
@@ -111,13 +113,22 @@ class Pose:
         )
 
 
+@lru_cache(maxsize=16)
+def _wheel_rows(alpha: float, psi0: float) -> tuple[np.ndarray, np.ndarray]:
+    u, a = wheel_geometry(alpha, psi0)  # CasADi DM, column j is wheel j
+    rows = np.array(u, dtype=float).T, np.array(a, dtype=float).T
+    for arr in rows:
+        arr.flags.writeable = False  # shared by every call with these angles
+    return rows
+
+
 def wheel_directions(params: RobotParams) -> tuple[np.ndarray, np.ndarray]:
-    """Wheel centre directions ``u_j`` and spin axes ``a_j`` in {1}, as rows (3, 3)."""
-    ca, sa = math.cos(params.alpha), math.sin(params.alpha)
-    psi = params.psi0 + np.arange(3) * (2.0 * math.pi / 3.0)
-    u = np.column_stack([ca * np.cos(psi), ca * np.sin(psi), np.full(3, sa)])
-    a = np.column_stack([-sa * np.cos(psi), -sa * np.sin(psi), np.full(3, ca)])
-    return u, a
+    """Wheel centre directions ``u_j`` and spin axes ``a_j`` in {1}, as rows (3, 3).
+
+    The geometry is the model's (:func:`sphere_ocp.model.kinematics.wheel_geometry`);
+    the arrays are read-only and shared between calls with the same angles.
+    """
+    return _wheel_rows(float(params.alpha), float(params.psi0))
 
 
 def shell_centre(pose: Pose, params: RobotParams) -> np.ndarray:

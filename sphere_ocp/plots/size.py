@@ -5,13 +5,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from sphere_ocp.analysis.sizing import SizingResult, Verdict  # noqa: E402
+from sphere_ocp.analysis.sizing import SizingResult, Verdict
+from sphere_ocp.plots.figures import new_figure, save
 
 
 def _ratios_to_show(rows: list[Verdict], best: Verdict, limit: int) -> list[Verdict]:
@@ -35,7 +32,8 @@ def envelope_figure(result: SizingResult, path: str | Path, *, ratios_per_panel:
     motors = result.catalog.motors
     ncol = min(2, len(motors))
     nrow = math.ceil(len(motors) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6.0 * ncol, 4.2 * nrow), squeeze=False)
+    fig = new_figure(figsize=(6.0 * ncol, 4.2 * nrow))
+    axes = fig.subplots(nrow, ncol, squeeze=False)
     cheapest = result.cheapest
     for ax, motor in zip(axes.ravel(), motors, strict=False):
         rows = [v for v in result.verdicts if v.motor.name == motor.name]
@@ -76,7 +74,4 @@ def envelope_figure(result: SizingResult, path: str | Path, *, ratios_per_panel:
         + (f"; cheapest feasible (*): {cheapest.label}" if cheapest else "; nothing feasible"),
         fontsize=10,
     )
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

@@ -4,13 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-WHEELS = (7, 8, 9)
+from sphere_ocp.plots.figures import new_figure, save
+from sphere_ocp.state import WHEELS
 
 
 def _col(rows: list[dict], key: str) -> np.ndarray:
@@ -34,7 +31,7 @@ def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path
     rows = [rows[i] for i in order]
     x = x[order]
     ok = np.array([str(r.get("success")) in ("True", "true", "1") for r in rows])
-    fig = plt.figure(figsize=(11, 9))
+    fig = new_figure(figsize=(11, 9))
     gs = fig.add_gridspec(3, 2, height_ratios=(1, 1, 0.45))
     axes = np.array([[fig.add_subplot(gs[i, j]) for j in range(2)] for i in range(2)])
     strip = fig.add_subplot(gs[2, :], sharex=axes[1, 0])
@@ -57,7 +54,7 @@ def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path
     for xi, r in zip(x, rows, strict=True):
         motor = r.get("motor") or ""
         try:
-            label = f"{motor}\n{float(r.get('ratio')):g}:1" if motor else "none\nfeasible"
+            label = f"{motor}\n{float(r.get('ratio', '')):g}:1" if motor else "none\nfeasible"
         except (TypeError, ValueError):
             label = motor
         strip.text(xi, 0.5, label, ha="center", va="center", fontsize=7, rotation=90,
@@ -71,8 +68,4 @@ def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path
     for ax in axes.ravel():
         ax.set_xlim(strip.get_xlim())
     fig.suptitle("Requirements per wheel against the sweep (hollow markers: failed solves)")
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
