@@ -18,6 +18,7 @@ from mpl_toolkits.mplot3d import proj3d  # noqa: E402
 from PIL import Image  # noqa: E402
 
 from sphere_ocp import RobotParams  # noqa: E402
+from sphere_ocp.cli import animate as cli_animate  # noqa: E402
 from sphere_ocp.errors import ConfigError  # noqa: E402
 from sphere_ocp.io import write_csv, write_json  # noqa: E402
 from sphere_ocp.outputs import animate as out_animate  # noqa: E402
@@ -326,7 +327,7 @@ def test_wheel_angles_from_rates_when_the_angles_are_missing(solve_dir):
 def _parse(argv):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command", required=True)
-    out_animate.add_parser(sub)
+    cli_animate.add_parser(sub)
     return parser.parse_args(argv)
 
 
@@ -335,7 +336,7 @@ def test_cli_animate_writes_a_gif_and_reports_progress(paper_dir, tmp_path, caps
     args = _parse(
         ["animate", str(paper_dir), "--out", str(out), "--fps", "4", "--dpi", "30", "--speed", "2"]
     )
-    assert out_animate.run(args) == 0
+    assert cli_animate.run(args) == 0
     captured = capsys.readouterr()
     assert "rendering frame 3/3" in captured.err
     assert "3 frames" in captured.out
@@ -347,16 +348,16 @@ def test_cli_animate_refuses_bad_input(paper_dir, tmp_path, monkeypatch):
     with pytest.raises(SystemExit):
         _parse(["animate", str(paper_dir), "--out", "a.gif", "--fps", "0"])
     with pytest.raises(ConfigError, match="gif or .mp4"):
-        out_animate.run(_parse(["animate", str(paper_dir), "--out", str(tmp_path / "a.avi")]))
+        cli_animate.run(_parse(["animate", str(paper_dir), "--out", str(tmp_path / "a.avi")]))
     with pytest.raises(ConfigError, match="result directory not found"):
-        out_animate.run(_parse(["animate", str(tmp_path / "nope"), "--out", "a.gif"]))
+        cli_animate.run(_parse(["animate", str(tmp_path / "nope"), "--out", "a.gif"]))
     empty = tmp_path / "empty"
     empty.mkdir()
     with pytest.raises(ConfigError, match="no result CSV"):
         out_animate.load_result(empty)
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(ConfigError, match="apt-get install ffmpeg"):
-        out_animate.run(_parse(["animate", str(paper_dir), "--out", str(tmp_path / "a.mp4")]))
+        cli_animate.run(_parse(["animate", str(paper_dir), "--out", str(tmp_path / "a.mp4")]))
     assert not (tmp_path / "a.mp4").exists()
 
 

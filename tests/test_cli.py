@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import subprocess
 import sys
+import textwrap
 
 import pytest
 
-from sphere_ocp import cli
+from sphere_ocp import cli, schema
 
 
 def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -95,6 +98,63 @@ def test_solve_writes_report_and_its_problem(tmp_path):
     assert (out / "summary.png").is_file()
     kept = (out / "problem.yaml").read_text()
     assert kept == "# solved with: --N 20\n" + (PROBLEMS / "s_curve_tracking.yaml").read_text()
+    # the files follow the result schema: CSV columns, summary keys, certificate keys
+    header = (out / schema.SOLUTION_CSV).read_text().splitlines()[0].split(",")
+    columns = (*schema.SOLUTION_COLUMNS, *schema.REFERENCE_COLUMNS)
+    assert header == [f"{n} [{u}]" for n, u in columns]
+    summary = json.loads((out / schema.SUMMARY_FILE).read_text())
+    assert tuple(summary) == schema.SOLVE_SUMMARY_KEYS
+    assert tuple(summary["certificate"]) == schema.CERTIFICATE_SUMMARY_KEYS
+    info = json.loads((out / schema.SOLVE_INFO_FILE).read_text())
+    assert info["certificate_thresholds"] == schema.CERTIFICATE_THRESHOLDS
     proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(tmp_path / "n"),
                 "--N", "20", "--quiet", "--no-report")  # fmt: skip
     assert proc.returncode == 0 and not (tmp_path / "n" / "report.html").exists()
+
+
+IMPORT_EVERYTHING = textwrap.dedent(
+    """
+    import importlib, pkgutil, sys
+    import matplotlib
+    from matplotlib import rcsetup
+
+    calls = []
+    matplotlib.use = lambda *a, **k: calls.append(a)
+    import sphere_ocp
+
+    names = [m.name for m in pkgutil.walk_packages(sphere_ocp.__path__, "sphere_ocp.")
+             if not m.name.endswith("__main__")]
+    for name in names:
+        importlib.import_module(name)
+    from sphere_ocp.plots.figures import new_figure, save
+
+    fig = new_figure(figsize=(2, 1))
+    fig.subplots().plot([0, 1], [1, 0])
+    save(fig, sys.argv[1])
+    assert "sphere_ocp.cli" in names and "sphere_ocp.plots.animate" in names, names
+    assert calls == [], calls
+    assert "matplotlib.pyplot" not in sys.modules
+    assert dict.__getitem__(matplotlib.rcParams, "backend") is rcsetup._auto_backend_sentinel
+    print(len(names))
+    """
+)
+
+
+def test_importing_the_library_selects_no_matplotlib_backend(tmp_path):
+    """Every module imports, and a figure saves, without pyplot or a chosen backend."""
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
+    png = tmp_path / "f.png"
+    proc = subprocess.run([sys.executable, "-c", IMPORT_EVERYTHING, str(png)], env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert int(proc.stdout.split()[-1]) > 40
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_cli_selects_agg(monkeypatch):
+    import matplotlib
+
+    chosen = []
+    monkeypatch.setattr(matplotlib, "use", lambda name, *a, **k: chosen.append(name))
+    assert cli.main(["export-c", "--out", "unused", "--robot", "/nonexistent.yaml"]) == 2
+    assert chosen == ["Agg"]

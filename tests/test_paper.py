@@ -10,6 +10,7 @@ import sys
 import numpy as np
 import pytest
 
+from sphere_ocp import schema
 from sphere_ocp.io import read_csv
 from sphere_ocp.outputs.paper import write_paper_outputs
 from sphere_ocp.sim import SCurve, run_paper
@@ -72,6 +73,7 @@ def test_outputs(run, tmp_path):
                 + ["dq1", "dq2", "dq3", "dq5", "dq6", "tau7", "tau8", "tau9"]
                 + ["power7", "power8", "power9", "T", "V", "work"])  # fmt: skip
     assert list(cols) == expected
+    assert header == [f"{n} [{u}]" for n, u in schema.PAPER_COLUMNS]
     np.testing.assert_allclose(cols["tau8"], run.tau[:, 1], rtol=1e-10, atol=1e-14)
     summary = json.loads(paths["summary"].read_text())
     assert summary["success"] is True and summary["status"] == "ok"
@@ -79,6 +81,7 @@ def test_outputs(run, tmp_path):
         assert len(summary[key]) == 3
     assert summary["max_abs_tau_Nm"] == pytest.approx(np.max(np.abs(run.tau), axis=0).tolist())
     assert summary["energy_residual_J"] <= 1e-6
+    assert tuple(summary)[: len(schema.PAPER_SUMMARY_KEYS)] == schema.PAPER_SUMMARY_KEYS
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(pngs) == 6 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
 

@@ -15,6 +15,7 @@ import pytest
 from PIL import Image
 from test_animate import make_paper_result, make_solve_result
 
+from sphere_ocp.cli import report as cli_report
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.outputs import report
 
@@ -133,13 +134,13 @@ def test_sizing_section_with_the_example_catalog(paper_dir, tmp_path):
 
 def test_cli_report(paper_dir, tmp_path, capsys):
     parser = argparse.ArgumentParser()
-    report.add_parser(parser.add_subparsers(dest="command", required=True))
+    cli_report.add_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(["report", str(paper_dir), "--out", str(tmp_path / "r")])
-    assert report.run(args) == 0
+    assert cli_report.run(args) == 0
     assert "certificate: NOT AVAILABLE" in capsys.readouterr().out
     assert (tmp_path / "r" / "report.html").is_file()
     with pytest.raises(ConfigError, match="result directory not found"):
-        report.run(parser.parse_args(["report", str(tmp_path / "nope"), "--out", "x"]))
+        cli_report.run(parser.parse_args(["report", str(tmp_path / "nope"), "--out", "x"]))
 
 
 def _chromium_dom(html_path: Path, profile: Path) -> tuple[str, list[str]]:

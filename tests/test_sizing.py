@@ -348,7 +348,7 @@ def paper_result(tmp_path_factory, paper_robot):
 
 
 def _size(argv):
-    from sphere_ocp.outputs.size import add_parser
+    from sphere_ocp.cli.size import add_parser
 
     parser = argparse.ArgumentParser(prog="sphere-ocp")
     sub = parser.add_subparsers(dest="command", required=True)

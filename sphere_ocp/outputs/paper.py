@@ -6,27 +6,20 @@ from pathlib import Path
 
 import numpy as np
 
-from sphere_ocp.io import wheel_peaks, write_csv, write_json
+from sphere_ocp import schema
+from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.plots.paper import paper_figures
 from sphere_ocp.sim.paper import PaperRun
+from sphere_ocp.state import V_WHEELS
 
-CSV_NAME = "paper_s_curve.csv"
+CSV_NAME = schema.PAPER_CSV
 
 
-def paper_columns(run: PaperRun) -> list[tuple[str, str, np.ndarray]]:
-    """The CSV columns of a paper run, in order, with units."""
-    cols: list[tuple[str, str, np.ndarray]] = [("t", "s", run.t)]
-    cols += [("x", "m", run.q_full[:, 0]), ("y", "m", run.q_full[:, 1])]
-    cols += [(f"q{i}", "rad", run.q_full[:, 1 + i]) for i in range(1, 10)]
-    dq_names = [("dx", "m/s"), ("dy", "m/s"), ("dq4", "rad/s")]
-    dq_names += [(f"dq{j}", "rad/s") for j in (7, 8, 9)]
-    cols += [(n, u, run.dq[:, i]) for i, (n, u) in enumerate(dq_names)]
-    cols += [(f"ddq{j}", "rad/s^2", run.ddq_a[:, i]) for i, j in enumerate((7, 8, 9))]
-    cols += [(f"dq{j}", "rad/s", run.rates[:, i]) for i, j in enumerate((1, 2, 3, 5, 6))]
-    cols += [(f"tau{j}", "N m", run.tau[:, i]) for i, j in enumerate((7, 8, 9))]
-    cols += [(f"power{j}", "W", run.power[:, i]) for i, j in enumerate((7, 8, 9))]
-    cols += [("T", "J", run.T), ("V", "J", run.V), ("work", "J", run.work)]
-    return cols
+def paper_columns(run: PaperRun) -> list[Column]:
+    """The CSV columns ``(name, unit, values)`` of :data:`sphere_ocp.schema.PAPER_COLUMNS`."""
+    parts = (run.t, run.q_full, run.dq, run.ddq_a, run.rates, run.tau, run.power)
+    table = np.column_stack([*parts, run.T, run.V, run.work])
+    return [(n, unit, col) for (n, unit), col in zip(schema.PAPER_COLUMNS, table.T, strict=True)]
 
 
 def paper_summary(run: PaperRun, extra: dict | None = None) -> dict:
@@ -35,7 +28,7 @@ def paper_summary(run: PaperRun, extra: dict | None = None) -> dict:
     summary = {
         "success": True,
         "status": "ok",
-        **wheel_peaks(run.tau, run.dq[:, 3:6]),
+        **wheel_peaks(run.tau, run.dq[:, V_WHEELS]),
         "energy_residual_J": float(np.max(np.abs(resid))),
         "energy_residual_rel_max_T": float(np.max(np.abs(resid)) / np.max(run.T)),
         "max_T_J": float(np.max(run.T)),
@@ -66,7 +59,7 @@ def write_paper_outputs(
     out.mkdir(parents=True, exist_ok=True)
     paths = {
         "csv": write_csv(out / CSV_NAME, paper_columns(run)),
-        "summary": write_json(out / "summary.json", paper_summary(run, extra)),
+        "summary": write_json(out / schema.SUMMARY_FILE, paper_summary(run, extra)),
     }
     if figures:
         paths.update(paper_figures(run, out))

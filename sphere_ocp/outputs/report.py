@@ -18,11 +18,9 @@ Every image is embedded as a base64 ``data:`` URI, so the page needs no other fi
 
 from __future__ import annotations
 
-import argparse
 import base64
 import html
 import importlib
-import json
 import logging
 import math
 from collections.abc import Mapping
@@ -32,18 +30,17 @@ from typing import Any
 
 import numpy as np
 
+from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.outputs.animate import (
-    ResultFiles,
-    load_result,
-    load_trajectory,
-    reference_path,
-    torque_limits,
-)
+from sphere_ocp.outputs.animate import load_trajectory
+from sphere_ocp.plots.animate import WHEEL_COLOURS
+from sphere_ocp.plots.figures import new_figure, save
+from sphere_ocp.results import ResultFiles, load_result, reference_path, torque_limits
+from sphere_ocp.state import WHEELS
 
 log = logging.getLogger(__name__)
 
-REPORT_NAME = "report.html"
+REPORT_NAME = schema.REPORT_FILE
 SUMMARY_PNG = "summary.png"
 SIZE_PNG = "size_envelopes.png"  # written by the sizing section; shown there, not twice
 
@@ -67,25 +64,22 @@ _SIZING_COLUMNS = (
     "why",
 )
 
-_SOLVER_KEYS = (
-    "success",
-    "status",
-    "iterations",
-    "t_build_s",
-    "t_solve_s",
-    "objective",
-    "final_time_s",
-    "tracking_rms_m",
-    "tracking_max_m",
-    "max_abs_tau_Nm",
-    "max_abs_speed_rad_s",
-    "max_abs_power_W",
+# The solver's table: a solve summary's scalar keys in the schema's order, then the
+# per-wheel peaks; the certificate has a section of its own.
+_SOLVER_KEYS: tuple[str, ...] = (
+    *(k for k in schema.SOLVE_SUMMARY_KEYS if k not in (*schema.WHEEL_PEAK_KEYS, "certificate")),
+    *schema.WHEEL_PEAK_KEYS,
 )
-_CERT_KEYS = (
-    ("max_dev_xy_m", "max deviation of (x, y) [m]"),
-    ("max_dev_q4_rad", "max deviation of q4 [rad]"),
-    ("max_dev_platform_rad", "max deviation of the platform angles [rad]"),
-    ("max_midpoint_residual", "max midpoint residual"),
+
+_CERT_LABELS = {
+    "max_dev_xy_m": "max deviation of (x, y) [m]",
+    "max_dev_q4_rad": "max deviation of q4 [rad]",
+    "max_dev_platform_rad": "max deviation of the platform angles [rad]",
+    "max_midpoint_residual": "max midpoint residual",
+}
+"""Labels of the certificate's figures (any other key is shown by its name)."""
+_CERT_KEYS = tuple(
+    (k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_SUMMARY_KEYS if k != "passed"
 )
 
 _CSS = """
@@ -220,7 +214,7 @@ def _solver_section(res: ResultFiles) -> str:
 def certificate_verdict(summary: Mapping[str, Any]) -> str:
     """``"PASSED"``, ``"FAILED"`` or ``"NOT AVAILABLE"`` from a summary's ``certificate``."""
     cert = summary.get("certificate")
-    if not isinstance(cert, Mapping) or "passed" not in cert or cert["passed"] is None:
+    if not isinstance(cert, Mapping) or cert.get("passed") is None:
         return "NOT AVAILABLE"
     return "PASSED" if bool(cert["passed"]) else "FAILED"
 
@@ -272,15 +266,12 @@ def sizing_for_report(result_dir: Path, catalog: Path, out_dir: Path) -> dict[st
     ConfigError
         On a bad catalog or a RESULT without the wheel columns.
     """
-    from sphere_ocp.outputs.size import (
-        PNG_NAME,
-        load_catalog,
-        load_trajectory,
-        size_motors,
-        sizing_summary,
-    )
+    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.analysis.requirements import load_trajectory as load_wheel_trajectory
+    from sphere_ocp.analysis.sizing import size_motors
+    from sphere_ocp.outputs.size import PNG_NAME, sizing_summary
 
-    result = size_motors(load_trajectory(result_dir), load_catalog(catalog))
+    result = size_motors(load_wheel_trajectory(result_dir), load_catalog(catalog))
     doc = sizing_summary(result)
     best = doc.get("cheapest_feasible")
     if best:
@@ -347,7 +338,7 @@ def _sizing_section(res: ResultFiles, motors: Path | None, out_dir: Path) -> str
 
 
 # ---------------------------------------------------------------------- summary.png
-def _series(cols: Mapping[str, np.ndarray], names: list[str]) -> np.ndarray | None:
+def _series(cols: Mapping[str, np.ndarray], names: tuple[str, ...]) -> np.ndarray | None:
     if all(n in cols for n in names):
         return np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
     return None
@@ -359,23 +350,16 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
     Wheel speeds are ``dq7..dq9`` if present, else the time derivative of
     ``q7..q9``; powers are ``power7..power9`` if present, else ``tau * speed``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from sphere_ocp.plots.animate import WHEEL_COLOURS
-
     traj = load_trajectory(res)
     cols, t = res.columns, traj.t
-    wheels = (7, 8, 9)
-    speed = _series(cols, [f"dq{j}" for j in wheels])
+    speed = _series(cols, schema.WHEEL_RATE_COLUMNS)
     if speed is None:
         speed = np.gradient(traj.wheels, t, axis=0)
-    power = _series(cols, [f"power{j}" for j in wheels])
+    power = _series(cols, schema.POWER_COLUMNS)
     if power is None and traj.tau is not None:
         power = traj.tau * speed
-    fig, axs = plt.subplots(3, 2, figsize=(10, 9))
+    fig = new_figure(figsize=(10, 9))
+    axs = fig.subplots(3, 2)
     ax = axs[0, 0]
     ax.plot(traj.x, traj.y, label="path")
     if traj.reference is not None:
@@ -391,7 +375,7 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
                 0.5, 0.5, "not in this result", ha="center", va="center", transform=ax.transAxes
             )
         else:
-            for i, j in enumerate(wheels):
+            for i, j in enumerate(WHEELS):
                 ax.plot(t, data[:, i], color=WHEEL_COLOURS[i], label=f"{prefix}{j}")
             ax.legend(fontsize=7)
         ax.set(xlabel="t [s]", ylabel=ylabel, title=title)
@@ -421,11 +405,7 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
     for a in axs.flat:
         a.grid(True, lw=0.4)
     fig.suptitle(f"{res.root.name}: {res.kind} result", fontsize=11)
-    fig.tight_layout()
-    out = Path(out_path)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return save(fig, out_path, dpi=dpi)
 
 
 # ---------------------------------------------------------------------- the page
@@ -479,7 +459,7 @@ def write_report(
         f"<title>{_esc(title)}</title><style>{_CSS}</style></head><body>",
         f"<h1>{_esc(title)}</h1>",
         f"<p>Result: {_esc(res.root.resolve())} ({_esc(res.csv_path.name)}, "
-        f"{len(res.columns['t'])} rows); written {stamp}.</p>",
+        f"{len(res.columns[schema.TIME_COLUMN])} rows); written {stamp}.</p>",
         _problem_section(res),
         _solver_section(res),
         _certificate_section(res),
@@ -504,31 +484,3 @@ def write_report(
     path.write_text("\n".join(parts) + "\n", encoding="utf-8")
     log.info("wrote %s (%d figures embedded)", path, len(figures) + 1)
     return path
-
-
-# ---------------------------------------------------------------------- CLI
-def add_parser(subparsers) -> argparse.ArgumentParser:
-    """Register ``report`` on the CLI's subparsers."""
-    p = subparsers.add_parser(
-        "report",
-        help="one self-contained HTML page (and summary.png) of a result",
-        description="Write DIR/report.html with the problem, the solver's figures, the "
-        "certificate, the sizing verdict and every plot of RESULT, and DIR/summary.png.",
-    )
-    p.add_argument("result", metavar="RESULT", help="output directory of 'paper' or 'solve'")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--motors", metavar="CATALOG", help="motor catalog for the sizing verdict")
-    p.set_defaults(func=run)
-    return p
-
-
-def run(args: argparse.Namespace) -> int:
-    """Run ``sphere-ocp report``."""
-    path = write_report(args.result, args.out, motors=args.motors)
-    spath = Path(args.result) / "summary.json"
-    summary = json.loads(spath.read_text(encoding="utf-8")) if spath.is_file() else {}
-    print(
-        f"wrote {path} and {Path(args.out) / SUMMARY_PNG} "
-        f"(certificate: {certificate_verdict(summary)})"
-    )
-    return 0

@@ -1,6 +1,6 @@
-"""``sphere-ocp size``: the motor x gear ratio verdict table of a maneuver.
+"""Files of a motor sizing (``sphere-ocp size``): the motor x gear ratio verdict table.
 
-Writes into ``--out``:
+Writes into the output directory:
 
 * ``size_verdicts.csv``: one row per motor x gear ratio (header ``name [unit]``
   for the numeric columns);
@@ -12,21 +12,13 @@ Writes into ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import csv
 import logging
 from pathlib import Path
 from typing import Any
 
-from sphere_ocp.analysis.motors import load_catalog
-from sphere_ocp.analysis.requirements import (
-    WHEELS,
-    WheelTrajectory,
-    load_trajectory,
-    parse_wheels,
-    result_status,
-)
-from sphere_ocp.analysis.sizing import SizingResult, size_motors
+from sphere_ocp.analysis.requirements import WheelTrajectory
+from sphere_ocp.analysis.sizing import SizingResult
 from sphere_ocp.io import write_json
 
 log = logging.getLogger(__name__)
@@ -175,54 +167,3 @@ def format_table(result: SizingResult) -> str:
             f"{best.speed_ratio:.3f} of maximum)"
         )
     return "\n".join(lines)
-
-
-def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register the ``size`` subcommand on ``subparsers``; its handler is :func:`run`."""
-    p = subparsers.add_parser(
-        "size",
-        help="motor sizing: which motor x gear ratio can drive the wheels through a maneuver",
-        description="Judge every motor x gear ratio of a catalog against a maneuver: "
-        "torque-speed envelope, RMS torque, shaft speed. RESULT is the output "
-        "directory of `paper` or `solve`, or a CSV/NPZ file.",
-    )
-    p.add_argument("result", metavar="RESULT", help="RESULT directory, or a CSV or NPZ file")
-    p.add_argument("--motors", required=True, metavar="FILE", help="motor catalog YAML file")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument(
-        "--wheels",
-        default=",".join(map(str, WHEELS)),
-        help="wheels to size, comma separated (7,8,9)",
-    )
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG")
-    p.set_defaults(func=run)
-    return p
-
-
-def run(args: argparse.Namespace) -> int:
-    """Handler of ``sphere-ocp size``: returns 0 (also when nothing is feasible).
-
-    Raises
-    ------
-    ConfigError
-        On a bad RESULT, catalog or wheel list.
-    """
-    wheels = parse_wheels(args.wheels)
-    catalog = load_catalog(args.motors)
-    traj = load_trajectory(args.result, wheels)
-    result = size_motors(traj, catalog)
-    extra: dict[str, Any] = {}
-    if Path(args.result).is_dir():
-        status = result_status(args.result)
-        if status is not None:
-            extra["source_status"] = status
-    paths = write_size_outputs(
-        result, args.out, extra=extra, figures=not getattr(args, "no_figures", False)
-    )
-    print(
-        f"motor sizing of {traj.source} ({traj.duration:g} s, wheels "
-        f"{','.join(map(str, traj.wheels))}) against {catalog.source}:"
-    )
-    print(format_table(result))
-    print(f"wrote {len(paths)} files to {args.out}")
-    return 0

@@ -7,45 +7,49 @@ from pathlib import Path
 
 import numpy as np
 
-from sphere_ocp.io import wheel_peaks, write_csv, write_json
-from sphere_ocp.ocp.certificate import THRESHOLDS
+from sphere_ocp import schema
+from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.motor import motor_summary
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.sampling import sampled, tracking_errors
+from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
-WHEELS = (7, 8, 9)
 
-
-def solution_columns(result: OcpResult, problem: OcpProblem) -> list[tuple[str, str, np.ndarray]]:
-    """The CSV columns, in order, with units (angles in rad)."""
+def solution_columns(result: OcpResult, problem: OcpProblem) -> list[Column]:
+    """The CSV columns ``(name, unit, values)`` of :data:`sphere_ocp.schema.SOLUTION_COLUMNS`
+    (then :data:`~sphere_ocp.schema.REFERENCE_COLUMNS` with a reference), angles in rad."""
     s = sampled(result, problem)
-    X, sh = s["X"], s["shell"]
-    cols = [("t", "s", s["t"]), ("x", "m", X[:, 0]), ("y", "m", X[:, 1])]
-    cols += [(f"q{i + 1}", "rad", X[:, 2 + i]) for i in range(3)]
-    cols += [(f"q{4 + i}", "rad", sh[:, i]) for i in range(3)]
-    cols += [(n, "1", X[:, 5 + i]) for i, n in enumerate(("quat_w", "quat_x", "quat_y", "quat_z"))]
-    cols += [(f"q{j}", "rad", X[:, 9 + i]) for i, j in enumerate(WHEELS)]
-    cols += [("dx", "m/s", X[:, 12]), ("dy", "m/s", X[:, 13]), ("w2z", "rad/s", X[:, 14])]
-    cols += [(f"dq{j}", "rad/s", X[:, 15 + i]) for i, j in enumerate(WHEELS)]
-    cols += [(f"tau{j}", "N m", s["tau"][:, i]) for i, j in enumerate(WHEELS)]
-    cols += [(f"power{j}", "W", s["power"][:, i]) for i, j in enumerate(WHEELS)]
+    X = s["X"]
+    values: dict[str, np.ndarray] = {schema.TIME_COLUMN: s["t"]}
+    values.update(zip(STATE_NAMES, X.T, strict=True))
+    values.update(zip((n for n, _ in schema.SHELL_EULER_COLUMNS), s["shell"].T, strict=True))
+    values.update(zip(schema.TORQUE_COLUMNS, s["tau"].T, strict=True))
+    values.update(zip(schema.POWER_COLUMNS, s["power"].T, strict=True))
+    cols = [(name, unit, values[name]) for name, unit in schema.SOLUTION_COLUMNS]
     if "ref" in s:
-        cols += [("x_ref", "m", s["ref"][:, 0]), ("y_ref", "m", s["ref"][:, 1]),
-                 ("q4_ref", "rad", s["ref"][:, 2])]  # fmt: skip
+        ref = s["ref"]
+        cols += [(n, unit, ref[:, i]) for i, (n, unit) in enumerate(schema.REFERENCE_COLUMNS)]
     return cols
 
 
 def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
-    """``summary.json``: exactly the keys of the interface (model-spec, "Interfaces")."""
+    """``summary.json``: exactly :data:`sphere_ocp.schema.SOLVE_SUMMARY_KEYS`, in order
+    (model-spec, "Interfaces"); its ``certificate`` has
+    :data:`~sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS`."""
     s = sampled(result, problem)
     rms, mx = tracking_errors(result, problem)
     cert = result.certificate
-    nan = float("nan")
-    return {
+    if cert is None:
+        certificate: dict = {k: float("nan") for k in schema.CERTIFICATE_SUMMARY_KEYS}
+        certificate["passed"] = False
+    else:
+        figures = cert.summary()
+        certificate = {k: figures[k] for k in schema.CERTIFICATE_SUMMARY_KEYS}
+    values = {
         "success": bool(result.success),
         "status": result.status,
-        **wheel_peaks(s["tau"], s["X"][:, 15:18]),
+        **wheel_peaks(s["tau"], s["X"][:, WHEEL_RATES]),
         "iterations": int(result.iterations),
         "t_build_s": float(result.t_build_s),
         "t_solve_s": float(result.t_solve_s),
@@ -53,16 +57,9 @@ def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
         "tracking_rms_m": rms,
         "tracking_max_m": mx,
         "final_time_s": result.final_time,
-        "certificate": cert.summary()
-        if cert is not None
-        else {
-            "max_dev_xy_m": nan,
-            "max_dev_q4_rad": nan,
-            "max_dev_platform_rad": nan,
-            "max_midpoint_residual": nan,
-            "passed": False,
-        },  # fmt: skip
+        "certificate": certificate,
     }
+    return {k: values[k] for k in schema.SOLVE_SUMMARY_KEYS}
 
 
 def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None) -> dict:
@@ -88,7 +85,7 @@ def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None
         "mesh": "uniform" if d.mesh is None else "user",
         "linear_solver": problem.solver.linear_solver,
         "ipopt_stats": result.stats,
-        "certificate_thresholds": THRESHOLDS,
+        "certificate_thresholds": schema.CERTIFICATE_THRESHOLDS,
         "quat_norm_error": None if cert is None else cert.quat_norm_error,
         "certificate_error": None if cert is None else cert.error,
         "robot": problem.robot.to_dict(),
@@ -111,17 +108,30 @@ def write_solve_outputs(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
-        "npz": result.save(out / "solution.npz"),
+        "npz": result.save(out / schema.SOLUTION_NPZ),
         "csv": write_csv(
-            out / "solution.csv",
+            out / schema.SOLUTION_CSV,
             solution_columns(result, problem),
             allow_nonfinite=not result.success,
         ),  # fmt: skip
-        "summary": write_json(out / "summary.json", solve_summary(result, problem)),
-        "info": write_json(out / "solve_info.json", solve_info(result, problem, extra)),
+        "summary": write_json(out / schema.SUMMARY_FILE, solve_summary(result, problem)),
+        "info": write_json(out / schema.SOLVE_INFO_FILE, solve_info(result, problem, extra)),
     }
     if figures:
         from sphere_ocp.plots.solve import solve_figures
 
         paths.update(solve_figures(sampled(result, problem), problem, result, out))
     return paths
+
+
+def write_problem_file(
+    out_dir: str | Path, source: str | Path, overrides: list[str] | None = None
+) -> Path:
+    """Copy the problem file ``source`` into the result as ``problem.yaml``, so that the
+    result stands on its own; ``overrides`` (the command line's changes to it, e.g.
+    ``["--N 20"]``) head it as a comment."""
+    src = Path(source)
+    note = f"# solved with: {' '.join(overrides)}\n" if overrides else ""
+    path = Path(out_dir) / schema.PROBLEM_FILE
+    path.write_text(note + src.read_text(encoding="utf-8"))
+    return path

@@ -1,134 +1,68 @@
-"""``sphere-ocp sweep SWEEP.yaml --out DIR [--workers N] [--scheduler ADDRESS]``.
+"""Files of a sweep, after the sweep engine ran (``sphere-ocp sweep``).
 
-Writes ``results.csv`` (one row per point, appended as points finish),
-``sweep.json`` (the sweep's metadata), ``results.json`` (metadata, timings and
-rows) and ``requirements.png``.
+The engine (:func:`sphere_ocp.sweep.run_sweep`) writes ``results.csv`` (one row per
+point, appended as points finish) and ``sweep.json`` (the sweep's metadata); this
+module adds ``results.json`` (metadata, timings and rows) and ``requirements.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
-import logging
-import sys
-import time
 from pathlib import Path
+from typing import Any
 
-from sphere_ocp.errors import ConfigError
-
-_BAR = 28
-log = logging.getLogger(__name__)
-
-
-class ProgressLine:
-    """A progress bar with an ETA on a terminal; one line per point otherwise."""
-
-    def __init__(self, stream=None):
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.last = -1
-
-    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
-        if done == self.last:
-            return
-        self.last = done
-        filled = int(_BAR * done / max(total, 1))
-        eta_s = "--" if eta is None else f"{eta:.0f} s"
-        text = (f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} points, "
-                f"{elapsed:.0f} s elapsed, ETA {eta_s}")  # fmt: skip
-        if self.tty:
-            self.stream.write("\r" + text + ("\n" if done == total else ""))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+from sphere_ocp import schema
+from sphere_ocp.plots.sweep import requirements_figure
+from sphere_ocp.sweep import Axis, SweepRun
 
 
-def add_parser(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "sweep", help="a grid of plans over maneuver and robot parameters, with motor verdicts"
-    )
-    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see problems/)")
-    p.add_argument("--out", required=True, help="output directory (a rerun resumes it)")
-    p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
-    p.add_argument("--robot", metavar="FILE", help="robot YAML file replacing the problem's")
-    p.add_argument("--no-compile", action="store_true", help="use CasADi's virtual machine")
-    p.set_defaults(func=run)
-    return p
+def read_rows(out_dir: str | Path) -> list[dict[str, str]]:
+    """The rows of ``results.csv`` in ``out_dir``, as text, in the file's order."""
+    with (Path(out_dir) / schema.SWEEP_RESULTS_CSV).open(newline="") as fh:
+        return list(csv.DictReader(fh))
 
 
-def _warm_cache(spec, payload, out: Path) -> float:
-    """Solve the first point once here, so that everything a point compiles (the NLP's
-    functions, the guess's and the certificate's ODEs) is in the cache before any
-    worker starts: no worker then compiles. Skipped when resuming (the first run
-    warmed the cache); a failure here is left to the worker that meets it again."""
-    from sphere_ocp.errors import SphereOcpError
-    from sphere_ocp.sweep.points import solve_point
+def write_sweep_outputs(
+    run: SweepRun,
+    axis: Axis,
+    out_dir: str | Path,
+    *,
+    extra: dict[str, Any] | None = None,
+) -> tuple[list[dict[str, str]], dict[str, Path]]:
+    """Write ``requirements.png`` and ``results.json`` of a finished sweep.
 
-    if (out / "results.csv").is_file():
-        return 0.0
-    t0 = time.perf_counter()
-    try:
-        solve_point(payload, spec.points()[0], None)
-    except SphereOcpError as exc:
-        log.warning("warming the compile cache failed (%s); the workers will compile", exc)
-    return time.perf_counter() - t0
+    Parameters
+    ----------
+    run : SweepRun
+        What :func:`sphere_ocp.sweep.run_sweep` returned.
+    axis : Axis
+        The axis to plot against (name and unit).
+    out_dir : path
+        The sweep's output directory, holding its ``results.csv``.
+    extra : dict, optional
+        More entries of ``results.json`` (e.g. the scheduler), before the rows.
 
-
-def run(args: argparse.Namespace) -> int:
-    from sphere_ocp.analysis.motors import load_catalog
-    from sphere_ocp.config import load_sweep
-    from sphere_ocp.plots.sweep import requirements_figure
-    from sphere_ocp.sweep import run_sweep
-    from sphere_ocp.sweep.points import check_points, make_payload, solve_point
-
-    spec = load_sweep(args.sweep)
-    if args.workers < 1:
-        raise ConfigError(f"expected at least 1 worker, got {args.workers}", key="--workers")
-    catalog = None if spec.motors_file is None else load_catalog(spec.motors_file)
-    payload = make_payload(
-        spec.problem_file,
-        catalog,
-        spec.overrides,
-        compile=not args.no_compile,
-        robot_file=args.robot,
-    )
-    check_points(spec, payload)
-    out = Path(args.out)
-    t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
-    run_ = run_sweep(
-        spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
-        progress=ProgressLine(),
-    )  # fmt: skip
-    with (out / "results.csv").open(newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    axis = spec.axes[0]
-    requirements_figure(rows, axis.name, axis.unit, out / "requirements.png")
+    Returns
+    -------
+    rows : list of dict
+        The rows of ``results.csv``.
+    paths : dict of str to Path
+        ``"csv"``, ``"json"`` and ``"png"``.
+    """
+    out = Path(out_dir)
+    rows = read_rows(out)
+    png = requirements_figure(rows, axis.name, axis.unit, out / schema.SWEEP_REQUIREMENTS_PNG)
     meta = {
-        **run_.meta,
-        "wall_s": run_.wall_s,
-        "computed": run_.computed,
-        "skipped": run_.skipped,
-        "failed": run_.failed,
-        "workers": run_.workers,
-        "scheduler": args.scheduler,
-        "warm_cache_s": t_warm,
+        **run.meta,
+        "wall_s": run.wall_s,
+        "computed": run.computed,
+        "skipped": run.skipped,
+        "failed": run.failed,
+        "workers": run.workers,
+        **(extra or {}),
         "rows": rows,
     }
-    (out / "results.json").write_text(json.dumps(meta, indent=2) + "\n")
-    ok = [r for r in rows if r.get("success") == "True"]
-    print(f"{len(rows)} points ({run_.computed} computed, {run_.skipped} already done) in "
-          f"{run_.wall_s:.1f} s on {run_.workers} worker(s); {len(ok)} succeeded")  # fmt: skip
-    for r in rows:
-        motor = r.get("motor") or "none feasible"
-        print(f"  {axis.name} = {float(r[axis.name]):g} {axis.unit}: "
-              f"peak |tau| {float(r.get('peak_tau_Nm') or 'nan'):.3f} N m, "
-              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}"
-              + (f" {float(r['ratio']):g}:1" if r.get("motor") else ""))  # fmt: skip
-    print(f"wrote {out / 'results.csv'}, {out / 'results.json'}, {out / 'requirements.png'}")
-    if run_.failed or len(ok) < len(rows):
-        print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve; "
-              "see the status column of results.csv", file=sys.stderr)  # fmt: skip
-        return 1
-    return 0
+    path = out / schema.SWEEP_RESULTS_JSON
+    path.write_text(json.dumps(meta, indent=2) + "\n")
+    return rows, {"csv": out / schema.SWEEP_RESULTS_CSV, "json": path, "png": png}

@@ -1,0 +1,71 @@
+"""Command-line interface: ``sphere-ocp COMMAND ...``, one module per command.
+
+Thin by design: each command parses its arguments, calls the library and sets the
+exit status (:mod:`sphere_ocp.cli.common`):
+
+* 0: success;
+* 1: the computation failed (a singular motion, a failed solve); whatever was
+  computed is still written, marked as failed;
+* 2: bad input (a file, a key, a value), with one message naming them.
+
+A new command is a new module here with ``add_parser(sub)`` and ``run(args)``, listed
+in :data:`COMMANDS`. The CLI, not the library, picks matplotlib's backend (Agg).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+from sphere_ocp.cli import animate, export_c, paper, report, size, solve, sweep
+from sphere_ocp.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, PROG, ArgumentParser
+from sphere_ocp.errors import ConfigError, SphereOcpError
+
+log = logging.getLogger("sphere_ocp")
+
+COMMANDS = (paper, export_c, size, sweep, animate, report, solve)
+"""The command modules, in the order of ``--help``."""
+
+__all__ = ["COMMANDS", "build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``sphere-ocp`` parser with every command of :data:`COMMANDS`."""
+    parser = ArgumentParser(
+        prog=PROG,
+        description="Dynamics, planning and motor sizing for a spherical robot "
+        "driven by three omnidirectional wheels.",
+    )
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser)
+    for command in COMMANDS:
+        command.add_parser(sub)
+    return parser
+
+
+def _use_agg() -> None:
+    """Figures are files: the non-interactive Agg backend, chosen once, here."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``sphere-ocp`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.WARNING - 10 * args.verbose
+    logging.basicConfig(
+        level=max(level, logging.DEBUG), format="%(levelname)s %(name)s: %(message)s"
+    )
+    _use_agg()
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SphereOcpError as exc:
+        print(f"{PROG}: failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED

@@ -1,0 +1,85 @@
+"""What every command shares: the parser class, the exit codes, argument types and the
+robot option."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    from sphere_ocp.model import RobotParams
+
+EXIT_OK = 0
+"""Success."""
+EXIT_FAILED = 1
+"""The computation failed (a singular motion, a failed solve, a failed certificate);
+whatever was computed is still written, marked as failed."""
+EXIT_BAD_INPUT = 2
+"""Bad input (a file, a key, a value), with one message naming them."""
+
+PROG = "sphere-ocp"
+
+Handler = Callable[[argparse.Namespace], int]
+"""A command: parsed arguments in, exit code out."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse, with a usage error as one line and exit code :data:`EXIT_BAD_INPUT`."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def add_robot_option(p: argparse.ArgumentParser, text: str | None = None) -> None:
+    """``--robot FILE``: every command that builds a robot takes it."""
+    p.add_argument("--robot", metavar="FILE", help=text or "robot YAML file (default: the paper's)")
+
+
+def add_no_compile_option(p: argparse.ArgumentParser, text: str | None = None) -> None:
+    """``--no-compile``: every command that compiles takes it."""
+    p.add_argument("--no-compile", action="store_true", help=text or "use CasADi's virtual machine")
+
+
+def load_robot(path: str | None) -> RobotParams:
+    """The robot of ``--robot FILE``, or the paper's without one."""
+    from sphere_ocp.model import RobotParams
+
+    if path is None:
+        return RobotParams.paper()
+    return RobotParams.from_yaml(path)
+
+
+def positive(
+    kind: Callable[[str], float] = float, *, what: str = "a positive number"
+) -> Callable[[str], float]:
+    """An argument type: a finite positive number, read by ``kind``."""
+
+    def parse(text: str) -> float:
+        try:
+            val = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (val > 0 and math.isfinite(val)):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return val
+
+    return parse
+
+
+positive_float = positive(float, what="a finite positive number")
+"""An argument type: a finite positive number."""
+
+
+def duration(text: str) -> float:
+    """A run length [s]: positive, finite, a whole number of 100 Hz samples."""
+    from sphere_ocp.schema import SAMPLE_RATE_HZ
+
+    val = positive_float(text)
+    n = val * SAMPLE_RATE_HZ
+    if abs(n - round(n)) > 1e-6 or round(n) < 1:
+        raise argparse.ArgumentTypeError(
+            f"expected a multiple of 0.01 s (the CSV's 100 Hz samples), got {text!r}"
+        )
+    return val

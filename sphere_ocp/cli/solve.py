@@ -1,0 +1,108 @@
+"""``sphere-ocp solve PROBLEM.yaml --out DIR``: plan a trajectory (direct collocation, IPOPT)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_robot_option
+from sphere_ocp.errors import ConfigError
+
+#: The options that change the problem file's discretisation.
+_DISCRETISATION = ("N", "degree", "scheme")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``solve`` on the CLI's subparsers; its handler is :func:`run`."""
+    p = sub.add_parser("solve", help="plan a trajectory (direct collocation, IPOPT)")
+    p.add_argument("problem", metavar="PROBLEM.yaml", help="problem file (see problems/)")
+    p.add_argument("--out", required=True, help="output directory")
+    add_robot_option(p, "robot YAML file (overrides the problem's)")
+    p.add_argument("--N", type=int, help="number of mesh intervals")
+    p.add_argument("--degree", type=int, help="Radau polynomial degree (1..5)")
+    p.add_argument("--scheme", choices=("radau", "trapezoidal", "hermite-simpson"))
+    p.add_argument("--linear-solver", choices=("mumps", "spral"), help="IPOPT's linear solver")
+    p.add_argument(
+        "--nlp-solver", choices=("ipopt", "fatrop"), help="NLP solver (fatrop: fixed horizon)"
+    )
+    add_no_compile_option(p)
+    p.add_argument("--quiet", action="store_true", help="hide IPOPT's iteration log")
+    p.add_argument(
+        "--no-report", action="store_true", help="do not write report.html and summary.png"
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def _problem(args: argparse.Namespace):
+    """The problem file with the command line's changes."""
+    from sphere_ocp.cli.common import load_robot
+    from sphere_ocp.config import load_problem
+
+    robot = None if args.robot is None else load_robot(args.robot)
+    problem = load_problem(args.problem, robot=robot)
+    changes = {k: getattr(args, k) for k in _DISCRETISATION if getattr(args, k) is not None}
+    if changes:
+        try:
+            problem = problem.with_discretisation(**changes)
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, key=f"--{exc.key}") from None
+    sopt: dict[str, object] = {}
+    if args.no_compile:
+        sopt["compile"] = False
+    if args.linear_solver:
+        sopt["linear_solver"] = args.linear_solver
+    if args.nlp_solver:
+        sopt["nlp_solver"] = args.nlp_solver
+    if sopt:
+        try:
+            problem = problem.replace(solver=dataclasses.replace(problem.solver, **sopt))
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=args.problem, key=exc.key) from None
+    return problem
+
+
+def run(args: argparse.Namespace) -> int:
+    """Solve, write every file (also of a failed solve), then report; exit 1 on a failure."""
+    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
+
+    problem = _problem(args)
+    result = solve(problem, verbose=not args.quiet)
+    src = Path(args.problem).resolve()
+    paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": str(src)})
+    overrides = [f"--{k} {getattr(args, k)}" for k in (*_DISCRETISATION, "robot")
+                 if getattr(args, k, None) is not None]  # fmt: skip
+    write_problem_file(args.out, src, overrides)
+    if not args.no_report:
+        from sphere_ocp.outputs.report import write_report
+
+        paths["report"] = write_report(args.out, args.out)
+    if not result.success:
+        print(
+            f"sphere-ocp: failed: IPOPT returned {result.status} after {result.iterations} "
+            f"iterations; the last iterate is written to {args.out}",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    cert = result.certificate
+    if cert is None:
+        verdict = "not available"
+    else:
+        verdict = (
+            f"{'passed' if cert.passed else 'NOT passed'}: xy {cert.max_dev_xy_m:.2e} m, "
+            f"q4 {cert.max_dev_q4_rad:.2e} rad, platform {cert.max_dev_platform_rad:.2e} rad, "
+            f"residual {cert.max_midpoint_residual:.2e}"
+        )
+    print(
+        f"{problem.name}: {result.status}, {result.iterations} iterations, objective "
+        f"{result.objective:.6g}, t_f = {result.final_time:.4g} s (build {result.t_build_s:.2f} s, "
+        f"solve {result.t_solve_s:.2f} s); certificate {verdict}"
+    )
+    if cert is not None and not cert.passed:
+        print("sphere-ocp: warning: the certificate did not pass; refine the mesh "
+              "(--N) and see solve_info.json", file=sys.stderr)  # fmt: skip
+    print(f"wrote {len(paths)} files to {args.out}")
+    return EXIT_OK

@@ -1,0 +1,125 @@
+"""``sphere-ocp sweep SWEEP.yaml --out DIR [--workers N] [--scheduler ADDRESS]``.
+
+Runs the sweep (:func:`sphere_ocp.sweep.run_sweep`), which writes ``results.csv``
+(one row per point, appended as points finish) and ``sweep.json``; then
+:mod:`sphere_ocp.outputs.sweep` writes ``results.json`` and ``requirements.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any
+
+from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_robot_option
+from sphere_ocp.errors import ConfigError
+
+_BAR = 28
+log = logging.getLogger(__name__)
+
+
+class ProgressLine:
+    """A progress bar with an ETA on a terminal; one line per point otherwise."""
+
+    def __init__(self, stream: IO[str] | None = None):
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.last = -1
+
+    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
+        if done == self.last:
+            return
+        self.last = done
+        filled = int(_BAR * done / max(total, 1))
+        eta_s = "--" if eta is None else f"{eta:.0f} s"
+        text = (f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} points, "
+                f"{elapsed:.0f} s elapsed, ETA {eta_s}")  # fmt: skip
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if done == total else ""))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register ``sweep`` on the CLI's subparsers; its handler is :func:`run`."""
+    p = sub.add_parser(
+        "sweep", help="a grid of plans over maneuver and robot parameters, with motor verdicts"
+    )
+    p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see problems/)")
+    p.add_argument("--out", required=True, help="output directory (a rerun resumes it)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
+    add_robot_option(p, "robot YAML file replacing the problem's")
+    add_no_compile_option(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _warm_cache(spec: Any, payload: Any, out: Path) -> float:
+    """Solve the first point once here, so that everything a point compiles (the NLP's
+    functions, the guess's and the certificate's ODEs) is in the cache before any
+    worker starts: no worker then compiles. Skipped when resuming (the first run
+    warmed the cache); a failure here is left to the worker that meets it again."""
+    from sphere_ocp.errors import SphereOcpError
+    from sphere_ocp.schema import SWEEP_RESULTS_CSV
+    from sphere_ocp.sweep.points import solve_point
+
+    if (out / SWEEP_RESULTS_CSV).is_file():
+        return 0.0
+    t0 = time.perf_counter()
+    try:
+        solve_point(payload, spec.points()[0], None)
+    except SphereOcpError as exc:
+        log.warning("warming the compile cache failed (%s); the workers will compile", exc)
+    return time.perf_counter() - t0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sweep and write its files; exit 1 if a point did not solve."""
+    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.config import load_sweep
+    from sphere_ocp.outputs.sweep import write_sweep_outputs
+    from sphere_ocp.sweep import run_sweep
+    from sphere_ocp.sweep.points import check_points, make_payload, solve_point
+
+    spec = load_sweep(args.sweep)
+    if args.workers < 1:
+        raise ConfigError(f"expected at least 1 worker, got {args.workers}", key="--workers")
+    catalog = None if spec.motors_file is None else load_catalog(spec.motors_file)
+    payload = make_payload(
+        spec.problem_file,
+        catalog,
+        spec.overrides,
+        compile=not args.no_compile,
+        robot_file=args.robot,
+    )
+    check_points(spec, payload)
+    out = Path(args.out)
+    t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
+    run_ = run_sweep(
+        spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
+        progress=ProgressLine(),
+    )  # fmt: skip
+    axis = spec.axes[0]
+    rows, paths = write_sweep_outputs(
+        run_, axis, out, extra={"scheduler": args.scheduler, "warm_cache_s": t_warm}
+    )
+    ok = [r for r in rows if r.get("success") == "True"]
+    print(f"{len(rows)} points ({run_.computed} computed, {run_.skipped} already done) in "
+          f"{run_.wall_s:.1f} s on {run_.workers} worker(s); {len(ok)} succeeded")  # fmt: skip
+    for r in rows:
+        motor = r.get("motor") or "none feasible"
+        print(f"  {axis.name} = {float(r[axis.name]):g} {axis.unit}: "
+              f"peak |tau| {float(r.get('peak_tau_Nm') or 'nan'):.3f} N m, "
+              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}"
+              + (f" {float(r['ratio']):g}:1" if r.get("motor") else ""))  # fmt: skip
+    print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
+    if run_.failed or len(ok) < len(rows):
+        print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve; "
+              "see the status column of results.csv", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
+    return EXIT_OK
