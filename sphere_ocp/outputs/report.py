@@ -256,8 +256,8 @@ def _certificate_section(res: ResultFiles) -> str:
 def sizing_for_report(result_dir: Path, catalog: Path, out_dir: Path) -> dict[str, Any]:
     """The sizing verdict of a RESULT against a motor catalog, for the report.
 
-    Uses ``sphere_ocp.outputs.size`` (the ``size`` command's code) and writes its
-    envelope figure into ``out_dir``.
+    Uses the ``size`` command's library (:mod:`sphere_ocp.analysis` and
+    :mod:`sphere_ocp.outputs.size`) and writes its envelope figure into ``out_dir``.
 
     Raises
     ------
