@@ -19,7 +19,6 @@ import pytest
 import yaml
 
 from sphere_ocp import codegen
-from sphere_ocp.config import load_problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import DriveParams, SphereRobot
 from sphere_ocp.model.robot import parametric_functions
@@ -37,9 +36,10 @@ from sphere_ocp.ocp.problem import (
     model_of,
     spec_initial_state,
 )
+from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.ocp.transcription import Transcription
-from sphere_ocp.sim.forward import STATE_NAMES
+from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: Objective of problems/s_curve_tracking.yaml for the paper robot, computed by the
@@ -161,33 +161,37 @@ def _envelope(motor: MotorSpec, w, tau):
 def test_envelope_holds_binds_and_changes_the_plan(motor_problem, motor_solution, free_solution):
     res, m = motor_solution, motor_problem.motor
     assert res.success and res.certificate.passed
-    pts = np.concatenate([res.X[:-1, None, 15:18], res.Xs[:, :, 15:18]], axis=1)
+    pts = np.concatenate([res.X[:-1, None, WHEEL_RATES], res.Xs[:, :, WHEEL_RATES]], axis=1)
     margin = _envelope(m, pts, res.U[:, None, :])
     np.testing.assert_allclose(envelope_margins(res, m), margin, atol=1e-14)
     assert margin.min() >= -TOL  # holds at every state point
     assert margin.min() <= TOL  # and binds
     # The unconstrained plan leaves the envelope; the motor's plan differs from it.
-    free_pts = np.concatenate([free_solution.X[:-1, None, 15:18], free_solution.Xs[:, :, 15:18]], 1)
+    free_pts = np.concatenate(
+        [free_solution.X[:-1, None, WHEEL_RATES], free_solution.Xs[:, :, WHEEL_RATES]], 1
+    )
     assert _envelope(m, free_pts, free_solution.U[:, None, :]).min() < -0.05
     assert np.max(np.abs(res.U - free_solution.U)) > 0.05
     # In the re-simulation, the torques are inside the envelope at the simulated speeds.
     sim = res.certificate.resim_X
     for Xe in (sim[:-1], sim[1:]):
-        assert _envelope(m, Xe[:, 15:18], res.U).min() >= -1e-4 * m.tau_peak
+        assert _envelope(m, Xe[:, WHEEL_RATES], res.U).min() >= -1e-4 * m.current_limit_torque
 
 
 def test_voltage_limit_holds_and_binds(motor_problem):
     """An inline 3 V motor at G = 19: the back-EMF line, not the current, limits."""
     m = MotorSpec(k_t=0.0135, R_m=3.5, V=3.0, I_max=1.5, rotor_inertia=4e-7, ratio=19.0,
                   efficiency=0.81)  # fmt: skip
-    assert m.b < m.tau_peak  # the voltage line is below the current limit everywhere
+    # the voltage line is below the current limit everywhere
+    assert m.stall_torque < m.current_limit_torque
     res = solve(motor_problem.replace(motor=m), verbose=False, certificate=False)
     assert res.success
-    pts = np.concatenate([res.X[:-1, None, 15:18], res.Xs[:, :, 15:18]], axis=1)
-    lhs = np.abs(res.U[:, None, :]) + m.c * np.abs(pts)
-    assert lhs.max() <= m.b * (1 + TOL)
-    assert lhs.max() >= m.b * (1 - TOL)
-    assert np.abs(res.U).max() < m.tau_peak * 0.99  # the current limit is not what binds
+    pts = np.concatenate([res.X[:-1, None, WHEEL_RATES], res.Xs[:, :, WHEEL_RATES]], axis=1)
+    lhs = np.abs(res.U[:, None, :]) + m.torque_speed_slope * np.abs(pts)
+    assert lhs.max() <= m.stall_torque * (1 + TOL)
+    assert lhs.max() >= m.stall_torque * (1 - TOL)
+    # the current limit is not what binds
+    assert np.abs(res.U).max() < m.current_limit_torque * 0.99
 
 
 def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solution):
@@ -220,7 +224,7 @@ def test_rotor_dynamics_change_the_torques_and_certify(motor_problem):
     # The difference is of the size of the rotors' reflected inertia times the wheels'
     # accelerations (most of the torque moves the platform and the shell).
     dU = np.max(np.abs(on.U - off.U))
-    reflected = m.ratio**2 * m.rotor_inertia * np.max(np.abs(off.F[:, :, 15:18]))
+    reflected = m.ratio**2 * m.rotor_inertia * np.max(np.abs(off.F[:, :, WHEEL_RATES]))
     assert dU > 5e-3 and 0.3 < dU / reflected < 3.0
     # Without the rotors in the re-simulation the plan would not certify.
     plain = certify(on, SphereRobot(motor_problem.robot))
@@ -259,7 +263,11 @@ def test_inline_motor_equals_catalog_motor(tmp_path):
     b = load_problem(_write(tmp_path, INLINE)).motor
     for k in ("k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency"):
         assert getattr(a, k) == getattr(b, k)
-    assert (a.c, a.b, a.tau_peak) == (b.c, b.b, b.tau_peak)
+    assert (a.torque_speed_slope, a.stall_torque, a.current_limit_torque) == (
+        b.torque_speed_slope,
+        b.stall_torque,
+        b.current_limit_torque,
+    )
 
 
 @pytest.mark.parametrize(
@@ -310,3 +318,48 @@ def test_cli_solves_the_motor_example(tmp_path):
     assert -TOL <= info["min_envelope_margin_Nm"] <= TOL  # the envelope binds
     assert max(s["max_abs_tau_Nm"]) <= info["tau_peak_Nm"] + TOL
     assert info["copper_loss_J"] > 0
+
+
+def test_one_motor_model_for_planner_and_sizing(tmp_path):
+    """The planner's wheel envelope is the catalog motor's shaft envelope through the gear,
+    G eta limit_m(G w), and its names mean the same at the shaft and at the wheel."""
+    from sphere_ocp.analysis.motors import load_catalog
+
+    spec = load_problem(_write(tmp_path, CAT)).motor
+    cat = load_catalog(PROBLEMS / "motors.yaml")
+    m = cat.motor(CAT["name"])
+    G, eta = spec.ratio, spec.efficiency
+    w = np.linspace(-1.2, 1.2, 25) * spec.no_load_speed
+    np.testing.assert_allclose(
+        spec.torque_limit(w), G * eta * m.torque_limit(G * w), rtol=1e-12, atol=1e-15
+    )
+    assert spec.stall_torque == pytest.approx(G * eta * m.stall_torque, rel=1e-12)
+    assert spec.no_load_speed == pytest.approx(m.no_load_speed / G, rel=1e-12)
+    assert spec.peak_torque == pytest.approx(G * eta * m.peak_torque, rel=1e-12)
+    assert spec.current_limit_torque == pytest.approx(G * eta * m.k_t * m.I_max, rel=1e-12)
+    assert spec.geared_motor.motor == m.dc
+    np.testing.assert_allclose(
+        spec.torque_margin(w, 0.01), spec.torque_limit(w) - 0.01, rtol=0, atol=0
+    )
+    assert spec.drive() == DriveParams(G, m.rotor_inertia)
+
+
+def test_deprecated_motor_names_keep_their_meaning():
+    from sphere_ocp.analysis.motors import Motor
+
+    m = MotorSpec(**{k: float(v) for k, v in INLINE.items()})
+    w, tau = np.array([0.0, 50.0]), np.array([0.1, -0.2])
+    with pytest.deprecated_call():
+        assert m.tau_peak == m.current_limit_torque
+    with pytest.deprecated_call():
+        assert m.b == m.stall_torque
+    with pytest.deprecated_call():
+        assert m.c == m.torque_speed_slope
+    with pytest.deprecated_call():
+        np.testing.assert_array_equal(m.envelope_margin(w, tau), m.torque_margin(w, tau))  # N m
+    cat = Motor(name="x", k_t=0.01, R_m=2.0, V=12.0, I_max=1.5, continuous_torque=0.01,
+                max_speed=1e3, rotor_inertia=1e-7)  # fmt: skip
+    with pytest.deprecated_call():
+        old = cat.envelope_margin(w, tau / 100)  # normalised by the peak torque
+    np.testing.assert_array_equal(old, cat.relative_torque_margin(w, tau / 100))
+    np.testing.assert_array_equal(old * cat.peak_torque, cat.torque_margin(w, tau / 100))

@@ -8,6 +8,9 @@ dw/dt [rad/s^2] and wheel power P = tau w:
   load at w = 0 counts as driving, the conservative side) and ``tau eta / G``
   while braking (P < 0: the gear's losses then help the motor);
 * plus the torque that accelerates the rotor, ``J_rotor G dw/dt``.
+
+The formulas are the motor model's (:func:`sphere_ocp.model.motor.shaft_speed`,
+:func:`sphere_ocp.model.motor.shaft_torque`); this module applies them to a maneuver.
 """
 
 from __future__ import annotations
@@ -17,12 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sphere_ocp.analysis.requirements import DriveFigures, WheelTrajectory, drive_figures
-from sphere_ocp.errors import ConfigError
+from sphere_ocp.model.motor import shaft_speed, shaft_torque
 
 
 def motor_speed(speed: np.ndarray, ratio: float) -> np.ndarray:
-    """Motor shaft speed G w [rad/s]."""
-    return ratio * np.asarray(speed, dtype=float)
+    """Motor shaft speed G w [rad/s] (:func:`sphere_ocp.model.motor.shaft_speed`)."""
+    return shaft_speed(speed, ratio)
 
 
 def motor_torque(
@@ -35,6 +38,8 @@ def motor_torque(
 ) -> np.ndarray:
     """Motor shaft torque [N m] for wheel torque ``tau``, speed ``speed``, acceleration ``accel``.
 
+    See :func:`sphere_ocp.model.motor.shaft_torque` (the same function).
+
     Parameters
     ----------
     tau, speed, accel : array_like
@@ -46,16 +51,7 @@ def motor_torque(
     rotor_inertia : float
         J_rotor [kg m^2], >= 0.
     """
-    if not ratio > 0:
-        raise ConfigError(f"expected a positive gear ratio, got {ratio!r}")
-    if not 0 < efficiency <= 1:
-        raise ConfigError(f"expected an efficiency in (0, 1], got {efficiency!r}")
-    if not rotor_inertia >= 0:
-        raise ConfigError(f"expected a non-negative rotor inertia, got {rotor_inertia!r}")
-    tau = np.asarray(tau, dtype=float)
-    driving = tau * np.asarray(speed, dtype=float) >= 0.0
-    load = np.where(driving, tau / (ratio * efficiency), tau * efficiency / ratio)
-    return load + rotor_inertia * ratio * np.asarray(accel, dtype=float)
+    return shaft_torque(tau, speed, accel, ratio, efficiency, rotor_inertia)
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,8 +87,8 @@ def shaft_profile(
     traj: WheelTrajectory, ratio: float, efficiency: float, rotor_inertia: float = 0.0
 ) -> ShaftProfile:
     """The maneuver ``traj`` at the motor shafts through gear (``ratio``, ``efficiency``)."""
-    w_m = motor_speed(traj.speed, ratio)
-    tau_m = motor_torque(traj.tau, traj.speed, traj.accel, ratio, efficiency, rotor_inertia)
+    w_m = shaft_speed(traj.speed, ratio)
+    tau_m = shaft_torque(traj.tau, traj.speed, traj.accel, ratio, efficiency, rotor_inertia)
     figs = tuple(
         drive_figures(traj.t, tau_m[:, i], w_m[:, i], w) for i, w in enumerate(traj.wheels)
     )

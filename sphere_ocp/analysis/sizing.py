@@ -6,15 +6,16 @@ so each figure is the worst over the wheels. A combination is feasible when
 
 * every (motor speed, motor torque) sample lies inside the envelope,
   |tau_m| <= k_t min(I_max, (V - k_e |w_m|) / R_m)
-  (:meth:`~sphere_ocp.analysis.motors.Motor.torque_limit`);
+  (:meth:`~sphere_ocp.model.motor.DcMotor.torque_limit`);
 * the RMS motor torque is below the motor's continuous torque;
 * the peak motor shaft speed is below the motor's maximum speed.
 
 Margins reported:
 
-* ``envelope_margin``: min over samples of (limit(w_m) - |tau_m|) / peak_torque,
-  with peak_torque = k_t min(I_max, V / R_m) the envelope's top; 0 on the
-  envelope, negative outside, at most 1;
+* ``envelope_margin``: min over samples of (limit(w_m) - |tau_m|) / peak_torque
+  (:meth:`~sphere_ocp.model.motor.DcMotor.relative_torque_margin`), with
+  peak_torque = k_t min(I_max, V / R_m) the envelope's top; 0 on the envelope,
+  negative outside, at most 1;
 * ``rms_ratio``: RMS motor torque / continuous torque;
 * ``speed_ratio``: peak |w_m| / maximum speed.
 
@@ -168,7 +169,7 @@ class SizingResult:
 def judge(traj: WheelTrajectory, motor: Motor, gearhead: Gearhead, ratio: float) -> Verdict:
     """The verdict for ``motor`` through ``gearhead`` at ``ratio`` on ``traj``."""
     prof = shaft_profile(traj, ratio, gearhead.efficiency, motor.rotor_inertia)
-    margin = motor.envelope_margin(prof.speed, prof.torque)
+    margin = motor.relative_torque_margin(prof.speed, prof.torque)
     k, i = np.unravel_index(int(np.argmin(margin)), margin.shape)
     env_margin = float(margin[k, i])
     rms_all = [f.rms_torque for f in prof.figures]

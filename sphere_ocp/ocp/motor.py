@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from sphere_ocp.ocp.problem import MotorSpec
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.state import WHEEL_RATES
 
 
 def state_point_speeds(result: OcpResult) -> np.ndarray:
     """Wheel speeds (q7', q8', q9') [rad/s] at every state point of each interval:
     the mesh point X_k and the scheme's state points, (N, 1 + ns, 3)."""
-    return np.concatenate([result.X[:-1, None, 15:18], result.Xs[:, :, 15:18]], axis=1)
+    return np.concatenate([result.X[:-1, None, WHEEL_RATES], result.Xs[:, :, WHEEL_RATES]], axis=1)
 
 
 def envelope_margins(result: OcpResult, motor: MotorSpec) -> np.ndarray:
@@ -20,7 +23,7 @@ def envelope_margins(result: OcpResult, motor: MotorSpec) -> np.ndarray:
     The torque of interval k is held at all its state points, where the planner
     imposes the envelope; >= 0 (to the solver's tolerance) for a feasible plan.
     """
-    return motor.envelope_margin(state_point_speeds(result), result.U[:, None, :])
+    return motor.torque_margin(state_point_speeds(result), result.U[:, None, :])
 
 
 def copper_loss_energy(result: OcpResult, motor: MotorSpec) -> float:
@@ -29,12 +32,16 @@ def copper_loss_energy(result: OcpResult, motor: MotorSpec) -> float:
     return float(motor.copper_coefficient * np.sum(h * np.sum(result.U**2, axis=1)))
 
 
-def motor_summary(result: OcpResult, motor: MotorSpec) -> dict:
-    """The ``motor`` entry of ``solve_info.json``."""
+def motor_summary(result: OcpResult, motor: MotorSpec) -> dict[str, Any]:
+    """The ``motor`` entry of ``solve_info.json``.
+
+    ``min_envelope_margin_Nm`` is the least :func:`envelope_margins` [N m];
+    ``min_envelope_margin_rel`` is it over the current-limit torque [-].
+    """
     marg = envelope_margins(result, motor)
     return {
         **motor.to_dict(),
         "min_envelope_margin_Nm": float(np.min(marg)),
-        "min_envelope_margin_rel": float(np.min(marg) / motor.tau_peak),
+        "min_envelope_margin_rel": float(np.min(marg) / motor.current_limit_torque),
         "copper_loss_J": copper_loss_energy(result, motor),
     }

@@ -1,25 +1,37 @@
 """Problem description of the planner: frozen, validated dataclasses.
 
 Units: SI throughout (m, s, rad, N m, W); the tilt limit is in degrees
-(``tilt_max_deg``). States are named as in :data:`sphere_ocp.sim.forward.STATE_NAMES`.
+(``tilt_max_deg``). States are named as in :data:`sphere_ocp.state.STATE_NAMES`.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.motor import DcMotor, GearedMotor
 from sphere_ocp.model.params import DriveParams, RobotParams
-from sphere_ocp.sim.forward import STATE_NAMES
+from sphere_ocp.sim.paper import initial_wheel_rates
 from sphere_ocp.sim.reference import SCurve
+from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number, optional_positive
 
 SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
 GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
 NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated; use {new}", DeprecationWarning, stacklevel=3)
 
 
 @dataclass(frozen=True)
@@ -62,7 +74,7 @@ class Reference:
     def evaluate(self, t) -> np.ndarray:
         """``(x_r, y_r, q4_r)`` at times ``t``: array ``(len(t), 3)``."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self.kind == "s_curve":
+        if self.kind == "s_curve" and self.s_curve is not None:  # (set in __post_init__)
             pos, _, _ = self.s_curve.evaluate(t)
             return np.column_stack([np.broadcast_to(p, t.shape) for p in pos])
         tt = np.asarray(self.t)
@@ -73,7 +85,7 @@ class Reference:
     def velocity(self, t) -> np.ndarray:
         """``(x_r', y_r', q4_r')`` at times ``t`` (finite differences for a table)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self.kind == "s_curve":
+        if self.kind == "s_curve" and self.s_curve is not None:
             _, vel, _ = self.s_curve.evaluate(t)
             return np.column_stack([np.broadcast_to(v, t.shape) for v in vel])
         tt = np.asarray(self.t)
@@ -122,7 +134,10 @@ class Horizon:
     @property
     def initial(self) -> float:
         """Horizon of the initial guess [s]."""
-        return self.duration if self.duration is not None else self.guess
+        if self.duration is not None:
+            return self.duration
+        assert self.guess is not None  # set in __post_init__ when the horizon is free
+        return self.guess
 
 
 @dataclass(frozen=True)
@@ -248,7 +263,10 @@ class MotorSpec:
         |tau| <= G eta k_t min(I_max, (V - k_e G |w|) / R_m),   k_e = k_t,
 
     which the planner imposes as the bound ``|tau| <= G eta k_t I_max``
-    (:attr:`tau_peak`) and ``|tau| + c |w| <= b`` (:attr:`c`, :attr:`b`).
+    (:attr:`current_limit_torque`) and ``|tau| + torque_speed_slope |w| <= stall_torque``.
+    The physics is the model's (:attr:`geared_motor`, a
+    :class:`~sphere_ocp.model.motor.GearedMotor`); this class is the problem file's
+    ``motor`` section, with where the motor came from.
 
     Parameters
     ----------
@@ -307,43 +325,82 @@ class MotorSpec:
                 f"expected true or false, got {self.rotor_dynamics!r}", key="motor.rotor_dynamics"
             )
 
+    @cached_property
+    def geared_motor(self) -> GearedMotor:
+        """The motor's physics through the gear, at the wheel (the model's motor)."""
+        dc = DcMotor(self.k_t, self.R_m, self.V, self.I_max, self.rotor_inertia)
+        return GearedMotor(dc, self.ratio, self.efficiency)
+
     @property
     def k_e(self) -> float:
         """Back-EMF constant [V s/rad] (= k_t in SI units)."""
-        return self.k_t
+        return self.geared_motor.motor.k_e
 
     @property
-    def tau_peak(self) -> float:
+    def current_limit_torque(self) -> float:
         """Current-limited wheel torque ``G eta k_t I_max`` [N m]."""
-        return self.ratio * self.efficiency * self.k_t * self.I_max
+        return self.geared_motor.current_limit_torque
 
     @property
-    def c(self) -> float:
-        """Slope ``G eta k_t k_e G / R_m`` of the voltage limit [N m s/rad]."""
-        return self.ratio**2 * self.efficiency * self.k_t * self.k_e / self.R_m
-
-    @property
-    def b(self) -> float:
+    def stall_torque(self) -> float:
         """Wheel stall torque of the voltage limit ``G eta k_t V / R_m`` [N m]."""
-        return self.ratio * self.efficiency * self.k_t * self.V / self.R_m
+        return self.geared_motor.stall_torque
+
+    @property
+    def torque_speed_slope(self) -> float:
+        """Slope ``G eta k_t k_e G / R_m`` of the voltage limit at the wheel [N m s/rad]."""
+        return self.geared_motor.torque_speed_slope
+
+    @property
+    def no_load_speed(self) -> float:
+        """Wheel speed where the voltage limit reaches zero torque, ``V / (k_e G)`` [rad/s]."""
+        return self.geared_motor.no_load_speed
+
+    @property
+    def peak_torque(self) -> float:
+        """The envelope's top at the wheel, ``min(current_limit_torque, stall_torque)`` [N m]."""
+        return self.geared_motor.peak_torque
 
     @property
     def copper_coefficient(self) -> float:
         """``R_m / (G eta k_t)^2`` [W/(N m)^2]: copper loss per wheel torque squared."""
-        return self.R_m / (self.ratio * self.efficiency * self.k_t) ** 2
+        return self.geared_motor.copper_coefficient
 
     def drive(self) -> DriveParams:
         """The rotors as the model's drive, ``DriveParams(G, rotor_inertia)``."""
-        return DriveParams(self.ratio, self.rotor_inertia)
+        return self.geared_motor.drive()
 
     def torque_limit(self, w) -> np.ndarray:
         """Envelope ``G eta k_t min(I_max, (V - k_e G |w|) / R_m)`` [N m] at wheel speeds ``w``."""
-        w = np.abs(np.asarray(w, dtype=float))
-        return np.minimum(self.tau_peak, self.b - self.c * w)
+        return self.geared_motor.torque_limit(w)
+
+    def torque_margin(self, w, tau) -> np.ndarray:
+        """``torque_limit(w) - |tau|`` [N m]: >= 0 inside the envelope."""
+        return self.geared_motor.torque_margin(w, tau)
+
+    # Deprecated names (the same quantities under the names above).
+    @property
+    def tau_peak(self) -> float:
+        """Deprecated: :attr:`current_limit_torque` [N m]."""
+        _deprecated("MotorSpec.tau_peak", "current_limit_torque")
+        return self.current_limit_torque
+
+    @property
+    def b(self) -> float:
+        """Deprecated: :attr:`stall_torque` [N m]."""
+        _deprecated("MotorSpec.b", "stall_torque")
+        return self.stall_torque
+
+    @property
+    def c(self) -> float:
+        """Deprecated: :attr:`torque_speed_slope` [N m s/rad]."""
+        _deprecated("MotorSpec.c", "torque_speed_slope")
+        return self.torque_speed_slope
 
     def envelope_margin(self, w, tau) -> np.ndarray:
-        """``torque_limit(w) - |tau|`` [N m]: >= 0 inside the envelope."""
-        return self.torque_limit(w) - np.abs(np.asarray(tau, dtype=float))
+        """Deprecated: :meth:`torque_margin` [N m]."""
+        _deprecated("MotorSpec.envelope_margin", "torque_margin")
+        return self.torque_margin(w, tau)
 
     def to_dict(self) -> dict:
         """Plain numbers for ``solve_info.json``."""
@@ -352,8 +409,8 @@ class MotorSpec:
             "efficiency": self.efficiency, "k_t_Nm_A": self.k_t, "R_m_ohm": self.R_m,
             "V_V": self.V, "I_max_A": self.I_max, "rotor_inertia_kg_m2": self.rotor_inertia,
             "rotor_dynamics": self.rotor_dynamics, "catalog": self.catalog,
-            "tau_peak_Nm": self.tau_peak, "stall_torque_Nm": self.b,
-            "no_load_wheel_speed_rad_s": self.b / self.c,
+            "tau_peak_Nm": self.current_limit_torque, "stall_torque_Nm": self.stall_torque,
+            "no_load_wheel_speed_rad_s": self.no_load_speed,
         }  # fmt: skip
 
 
@@ -491,30 +548,24 @@ class OcpProblem:
             if len(set(names)) != len(names):
                 raise ConfigError("a state is constrained twice", key=where)
 
-    def replace(self, **changes) -> OcpProblem:
+    def replace(self, **changes: Any) -> OcpProblem:
         """A copy with some fields replaced (validated again)."""
-        import dataclasses
-
         return dataclasses.replace(self, **changes)
 
-    def with_discretisation(self, **changes) -> OcpProblem:
+    def with_discretisation(self, **changes: Any) -> OcpProblem:
         """A copy with some discretisation fields replaced."""
-        import dataclasses
-
         disc = dataclasses.replace(self.discretisation, **changes)
         if "N" in changes and self.discretisation.mesh is not None and "mesh" not in changes:
             disc = dataclasses.replace(disc, mesh=None)
         return self.replace(discretisation=disc)
 
 
-def model_of(problem: OcpProblem, robot=None):
+def model_of(problem: OcpProblem, robot: SphereRobot | None = None) -> SphereRobot:
     """The model a problem defines: its robot, with the motor's rotors if modelled.
 
     ``robot`` (a :class:`~sphere_ocp.model.SphereRobot`) replaces ``problem.robot``;
     if it has no drive and the problem's motor models its rotors, they are added.
     """
-    from sphere_ocp.model import SphereRobot
-
     m = problem.motor
     drive = m.drive() if m is not None and m.rotor_dynamics else None
     if robot is None:
@@ -524,21 +575,20 @@ def model_of(problem: OcpProblem, robot=None):
     return robot
 
 
-def spec_initial_state(robot, reference: Reference) -> np.ndarray:
+def spec_initial_state(robot: SphereRobot, reference: Reference) -> np.ndarray:
     """The spec's initial state for a reference: at the reference's start, all angles 0,
     quat = (1, 0, 0, 0), platform not rotating, shell rolling with the reference velocity."""
-    from sphere_ocp.sim.paper import initial_wheel_rates
-
     X0 = np.zeros(len(STATE_NAMES))
     pos = reference.evaluate(0.0)[0]
     vel = reference.velocity(0.0)[0]
-    X0[0], X0[1] = pos[0], pos[1]
-    X0[5] = 1.0
-    X0[12], X0[13], X0[14] = vel[0], vel[1], vel[2]
-    X0[15:18] = initial_wheel_rates(robot, (vel[0], vel[1]), vel[2])
+    X0[XY] = pos[0], pos[1]
+    X0[INDEX["quat_w"]] = 1.0
+    X0[XY_RATES] = vel[0], vel[1]
+    X0[W2Z] = vel[2]
+    X0[WHEEL_RATES] = initial_wheel_rates(robot, (vel[0], vel[1]), vel[2])
     return X0
 
 
-def fixed(names_values) -> tuple[StateConstraint, ...]:
+def fixed(names_values: Iterable[tuple[str, float]]) -> tuple[StateConstraint, ...]:
     """StateConstraints fixing each ``(name, value)``."""
     return tuple(StateConstraint(n, float(v), float(v)) for n, v in names_values)

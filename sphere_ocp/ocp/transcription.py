@@ -152,7 +152,11 @@ def drive_vector(robot: SphereRobot) -> np.ndarray:
 def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
     """The NLP's parameter vector ``p`` (see the module docstring), (N_P,)."""
     m = problem.motor
-    p_motor = [0.0, 1.0, 0.0] if m is None else [m.c, m.b, m.copper_coefficient]
+    p_motor = (
+        [0.0, 1.0, 0.0]
+        if m is None
+        else [m.torque_speed_slope, m.stall_torque, m.copper_coefficient]
+    )
     cw = problem.cost
     p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss]
     return np.r_[robot.p_robot, drive_vector(robot), p_motor, p_cost].astype(float)
@@ -425,7 +429,9 @@ class Transcription:
         blo = np.full(nb, -np.inf)
         bhi = np.full(nb, np.inf)
         blo[sl["X"]], bhi[sl["X"]] = xlo, xhi
-        tau_max = lim.tau_max if pb.motor is None else min(lim.tau_max, pb.motor.tau_peak)
+        tau_max = (
+            lim.tau_max if pb.motor is None else min(lim.tau_max, pb.motor.current_limit_torque)
+        )
         blo[sl["U"]], bhi[sl["U"]] = -tau_max, tau_max
         blo[sl["Xs"]], bhi[sl["Xs"]] = np.tile(xlo, lay.ns), np.tile(xhi, lay.ns)
         blo[sl["s"]] = 0.0
