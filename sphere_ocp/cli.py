@@ -114,7 +114,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     """Plan a trajectory: ``solve PROBLEM.yaml --out DIR``."""
     import dataclasses
 
-    from sphere_ocp.config import load_problem
+    from sphere_ocp.ocp.problem_yaml import load_problem
     from sphere_ocp.ocp.solver import solve
     from sphere_ocp.outputs.solve import write_solve_outputs
 

@@ -57,3 +57,39 @@ def check_keys(
         if key not in mapping:
             full = f"{prefix}.{key}" if prefix else key
             raise ConfigError("missing required key", file=file, key=full)
+
+
+def relocate(exc: ConfigError, file: str, section: str) -> ConfigError:
+    """``exc`` placed in ``file`` under ``section`` (unless its key already is there).
+
+    A key ``a`` becomes ``section.a``; a key already starting with ``section`` is kept;
+    no key becomes ``section``. The file of ``exc`` wins over ``file`` if it has one.
+    """
+    key = exc.key
+    if not key:
+        key = section
+    elif not (key == section or key.startswith(section + ".")):
+        key = f"{section}.{key}"
+    return ConfigError(exc.reason, file=exc.file or file, key=key)
+
+
+def section(
+    data: Mapping[str, Any],
+    name: str,
+    file: str | None,
+    allowed: Iterable[str] | None = None,
+) -> dict[str, Any]:
+    """The mapping under ``name`` (empty if absent or null), its keys checked against
+    ``allowed`` when given."""
+    sec = data.get(name) or {}
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key=name)
+    if allowed is not None:
+        check_keys(sec, allowed, file=file, prefix=name)
+    return dict(sec)
+
+
+def relative_path(value: object, base: Path) -> Path:
+    """``value`` as a path, relative to ``base`` unless absolute."""
+    path = Path(str(value))
+    return path if path.is_absolute() else base / path

@@ -11,9 +11,10 @@ import yaml
 from tests_paths import PROBLEMS
 
 from sphere_ocp import cli
-from sphere_ocp.config import load_sweep, problem_from_mapping
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.sweep.points import apply_point, make_payload
+from sphere_ocp.sweep.spec import load_sweep
 
 NUMERIC = ("objective", "peak_tau7_Nm", "rms_tau8_Nm", "peak_speed9_rad_s", "peak_power7_W",
            "work_neg8_J", "final_time_s")  # fmt: skip

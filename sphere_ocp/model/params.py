@@ -2,19 +2,23 @@
 
 All values are SI: metres, kilograms, kg m^2, m/s^2; angles in degrees in the
 dataclass (``alpha_deg``, ``psi0_deg``) and in radians in the parameter vector.
+A robot file (or a problem's ``robot`` section) is read by :func:`load_robot`
+and :func:`robot_from_mapping`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.values import number
+from sphere_ocp.yaml_io import check_keys, read_yaml_mapping
 
 #: Order of the parameter vector ``p_robot`` (input of every ``*_p`` Function).
 PARAM_NAMES: tuple[str, ...] = (
@@ -42,7 +46,7 @@ N_PARAMS = len(PARAM_NAMES)
 _SYM_TOL = 1e-12
 
 
-def _matrix3(value: object, key: str) -> tuple[tuple[float, float, float], ...]:
+def _matrix3(value: object, key: str) -> tuple[tuple[float, ...], ...]:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -208,9 +212,7 @@ class RobotParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> RobotParams:
-        """Read a robot file; errors name the file and the key."""
-        from sphere_ocp.config import load_robot
-
+        """Read a robot file; errors name the file and the key (see :func:`load_robot`)."""
         return load_robot(path)
 
     @classmethod
@@ -283,9 +285,9 @@ class RobotParams:
             dtype=float,
         )
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain-Python mapping with the YAML keys (for JSON/YAML output)."""
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             val = getattr(self, f.name)
             out[f.name] = (
@@ -335,3 +337,50 @@ class DriveParams:
 
 #: Field names accepted in a robot YAML file (``L2`` also, if equal to ``l``).
 ROBOT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(RobotParams))
+_REQUIRED_ROBOT_KEYS = ("r", "l", "L1", "m1", "m2", "m3", "J_B1", "J_B2", "J_B3")
+
+
+def robot_from_mapping(
+    data: Mapping[str, Any], *, file: str | None = None, prefix: str | None = None
+) -> RobotParams:
+    """Build :class:`RobotParams` from a mapping with the YAML keys.
+
+    ``L2`` is accepted only when it equals ``l`` (the paper's L2 is the
+    distance from the shell centre to a wheel's centre of gravity).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``file`` and the key (under ``prefix``, e.g. ``robot.m1``).
+    """
+    if not isinstance(data, Mapping):
+        raise ConfigError(
+            f"expected a mapping of robot parameters, got {type(data).__name__}",
+            file=file,
+            key=prefix,
+        )
+    check_keys(data, (*ROBOT_KEYS, "L2"), _REQUIRED_ROBOT_KEYS, file=file, prefix=prefix)
+    kwargs = {k: v for k, v in data.items() if k != "L2"}
+    try:
+        params = RobotParams(**kwargs)
+    except ConfigError as exc:
+        raise exc.located(file=file, key_prefix=prefix) from None
+    if "L2" in data:
+        key = f"{prefix}.L2" if prefix else "L2"
+        l2 = data["L2"]
+        if isinstance(l2, bool) or not isinstance(l2, (int, float)):
+            raise ConfigError(f"expected a number, got {l2!r}", file=file, key=key)
+        if abs(float(l2) - params.l) > 1e-12 * max(1.0, params.l):
+            raise ConfigError(
+                f"L2 is the distance to the wheel's centre of gravity and must equal l "
+                f"({params.l!r}); got {l2!r}",
+                file=file,
+                key=key,
+            )
+    return params
+
+
+def load_robot(path: str | Path) -> RobotParams:
+    """Read a robot file (keys as :class:`RobotParams` fields)."""
+    data = read_yaml_mapping(path)
+    return robot_from_mapping(data, file=str(path))

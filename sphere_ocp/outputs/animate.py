@@ -123,7 +123,7 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 def _find_problem(root: Path, info: Mapping[str, Any]) -> tuple[Path | None, dict | None]:
-    from sphere_ocp.config import read_yaml_mapping
+    from sphere_ocp.yaml_io import read_yaml_mapping
 
     yamls = sorted([*root.glob("*.yaml"), *root.glob("*.yml")])
     preferred = [p for p in yamls if "problem" in p.name.lower()] or yamls
@@ -181,7 +181,7 @@ def torque_limits(res: ResultFiles) -> np.ndarray | None:
 
 def robot_for_result(res: ResultFiles, robot_file: str | Path | None = None) -> RobotParams:
     """The robot to draw: ``--robot FILE``, else the one recorded in RESULT, else the paper's."""
-    from sphere_ocp.config import robot_from_mapping
+    from sphere_ocp.model.params import robot_from_mapping
 
     if robot_file is not None:
         return RobotParams.from_yaml(robot_file)

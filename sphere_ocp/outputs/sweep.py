@@ -78,7 +78,7 @@ def _warm_cache(spec, payload, out: Path) -> float:
 
 def run(args: argparse.Namespace) -> int:
     from sphere_ocp.analysis.motors import load_catalog
-    from sphere_ocp.config import load_sweep
+    from sphere_ocp.sweep.spec import load_sweep
     from sphere_ocp.plots.sweep import requirements_figure
     from sphere_ocp.sweep import run_sweep
     from sphere_ocp.sweep.points import check_points, make_payload, solve_point

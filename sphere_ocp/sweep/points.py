@@ -21,11 +21,11 @@ from sphere_ocp.analysis.motors import Catalog
 from sphere_ocp.analysis.requirements import load_trajectory, wheel_requirements
 from sphere_ocp.analysis.sizing import size_motors
 from sphere_ocp.codegen import compile_count, compile_seconds
-from sphere_ocp.config import problem_from_mapping, read_yaml_mapping
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.sweep.spec import SweepPoint
-
-WHEELS = (7, 8, 9)
+from sphere_ocp.ocp.problem_yaml import problem_from_mapping
+from sphere_ocp.state import SPEEDS
+from sphere_ocp.sweep.spec import SweepPoint, SweepSpec
+from sphere_ocp.yaml_io import read_yaml_mapping
 
 
 @dataclass(frozen=True)
@@ -106,7 +106,8 @@ def apply_point(payload: SweepPayload, values: dict[str, float]) -> dict:
         elif name.startswith("robot."):
             if payload.robot_data is None:
                 raise ConfigError(f"{name} needs a robot in the problem", file=payload.problem_file)
-            robot = dict(data.get("robot")) if isinstance(data.get("robot"), dict) else None
+            given = data.get("robot")
+            robot = dict(given) if isinstance(given, dict) else None
             robot = robot or dict(payload.robot_data)
             robot[name.split(".", 1)[1]] = v
             if "L2" in robot and name == "robot.l":
@@ -120,7 +121,7 @@ def apply_point(payload: SweepPayload, values: dict[str, float]) -> dict:
     return data
 
 
-def check_points(spec, payload: SweepPayload) -> None:
+def check_points(spec: SweepSpec, payload: SweepPayload) -> None:
     """Build every point's problem (cheap) so a bad value fails before any solve,
     with a message naming the sweep file and the axis."""
     for p in spec.points():
@@ -139,7 +140,7 @@ def _trajectory(result, problem) -> dict:
 
     s = sampled(result, problem)
     X = s["X"]
-    return {"t": s["t"], "tau": s["tau"], "dq": X[:, 12:18]}
+    return {"t": s["t"], "tau": s["tau"], "dq": X[:, SPEEDS]}
 
 
 def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, Any]:

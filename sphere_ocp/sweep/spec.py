@@ -10,10 +10,15 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.yaml_io import check_keys, read_yaml_mapping
 
 #: Names an axis may take, with units (``robot.*`` takes any RobotParams length/mass field).
 MANEUVER_AXES: dict[str, str] = {
@@ -60,6 +65,7 @@ class Axis:
 
     @property
     def unit(self) -> str:
+        """The axis's unit."""
         return AXIS_UNITS[self.name]
 
 
@@ -99,7 +105,7 @@ class SweepSpec:
     def points(self) -> list[SweepPoint]:
         """The grid, chain by chain; ``index`` is the point's row in the results."""
         first, rest = self.axes[0], self.axes[1:]
-        out = []
+        out: list[SweepPoint] = []
         for chain, combo in enumerate(itertools.product(*(a.values for a in rest))):
             for pos, v0 in enumerate(first.values):
                 values = ((first.name, v0),) + tuple(
@@ -124,4 +130,92 @@ class SweepPoint:
         return ";".join(f"{n}={v!r}" for n, v in self.values)
 
     def as_dict(self) -> dict[str, float]:
+        """The point's values by axis name."""
         return dict(self.values)
+
+
+# ------------------------------------------------------------------------ the sweep file
+_SWEEP_KEYS = ("name", "problem", "motors", "axes", "discretisation")
+_SWEEP_DISC_KEYS = ("N", "degree", "scheme")
+
+
+def _axis_values(spec: Any, file: str, key: str) -> tuple[float, ...]:
+    """A list of numbers, or ``{from, to, num}`` (inclusive, evenly spaced)."""
+    if isinstance(spec, Mapping):
+        check_keys(spec, ("from", "to", "num"), ("from", "to", "num"), file=file, prefix=key)
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise ConfigError(f"expected a positive integer, got {num!r}", file=file,
+                              key=f"{key}.num")  # fmt: skip
+        for k in ("from", "to"):
+            if isinstance(spec[k], bool) or not isinstance(spec[k], (int, float)):
+                raise ConfigError(f"expected a number, got {spec[k]!r}", file=file,
+                                  key=f"{key}.{k}")  # fmt: skip
+        return tuple(float(f"{v:.12g}") for v in np.linspace(spec["from"], spec["to"], num))
+    if not isinstance(spec, list) or not spec:
+        raise ConfigError("expected a list of numbers or {from, to, num}", file=file, key=key)
+    for i, v in enumerate(spec):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"{key}[{i}]")
+    return tuple(float(v) for v in spec)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read a sweep file into a :class:`SweepSpec`.
+
+    Keys: ``name``, ``problem`` (the base problem file, relative to this file),
+    ``motors`` (optional catalog), ``axes`` (a list of ``{name, values}``; the first
+    is the warm-start chain direction) and ``discretisation`` (``N``, ``degree``,
+    ``scheme`` overrides for every point).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the dotted key (``axes[0].values``) and what was expected.
+    """
+    path = Path(path)
+    fname = str(path)
+    data = read_yaml_mapping(path)
+    check_keys(data, _SWEEP_KEYS, ("problem", "axes"), file=fname)
+    base = path.parent
+
+    def rel(key: str) -> Path:
+        val = data[key]
+        if not isinstance(val, str):
+            raise ConfigError(f"expected a file name, got {val!r}", file=fname, key=key)
+        p = Path(val) if Path(val).is_absolute() else base / val
+        if not p.is_file():
+            raise ConfigError(f"file {p} not found", file=fname, key=key)
+        return p
+
+    problem_file = rel("problem")
+    motors_file = rel("motors") if data.get("motors") is not None else None
+    axes_data = data["axes"]
+    if not isinstance(axes_data, list) or not axes_data:
+        raise ConfigError("expected a non-empty list of axes", file=fname, key="axes")
+    axes = []
+    for i, ax in enumerate(axes_data):
+        key = f"axes[{i}]"
+        if not isinstance(ax, Mapping):
+            raise ConfigError("expected a mapping {name, values}", file=fname, key=key)
+        check_keys(ax, ("name", "values"), ("name", "values"), file=fname, prefix=key)
+        values = _axis_values(ax["values"], fname, f"{key}.values")
+        try:
+            axes.append(Axis(str(ax["name"]), values))
+        except ConfigError as exc:
+            raise exc.located(file=fname, key_prefix=key) from None
+    disc = data.get("discretisation") or {}
+    if not isinstance(disc, Mapping):
+        raise ConfigError("expected a mapping", file=fname, key="discretisation")
+    check_keys(disc, _SWEEP_DISC_KEYS, file=fname, prefix="discretisation")
+    try:
+        return SweepSpec(
+            name=str(data.get("name", path.stem)),
+            problem_file=problem_file,
+            axes=tuple(axes),
+            motors_file=motors_file,
+            overrides=tuple(disc.items()),
+            source=fname,
+        )
+    except ConfigError as exc:
+        raise exc.located(file=fname) from None

@@ -1,0 +1,349 @@
+"""The planning problem's file: a YAML mapping becomes a validated :class:`OcpProblem`.
+
+Every error is a :class:`~sphere_ocp.errors.ConfigError` naming the file, the
+(dotted) key and what was expected. The keys are those of ``problems/*.yaml``:
+``name``, ``robot`` (a file, or the parameters inline), ``horizon``,
+``discretisation``, ``reference``, ``cost``, ``limits``, ``initial``, ``final``,
+``guess``, ``solver`` and ``motor`` (a catalog entry, or the numbers inline).
+Relative paths are relative to the problem file's folder.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.io import read_csv
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.catalog import load_catalog
+from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
+from sphere_ocp.ocp.problem import (
+    CostWeights,
+    Discretisation,
+    Guess,
+    Horizon,
+    Limits,
+    MotorSpec,
+    OcpProblem,
+    Reference,
+    SolverOptions,
+    StateConstraint,
+    spec_initial_state,
+)
+from sphere_ocp.sim.reference import SCurve
+from sphere_ocp.state import SPEEDS, STATE_NAMES
+from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
+
+_PROBLEM_KEYS = (
+    "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
+    "initial", "final", "guess", "solver", "motor",
+)  # fmt: skip
+_SECTION_KEYS = {
+    "horizon": ("duration", "min", "max", "guess"),
+    "discretisation": ("scheme", "N", "degree", "mesh"),
+    "cost": ("tracking", "effort", "work", "time", "copper_loss"),
+    "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
+    "guess": ("kind", "file"),
+    "solver": (
+        "nlp_solver",
+        "linear_solver",
+        "max_iter",
+        "tol",
+        "compile",
+        "warm_start_fixed_time",
+    ),  # fmt: skip
+}
+_MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")
+_MOTOR_INLINE_KEYS = (
+    "name", "k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency", "rotor_dynamics",
+)  # fmt: skip
+_SCURVE_KEYS = ("kind", "A1", "A2", "sigma", "omega", "phi")
+_BOUNDARY_PRESETS = {
+    "initial": ("reference_start", "zero", "rest"),
+    "final": ("zero", "rest"),
+}
+
+T = TypeVar("T")
+
+
+def _read_reference(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
+    """The ``reference`` section: an S-curve's parameters, or a CSV table of t, x, y, q4."""
+    kind = sec.get("kind", "s_curve")
+    if kind == "s_curve":
+        check_keys(sec, _SCURVE_KEYS, file=file, prefix="reference")
+        kw = {}
+        for k in _SCURVE_KEYS[1:]:
+            if k in sec:
+                v = sec[k]
+                try:
+                    kw[k] = float(v)
+                except (TypeError, ValueError):
+                    raise ConfigError(
+                        f"expected a number, got {v!r}", file=file, key=f"reference.{k}"
+                    ) from None
+        return Reference(kind="s_curve", s_curve=SCurve(**kw))
+    if kind == "csv":
+        check_keys(sec, ("kind", "file"), ("file",), file=file, prefix="reference")
+        path = relative_path(sec["file"], base)
+        if not path.is_file():
+            raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
+        try:
+            cols = read_csv(path)
+        except (ValueError, OSError) as exc:
+            raise ConfigError(
+                f"reference file {path} is not a CSV of numbers with a 'name [unit]' header "
+                f"({exc})",
+                file=file,
+                key="reference.file",
+            ) from None
+        missing = [c for c in ("t", "x", "y") if c not in cols]
+        if missing:
+            raise ConfigError(
+                f"reference file {path} lacks the columns {missing} (needs t, x, y; q4 optional)",
+                file=file,
+                key="reference.file",
+            )
+        q4 = cols.get("q4", 0.0 * cols["t"])
+        try:
+            return Reference(
+                kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
+                q4=tuple(q4), source=str(path),
+            )  # fmt: skip
+        except ConfigError as exc:
+            raise ConfigError(
+                f"reference file {path}: {exc.reason}", file=file, key="reference.file"
+            ) from None
+    raise ConfigError(f"expected kind 's_curve' or 'csv', got {kind!r}", file=file,
+                      key="reference.kind")  # fmt: skip
+
+
+def _catalog_motor(sec: Mapping[str, Any], file: str, base: Path) -> dict[str, Any]:
+    """The MotorSpec fields of a catalog entry (catalog, name, gearhead, ratio)."""
+    check_keys(sec, _MOTOR_CATALOG_KEYS, ("catalog", "name", "gearhead", "ratio"),
+               file=file, prefix="motor")  # fmt: skip
+    cpath = relative_path(sec["catalog"], base)
+    if not cpath.is_file():
+        raise ConfigError(f"catalog file {cpath} not found", file=file, key="motor.catalog")
+    try:
+        cat = load_catalog(cpath)
+    except ConfigError as exc:
+        raise ConfigError(f"bad catalog: {exc}", file=file, key="motor.catalog") from None
+    motors = {m.name: m for m in cat.motors}
+    gears = {g.name: g for g in cat.gearheads}
+    name, gname = sec["name"], sec["gearhead"]
+    if name not in motors:
+        raise ConfigError(f"unknown motor {name!r}; allowed: {', '.join(motors)}",
+                          file=file, key="motor.name")  # fmt: skip
+    if gname not in gears:
+        raise ConfigError(f"unknown gearhead {gname!r}; allowed: {', '.join(gears)}",
+                          file=file, key="motor.gearhead")  # fmt: skip
+    m, g = motors[name], gears[gname]
+    ratio = sec["ratio"]
+    ok = [G for G in g.ratios if not isinstance(ratio, bool) and isinstance(ratio, (int, float))
+          and abs(G - float(ratio)) <= 1e-9 * G]  # fmt: skip
+    if not ok:
+        allowed = ", ".join(f"{G:g}" for G in g.ratios)
+        raise ConfigError(f"{ratio!r} is not a ratio of {gname}; allowed: {allowed}",
+                          file=file, key="motor.ratio")  # fmt: skip
+    return {"name": m.name, "k_t": m.k_t, "R_m": m.R_m, "V": m.V, "I_max": m.I_max,
+            "rotor_inertia": m.rotor_inertia, "ratio": ok[0], "efficiency": g.efficiency,
+            "gearhead": g.name, "catalog": str(cpath)}  # fmt: skip
+
+
+def _read_motor(sec: Any, file: str, base: Path) -> MotorSpec | None:
+    """The ``motor`` section: a catalog entry (catalog, name, gearhead, ratio) or the
+    numbers inline (k_t, R_m, V, I_max, rotor_inertia, ratio, efficiency)."""
+    if sec is None:
+        return None
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key="motor")
+    rd = sec.get("rotor_dynamics", True)
+    if not isinstance(rd, bool):
+        raise ConfigError(f"expected true or false, got {rd!r}", file=file,
+                          key="motor.rotor_dynamics")  # fmt: skip
+    if "catalog" in sec:
+        kw = _catalog_motor(sec, file, base)
+    else:
+        required = ("k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency")
+        check_keys(sec, _MOTOR_INLINE_KEYS, required, file=file, prefix="motor")
+        kw = {k: sec[k] for k in required}
+        kw["name"] = str(sec.get("name", "inline"))
+    try:
+        return MotorSpec(rotor_dynamics=rd, **kw)
+    except ConfigError as exc:
+        raise relocate(exc, file, "motor") from None
+
+
+def _bound(v: Any) -> tuple[float, float] | None:
+    """A boundary value: a number, [lower, upper] (null for no bound), or None (free)."""
+    if isinstance(v, (list, tuple)):
+        if len(v) != 2:
+            raise ValueError
+        lo = -float("inf") if v[0] is None else float(v[0])
+        hi = float("inf") if v[1] is None else float(v[1])
+        return lo, hi
+    if v is None:
+        return None
+    if isinstance(v, bool):
+        raise ValueError
+    return float(v), float(v)
+
+
+def _read_boundary(
+    sec: Any, where: str, file: str, robot: RobotParams, reference: Reference | None
+) -> tuple[StateConstraint, ...]:
+    """The ``initial`` or ``final`` section: a preset, then states by name."""
+    if sec is None:
+        return ()
+    if not isinstance(sec, Mapping):
+        raise ConfigError(f"expected a mapping, got {type(sec).__name__}", file=file, key=where)
+    check_keys(sec, ("preset", *STATE_NAMES), file=file, prefix=where)
+    values: dict[str, tuple[float, float]] = {}
+    preset = sec.get("preset")
+    if preset is not None:
+        if preset not in _BOUNDARY_PRESETS[where]:
+            raise ConfigError(
+                f"expected one of {', '.join(_BOUNDARY_PRESETS[where])}, got {preset!r}",
+                file=file,
+                key=f"{where}.preset",
+            )
+        if preset == "reference_start":
+            if reference is None:
+                raise ConfigError("needs a reference", file=file, key=f"{where}.preset")
+            X0 = spec_initial_state(SphereRobot(robot), reference)
+            values = {n: (float(v), float(v)) for n, v in zip(STATE_NAMES, X0, strict=True)}
+        elif preset == "zero":
+            values = {n: (0.0, 0.0) for n in STATE_NAMES}
+            values["quat_w"] = (1.0, 1.0)
+        else:  # rest: every speed zero and the platform upright
+            values = {n: (0.0, 0.0) for n in ("q2", "q3", *STATE_NAMES[SPEEDS])}
+    for name in STATE_NAMES:
+        if name not in sec:
+            continue
+        v = sec[name]
+        try:
+            bound = _bound(v)
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"expected a number or [lower, upper] (null for no bound), got {v!r}",
+                file=file,
+                key=f"{where}.{name}",
+            ) from None
+        if bound is None:
+            values.pop(name, None)
+        else:
+            values[name] = bound
+    out = []
+    for name, (lo, hi) in values.items():
+        try:
+            out.append(StateConstraint(name, lo, hi))
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, file=file, key=f"{where}.{name}") from None
+    return tuple(out)
+
+
+def _read_robot(data: Mapping[str, Any], file: str, base: Path) -> RobotParams:
+    """The ``robot`` entry: absent (the paper's), a file name, or the parameters."""
+    rob = data.get("robot")
+    if rob is None:
+        return RobotParams.paper()
+    if isinstance(rob, str):
+        rpath = relative_path(rob, base)
+        if not rpath.is_file():
+            raise ConfigError(f"robot file {rpath} not found", file=file, key="robot")
+        return load_robot(rpath)
+    return robot_from_mapping(rob, file=file, prefix="robot")
+
+
+def problem_from_mapping(
+    data: Mapping[str, Any],
+    *,
+    file: str | None = None,
+    robot: RobotParams | None = None,
+) -> OcpProblem:
+    """Build an :class:`~sphere_ocp.ocp.problem.OcpProblem` from a mapping.
+
+    Parameters
+    ----------
+    data : mapping
+        The problem file's content (keys: see ``problems/*.yaml``).
+    file : str, optional
+        Its path: errors name it, and relative paths (``robot``, ``reference.file``,
+        ``guess.file``, ``motor.catalog``) are relative to its folder.
+    robot : RobotParams, optional
+        Overrides the problem's ``robot`` entry (the CLI's ``--robot``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the dotted key and what was expected.
+    """
+    fname = file or "<problem>"
+    base = Path(file).parent if file else Path.cwd()
+    check_keys(data, _PROBLEM_KEYS, file=fname)
+    if robot is None:
+        robot = _read_robot(data, fname, base)
+    secs = {k: section(data, k, fname, allowed) for k, allowed in _SECTION_KEYS.items()}
+    try:
+        ref_sec = data.get("reference")
+        if ref_sec is not None and not isinstance(ref_sec, Mapping):
+            raise ConfigError("expected a mapping", key="reference")
+        reference = None if ref_sec is None else _read_reference(ref_sec, fname, base)
+    except ConfigError as exc:
+        raise relocate(exc, fname, "reference") from None
+
+    def build(name: str, fn: Callable[..., T], **kw: Any) -> T:
+        try:
+            return fn(**kw)
+        except ConfigError as exc:
+            raise relocate(exc, fname, name) from None
+        except TypeError as exc:
+            raise ConfigError(str(exc), file=fname, key=name) from None
+
+    h = secs["horizon"]
+    if h:
+        horizon = build(
+            "horizon", Horizon, duration=h.get("duration"), t_min=h.get("min"),
+            t_max=h.get("max"), guess=h.get("guess"),
+        )  # fmt: skip
+    else:
+        horizon = Horizon()
+    d = secs["discretisation"]
+    mesh = d.get("mesh")
+    disc = build(
+        "discretisation",
+        Discretisation,
+        scheme=d.get("scheme", "radau"),
+        N=d.get("N", 100),
+        degree=d.get("degree", 3),
+        mesh=None if mesh is None else tuple(mesh),
+    )
+    limits = build("limits", Limits, **secs["limits"])
+    cost = build("cost", CostWeights, **secs["cost"])
+    g = dict(secs["guess"])
+    if g.get("file"):
+        g["file"] = str(relative_path(g["file"], base))
+    guess = build("guess", Guess, **g)
+    solver = build("solver", SolverOptions, **secs["solver"])
+    motor = _read_motor(data.get("motor"), fname, base)
+    initial = _read_boundary(data.get("initial"), "initial", fname, robot, reference)
+    final = _read_boundary(data.get("final"), "final", fname, robot, reference)
+    try:
+        return OcpProblem(
+            name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
+            discretisation=disc, limits=limits, cost=cost, reference=reference,
+            initial=initial, final=final, guess=guess, solver=solver, motor=motor,
+        )  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, file=fname, key=exc.key) from None
+
+
+def load_problem(path: str | Path, robot: RobotParams | None = None) -> OcpProblem:
+    """Read a planning problem file (see :func:`problem_from_mapping`).
+
+    ``robot`` overrides the file's ``robot`` entry (the CLI's ``--robot``).
+    """
+    data = read_yaml_mapping(path)
+    return problem_from_mapping(data, file=str(path), robot=robot)
