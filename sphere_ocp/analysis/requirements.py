@@ -37,17 +37,23 @@ import numpy as np
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
+from sphere_ocp.schema import RESULT_CSVS, SUMMARY_FILE, TIME_COLUMN, TORQUE_COLUMNS, wheel_columns
+from sphere_ocp.state import V_WHEELS, WHEELS
 
 log = logging.getLogger(__name__)
 
-#: The wheels of the robot, as named in the paper and in every CSV.
-WHEELS: tuple[int, ...] = (7, 8, 9)
-
 #: File names looked for in a RESULT directory, in order of preference.
-RESULT_CSV_NAMES: tuple[str, ...] = ("solution.csv", "paper_s_curve.csv")
+RESULT_CSV_NAMES: tuple[str, ...] = RESULT_CSVS
 
-_SPEED_ALIASES = ("dq{j}", "w{j}")
-_ACCEL_ALIASES = ("ddq{j}", "dw{j}")
+# Column prefixes of a wheel's torque, speed and acceleration (``tau7``, ``dq7``, ``ddq7``).
+_TORQUE_PREFIXES = ("tau",)
+_SPEED_PREFIXES = ("dq", "w")
+_ACCEL_PREFIXES = ("ddq", "dw")
+
+
+def _column(prefix: str, wheel: int) -> str:
+    """The column of ``wheel`` (7, 8 or 9) with ``prefix``, e.g. ``tau7``."""
+    return wheel_columns(prefix)[WHEELS.index(wheel)]
 
 
 @dataclass(frozen=True, eq=False)
@@ -248,26 +254,29 @@ def parse_wheels(text: str | Sequence[int]) -> tuple[int, ...]:
 def _from_columns(
     cols: Mapping[str, np.ndarray], wheels: tuple[int, ...], source: str
 ) -> WheelTrajectory:
-    def pick(aliases: tuple[str, ...], j: int) -> np.ndarray | None:
-        for a in aliases:
-            if a.format(j=j) in cols:
-                return np.asarray(cols[a.format(j=j)], dtype=float)
+    def pick(prefixes: tuple[str, ...], j: int) -> np.ndarray | None:
+        for prefix in prefixes:
+            if _column(prefix, j) in cols:
+                return np.asarray(cols[_column(prefix, j)], dtype=float)
         return None
 
     taus, speeds, accels = [], [], []
     for j in wheels:
-        tau = pick(("tau{j}",), j)
-        w = pick(_SPEED_ALIASES, j)
+        tau = pick(_TORQUE_PREFIXES, j)
+        w = pick(_SPEED_PREFIXES, j)
         if tau is None or w is None:
-            missing = [n for n, v in ((f"tau{j}", tau), (f"dq{j}", w)) if v is None]
+            named = ((_column("tau", j), tau), (_column("dq", j), w))
+            missing = [n for n, v in named if v is None]
             raise ConfigError(
                 f"missing column(s) {', '.join(missing)}; found {', '.join(sorted(cols))}",
                 file=source,
             )
         taus.append(tau)
         speeds.append(w)
-        accels.append(pick(_ACCEL_ALIASES, j))
-    return _build(cols["t"], np.column_stack(taus), np.column_stack(speeds), accels, wheels, source)
+        accels.append(pick(_ACCEL_PREFIXES, j))
+    return _build(
+        cols[TIME_COLUMN], np.column_stack(taus), np.column_stack(speeds), accels, wheels, source
+    )
 
 
 def _build(t, tau, speed, accels, wheels, source) -> WheelTrajectory:
@@ -287,12 +296,12 @@ def _build(t, tau, speed, accels, wheels, source) -> WheelTrajectory:
 
 
 def _wheel_block(a: Any, name: str, source: str) -> np.ndarray:
-    """(n, 3) wheel columns of a stacked array: (n, 3) as is, (n, 6) columns 3:6."""
+    """(n, 3) wheel columns of a stacked array: (n, 3) as is, (n, 6) the speeds' wheel part."""
     a = np.asarray(a, dtype=float)
     if a.ndim == 2 and a.shape[1] == 3:
         return a
     if a.ndim == 2 and a.shape[1] == 6:
-        return a[:, 3:6]
+        return a[:, V_WHEELS]
     raise ConfigError(f"expected shape (n, 3) or (n, 6), got {a.shape}", file=source, key=name)
 
 
@@ -341,14 +350,14 @@ def _from_file(path: Path, wheels: tuple[int, ...]) -> WheelTrajectory:
             raise ConfigError(f"not a readable NPZ file ({exc})", file=src) from None
         if "t" not in data:
             raise ConfigError(f"no array 't'; found {', '.join(sorted(data))}", file=src)
-        if "tau7" in data or "tau8" in data or "tau9" in data:
+        if any(c in data for c in TORQUE_COLUMNS):
             return _from_columns(data, wheels, src)
         return _from_stacked(data, wheels, src)
     try:
         cols = read_csv(path)
     except (OSError, ValueError, IndexError) as exc:
         raise ConfigError(f"not a readable CSV file ({exc})", file=src) from None
-    if "t" not in cols:
+    if TIME_COLUMN not in cols:
         raise ConfigError("the first column must be 't [s]'", file=src)
     return _from_columns(cols, wheels, src)
 
@@ -366,7 +375,7 @@ def result_csv(result_dir: str | Path) -> Path:
 
 def result_status(result_dir: str | Path) -> dict[str, Any] | None:
     """``success`` and ``status`` from a RESULT directory's summary.json, if any."""
-    p = Path(result_dir) / "summary.json"
+    p = Path(result_dir) / SUMMARY_FILE
     if not p.is_file():
         return None
     try:

@@ -183,7 +183,7 @@ class _Writer:
 
     def __init__(self, path: Path, existing: dict[int, dict]):
         self.path = path
-        self.fields: list[str] | None = None
+        self.fields: list[str] = []  # empty until the header is known
         if existing:
             with path.open(newline="") as fh:
                 self.fields = next(csv.reader(fh))
@@ -202,7 +202,7 @@ class _Writer:
         os.replace(tmp, self.path)
 
     def write(self, row: dict) -> None:
-        new = self.fields is None
+        new = not self.fields
         if new:
             self.fields = list(row)
         extra = [k for k in row if k not in self.fields]
