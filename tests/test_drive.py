@@ -10,6 +10,7 @@ from lagrange_oracle import INDEP, oracle_accelerations
 
 from sphere_ocp import ConfigError, RobotParams, SphereRobot
 from sphere_ocp.model import DriveParams
+from sphere_ocp.state import V_WHEELS
 
 DRIVE = DriveParams(G=19.0, J_rotor=2e-5)  # G^2 J_rotor = 7.2e-3 kg m^2, 3.6x the wheel's
 
@@ -43,7 +44,7 @@ def test_power_balance_with_drive(geared):
     dp = geared.rates_sf(p, v, ca.SX.zeros(4))[0]
     dv = geared.forward_dynamics_sf(p, v, tau)
     dE = ca.jtimes(T + V, p, dp) + ca.jtimes(T + V, v, dv)
-    f = ca.Function("pb", [p, v, tau], [dE, ca.dot(tau, v[3:6])])
+    f = ca.Function("pb", [p, v, tau], [dE, ca.dot(tau, v[V_WHEELS])])
     q, dq, taus = random_states(10, seed=12)
     for k in range(10):
         a, b = (float(x) for x in f(q[k, :3], dq[k], taus[k]))

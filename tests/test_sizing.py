@@ -27,6 +27,7 @@ from sphere_ocp.analysis import (
 )
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv, write_csv
+from sphere_ocp.state import WHEELS
 
 REPO = Path(__file__).resolve().parents[1]
 CATALOG = REPO / "problems" / "motors.yaml"
@@ -85,12 +86,12 @@ def test_rms_of_a_step_uses_the_time_weights():
 
 def _synthetic_columns(t, with_accel: bool):
     cols = [("t", "s", t)]
-    for i, j in enumerate((7, 8, 9)):
+    for i, j in enumerate(WHEELS):
         cols.append((f"dq{j}", "rad/s", np.sin(t + i)))
-    for i, j in enumerate((7, 8, 9)):
+    for i, j in enumerate(WHEELS):
         cols.append((f"tau{j}", "N m", 0.1 * (i + 1) * np.cos(t)))
     if with_accel:
-        for i, j in enumerate((7, 8, 9)):
+        for i, j in enumerate(WHEELS):
             cols.append((f"ddq{j}", "rad/s^2", np.full(t.size, 10.0 + i)))  # tells them apart
     return cols
 
