@@ -2,7 +2,7 @@
 
 Typical use::
 
-    from sphere_ocp.config import load_problem
+    from sphere_ocp.ocp.problem_yaml import load_problem
     from sphere_ocp.ocp import solve
 
     result = solve(load_problem("problems/s_curve_tracking.yaml"))

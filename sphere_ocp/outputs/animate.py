@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 def robot_for_result(res: ResultFiles, robot_file: str | Path | None = None) -> RobotParams:
     """The robot to draw: ``--robot FILE``, else the one recorded in RESULT, else the paper's."""
-    from sphere_ocp.config import robot_from_mapping
+    from sphere_ocp.model.params import robot_from_mapping
 
     if robot_file is not None:
         return RobotParams.from_yaml(robot_file)
