@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import Any
 
 from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_robot_option
 from sphere_ocp.errors import ConfigError
@@ -49,7 +50,7 @@ def _problem(args: argparse.Namespace):
             problem = problem.with_discretisation(**changes)
         except ConfigError as exc:
             raise ConfigError(exc.reason, key=f"--{exc.key}") from None
-    sopt: dict[str, object] = {}
+    sopt: dict[str, Any] = {}
     if args.no_compile:
         sopt["compile"] = False
     if args.linear_solver:

@@ -81,10 +81,10 @@ def _warm_cache(spec: Any, payload: Any, out: Path) -> float:
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and write its files; exit 1 if a point did not solve."""
     from sphere_ocp.analysis.motors import load_catalog
-    from sphere_ocp.sweep.spec import load_sweep
     from sphere_ocp.outputs.sweep import write_sweep_outputs
     from sphere_ocp.sweep import run_sweep
     from sphere_ocp.sweep.points import check_points, make_payload, solve_point
+    from sphere_ocp.sweep.spec import load_sweep
 
     spec = load_sweep(args.sweep)
     if args.workers < 1:
