@@ -125,8 +125,19 @@ SOLUTION_COLUMNS: tuple[tuple[str, str], ...] = (
 angles after the platform's, the torques and the powers; a plan with a reference adds
 :data:`REFERENCE_COLUMNS`."""
 
-REFERENCE_COLUMNS: tuple[tuple[str, str], ...] = (("x_ref", "m"), ("y_ref", "m"), ("q4_ref", "rad"))
-"""The reference's columns at the end of ``solution.csv`` (only with a reference)."""
+HEADING_REFERENCE_UNITS: dict[str, str] = {"w2z": "rad/s", "q1": "rad", "q4": "rad"}
+"""The heading quantities a plan can hold to a reference, with their units."""
+
+
+def reference_columns(heading: str = "q4") -> tuple[tuple[str, str], ...]:
+    """The reference's columns at the end of ``solution.csv`` (only with a reference):
+    ``x_ref``, ``y_ref`` and the heading term's reference, ``w2z_ref``, ``q1_ref`` or
+    ``q4_ref`` (model-spec, "Heading")."""
+    return (("x_ref", "m"), ("y_ref", "m"), (f"{heading}_ref", HEADING_REFERENCE_UNITS[heading]))
+
+
+REFERENCE_COLUMNS: tuple[tuple[str, str], ...] = reference_columns("q4")
+"""The reference columns of a plan under the paper's heading q4 (the S-curve's)."""
 
 PAPER_COORDINATE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("x", "m"),

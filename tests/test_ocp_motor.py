@@ -128,7 +128,8 @@ def test_parameters_enter_as_nlp_parameters(s_curve):
     a = Transcription(_short(s_curve))
     b = Transcription(_short(s_curve.replace(robot=dataclasses.replace(s_curve.robot, m2=3.0))))
     assert a.interval is b.interval
-    assert a.nlp_p["p"].size1() == trmod.N_P == 27
+    # p_robot (18), p_drive (2), p_motor (3), p_cost (5: four weights and the heading)
+    assert a.nlp_p["p"].size1() == trmod.N_P == 18 + 2 + 3 + 5
     assert not np.allclose(a.p_values, b.p_values)
     f = ca.Function("f", [a.nlp_p["x"], a.nlp_p["p"]], [a.nlp_p["f"], a.nlp_p["g"]])
     w = np.random.default_rng(0).uniform(-0.1, 0.1, a.layout.nw)
@@ -200,7 +201,7 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
     tr = Transcription(motor_problem)
     f = ca.Function("f", [tr.nlp_p["x"], tr.nlp_p["p"]], [tr.nlp_p["f"]])
     p_off = tr.p_values.copy()
-    p_off[-1] = 0.0  # copper-loss weight
+    p_off[trmod.cost_index("copper_loss")] = 0.0
     term = float(f(res.w, tr.p_values)) - float(f(res.w, p_off))
     h = np.diff(res.t)
     current = res.U / (m.ratio * m.efficiency * m.k_t)

@@ -94,10 +94,16 @@ def test_reference_csv(tmp_path):
     data = _base() | {
         "reference": {"kind": "csv", "file": "ref.csv"},
         "guess": {"kind": "reference"},
+        "heading": {"kind": "shell_q4"},
     }
     p = load_problem(_write(tmp_path, data))
     assert p.reference.kind == "table"
     np.testing.assert_allclose(p.reference.evaluate([2.5])[0], [0.5, 0.0, 0.0])
+    # a q4 column under the default heading of a CSV reference (spin) is refused
+    del data["heading"]
+    with pytest.raises(ConfigError) as err:
+        load_problem(_write(tmp_path, data))
+    assert err.value.key == "heading.kind" and "ref.csv" in str(err.value)
 
 
 @pytest.mark.parametrize(

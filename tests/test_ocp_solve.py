@@ -261,7 +261,7 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     import dataclasses
 
     from sphere_ocp.io import write_csv
-    from sphere_ocp.ocp.problem import Guess, Reference
+    from sphere_ocp.ocp.problem import Guess, Heading, Reference
     from sphere_ocp.ocp.solver import solve
 
     pb = _short_s_curve(paper_robot)
@@ -273,7 +273,9 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     table = Reference(kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
                       q4=tuple(cols["q4"]), source=str(path))  # fmt: skip
     analytic = solve(pb, paper_robot, verbose=False, certificate=False)
-    tab = solve(dataclasses.replace(pb, reference=table, guess=Guess(kind="reference")),
+    # the table's q4 column holds the paper's heading, as the S-curve's default does
+    tab = solve(dataclasses.replace(pb, reference=table, guess=Guess(kind="reference"),
+                                    heading=Heading(kind="shell_q4")),
                 paper_robot, verbose=False, certificate=False)  # fmt: skip
     assert analytic.success and tab.success
     np.testing.assert_allclose(tab.X[:, XY], analytic.X[:, XY], atol=1e-5)

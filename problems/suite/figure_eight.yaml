@@ -10,7 +10,7 @@ discretisation:
   degree: 3
 reference:
   kind: figure_eight
-  radius: 1.0                    # lobe size a: 2a long, a wide [m]
+  size: 1.0                      # lobe size a: 2a long, a wide [m]
   speed: 0.35
   ramp_s: 1.5
 cost:

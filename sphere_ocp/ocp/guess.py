@@ -6,11 +6,13 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.problem import OcpProblem, Reference
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.state import (
     N_STATE,
     PLATFORM,
@@ -113,13 +115,19 @@ def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     return Trajectory(T, _interpolator(run.t, X), _interpolator(run.t, run.tau))
 
 
-def kinematic(robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray) -> Trajectory:
-    """Platform upright, shell rolling along ``pos`` (n, 3: x, y, q4), zero torques."""
+def kinematic(
+    robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray, w2z: np.ndarray | None = None
+) -> Trajectory:
+    """Platform upright, shell rolling along ``pos`` with spin ``w2z``, zero torques.
+
+    ``pos`` is (n, 2) (x, y) [m], or (n, 3) (x, y, q4) whose q4 rate is the spin
+    when ``w2z`` is not given (the paper's heading); ``w2z`` (n,) [rad/s]."""
     vel = np.gradient(pos, t, axis=0)
+    spin = (vel[:, 2] if pos.shape[1] > 2 else np.zeros(len(t))) if w2z is None else w2z
     R = robot.params.R
-    w_world = np.column_stack([-vel[:, 1] / R, vel[:, 0] / R, vel[:, 2]])
+    w_world = np.column_stack([-vel[:, 1] / R, vel[:, 0] / R, spin])
     quat = integrate_quat(t, w_world)
-    wr = wheel_rates_upright(robot, vel[:, :2], vel[:, 2])
+    wr = wheel_rates_upright(robot, vel[:, :2], spin)
     ang = np.vstack(
         [np.zeros(3), np.cumsum(0.5 * (wr[1:] + wr[:-1]) * np.diff(t)[:, None], axis=0)]
     )
@@ -128,28 +136,67 @@ def kinematic(robot: SphereRobot, T: float, t: np.ndarray, pos: np.ndarray) -> T
     X[:, QUAT] = quat
     X[:, WHEEL_ANGLES] = ang
     X[:, XY_RATES] = vel[:, 0:2]
-    X[:, W2Z] = vel[:, 2]
+    X[:, W2Z] = spin
     X[:, WHEEL_RATES] = wr
     return Trajectory(T, _interpolator(t, X), lambda tq: np.zeros((len(np.atleast_1d(tq)), 3)))
 
 
-def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
-    """Rest-to-rest along the straight line between the boundary positions (smoothstep)."""
+def _boundary(cons, name: str, default: float) -> float:
+    """The middle of a boundary constraint's bounds, or ``default`` if it has none."""
+    for c in cons:
+        if c.name == name:
+            return 0.5 * (c.lower + c.upper) if np.isfinite(c.lower + c.upper) else default
+    return default
+
+
+def _samples(T: float) -> np.ndarray:
+    return np.linspace(0.0, T, max(201, int(round(T * 100)) + 1))
+
+
+def _spin_reference(problem: OcpProblem, t: np.ndarray) -> np.ndarray:
+    """The spin w2z [rad/s] a guess should have: the heading reference under ``spin``,
+    else 0."""
+    hd = problem.heading_term
+    if hd is not None and hd.kind == "spin":
+        return problem.heading_reference(t)
+    return np.zeros(len(t))
+
+
+def kinematic_from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """``kinematic`` along the reference (``guess.kind: kinematic``)."""
+    ref = _reference(problem)
     T = float(problem.horizon.initial)
+    t = _samples(T)
+    hd = problem.heading_term
+    if hd is not None and hd.kind == "shell_q4":
+        return kinematic(robot, T, t, ref.evaluate(t))  # q4 column (or 0): its rate spins
+    return kinematic(robot, T, t, ref.evaluate(t)[:, :2], _spin_reference(problem, t))
 
-    def value(cons, name, default):
-        for c in cons:
-            if c.name == name:
-                return 0.5 * (c.lower + c.upper) if np.isfinite(c.lower + c.upper) else default
-        return default
 
-    p0 = np.array([value(problem.initial, n, 0.0) for n in ("x", "y")])
-    p1 = np.array([value(problem.final, n, p0[i]) for i, n in enumerate(("x", "y"))])
+def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """Along the reference's path if there is one (:func:`kinematic_from_reference`);
+    else from the initial position and velocity to the final ones on a cubic (the
+    smoothstep between rest states), or on at the initial velocity without a final
+    position."""
+    if problem.reference is not None:
+        return kinematic_from_reference(robot, problem)
+    T = float(problem.horizon.initial)
+    ini, fin = problem.initial, problem.final
+    p0 = np.array([_boundary(ini, n, 0.0) for n in ("x", "y")])
+    v0 = np.array([_boundary(ini, n, 0.0) for n in ("dx", "dy")])
+    has_final = any(c.name in ("x", "y") for c in fin)
+    if not has_final:
+        p1 = p0 + v0 * T
+        v1 = v0
+    else:
+        p1 = np.array([_boundary(fin, n, p0[i] + v0[i] * T) for i, n in enumerate(("x", "y"))])
+        v1 = np.array([_boundary(fin, n, 0.0) for n in ("dx", "dy")])
     t = np.linspace(0.0, T, 401)
-    s = t / T
-    blend = 3 * s**2 - 2 * s**3
-    pos = np.column_stack([p0[0] + blend * (p1[0] - p0[0]), p0[1] + blend * (p1[1] - p0[1]), 0 * t])
-    return kinematic(robot, T, t, pos)
+    s = (t / T)[:, None]
+    # cubic Hermite: positions and velocities at both ends
+    pos = ((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * T * v0
+           + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * T * v1)  # fmt: skip
+    return kinematic(robot, T, t, pos, np.full(len(t), _boundary(ini, "w2z", 0.0)))
 
 
 def _reference(problem: OcpProblem) -> Reference:
@@ -159,14 +206,67 @@ def _reference(problem: OcpProblem) -> Reference:
     return problem.reference
 
 
-def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
-    """From the reference: the paper's inverse dynamics for an S-curve, else kinematic."""
+def inverse_domain_deg(problem: OcpProblem) -> float:
+    """The largest platform tilt [deg] the inverse-dynamics guess may reach.
+
+    Past it, the prescribed path has excited a swing of the pendulum that the plan
+    will have to avoid, and a kinematic guess is better. It is the problem's tilt
+    limit plus 15 deg (at most 60 deg), and 60 deg without a limit: a guess that
+    overshoots the limit by a few degrees is still far better than a kinematic one
+    (measured on the compact robot's 0.4 m circle at 0.6 m/s with a 30 deg limit:
+    25 iterations from the inverse, whose swing reaches 32.7 deg, against 71 from the
+    kinematic guess), while one that swings far past it is worse (its 0.25 m circle:
+    the inverse reaches 78 deg; 47 iterations from the kinematic guess, 300 without
+    convergence from the inverse).
+    """
+    lim = problem.limits.tilt_max_deg
+    return 60.0 if lim is None else min(lim + 15.0, 60.0)
+
+
+def from_inverse(robot: SphereRobot, problem: OcpProblem) -> InverseRun:
+    """The under-actuated inverse dynamics along the reference, with the spin held to
+    its reference (:func:`sphere_ocp.sim.inverse.run_inverse`); it stops at the tilt
+    of :func:`inverse_domain_deg`."""
     ref = _reference(problem)
     T = float(problem.horizon.initial)
-    if ref.kind == "s_curve":
-        return from_paper_run(robot, problem)
-    t = np.linspace(0.0, T, max(201, int(T * 100) + 1))
-    return kinematic(robot, T, t, ref.evaluate(t))
+    hd = problem.heading_term
+    if hd is not None and hd.kind == "spin":
+        if ref.kind == "table" and ref.heading:
+            spin = ref.heading_symbolic
+        else:
+            value = 0.0 if hd.value is None else float(hd.value)
+            spin = lambda t: (ca.MX(value), ca.MX(0.0))  # noqa: E731
+    else:  # platform_yaw: the shell rolls without spinning
+        spin = None
+    return run_inverse(
+        robot, ref.symbolic, round(T * 100) / 100, spin=spin,
+        tilt_limit_deg=inverse_domain_deg(problem), compile=problem.solver.compile,
+    )  # fmt: skip
+
+
+def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+    """The default guess of a reference (``guess.kind: reference``).
+
+    * heading ``shell_q4``: the paper's inverse dynamics for an S-curve, else the
+      kinematic guess (:func:`kinematic_from_reference`);
+    * heading ``spin`` or ``platform_yaw``: the under-actuated inverse dynamics on the
+      singularity-free speeds (:func:`from_inverse`), the spin held to its reference
+      (``spin``) or to 0 (``platform_yaw``: the platform's yaw then follows from the
+      dynamics, and the plan turns it to its reference); where the inverse leaves
+      its domain, the kinematic guess, with one log line saying so.
+    """
+    ref = _reference(problem)
+    hd = problem.heading_term
+    if hd is not None and hd.kind == "shell_q4":
+        if ref.kind == "s_curve":
+            return from_paper_run(robot, problem)
+        return kinematic_from_reference(robot, problem)
+    run = from_inverse(robot, problem)
+    if run.success:
+        T = float(problem.horizon.initial)
+        return Trajectory(T, _interpolator(run.t, run.X), _interpolator(run.t, run.tau))
+    log.info("guess: the inverse dynamics stopped (%s); a kinematic guess instead", run.error)
+    return kinematic_from_reference(robot, problem)
 
 
 def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
@@ -201,4 +301,6 @@ def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
         return from_result(OcpResult.load(g.file), problem.horizon.initial)
     if g.kind == "reference":
         return from_reference(robot, problem)
+    if g.kind == "kinematic":
+        return kinematic_from_reference(robot, problem)
     return straight(robot, problem)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
@@ -20,12 +21,13 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.motor import DcMotor, GearedMotor
 from sphere_ocp.model.params import DriveParams, RobotParams
 from sphere_ocp.sim.paper import initial_wheel_rates
+from sphere_ocp.sim.paths import Path, TablePath
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number, optional_positive
 
 SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
-GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight")
+GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight", "kinematic")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
 NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
 
@@ -34,18 +36,87 @@ def _deprecated(old: str, new: str) -> None:
     warnings.warn(f"{old} is deprecated; use {new}", DeprecationWarning, stacklevel=3)
 
 
+REFERENCE_KINDS: tuple[str, ...] = ("s_curve", "table", "path")
+HEADING_KINDS: tuple[str, ...] = ("spin", "platform_yaw", "shell_q4")
+HEADING_COLUMNS: dict[str, tuple[str, str]] = {
+    "spin": ("w2z", "rad/s"),
+    "platform_yaw": ("q1", "rad"),
+    "shell_q4": ("q4", "rad"),
+}
+"""For each heading kind, the reference column it reads (and its unit): a reference
+CSV's ``w2z [rad/s]``, ``q1 [rad]`` or ``q4 [rad]``; a plan's CSV writes it back as
+``w2z_ref``, ``q1_ref`` or ``q4_ref``."""
+_KIND_OF_COLUMN = {col: kind for kind, (col, _) in HEADING_COLUMNS.items()}
+
+
 @dataclass(frozen=True)
-class Reference:
-    """A reference motion of the shell centre and heading, ``(x_r, y_r, q4_r)(t)``.
+class Heading:
+    """What a plan holds the robot's heading to (model-spec, "Heading").
 
     Parameters
     ----------
-    kind : {"s_curve", "table"}
+    kind : {"spin", "platform_yaw", "shell_q4"}
+        ``spin``: the shell's angular velocity about the vertical, w2z [rad/s];
+        ``platform_yaw``: the platform's heading q1 [rad]; ``shell_q4``: the shell's
+        Euler heading q4 [rad], the paper's, defined only while cos q5 != 0.
+    weight : float or None
+        Cost weight, per (rad/s)^2 (spin) or per rad^2; None: the tracking weight.
+    value : float or None
+        A constant reference [rad/s or rad]; None: the reference table's column for
+        this kind if it has one, else 0.
+    """
+
+    kind: str = "spin"
+    weight: float | None = None
+    value: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in HEADING_KINDS:
+            raise ConfigError(
+                f"expected one of {', '.join(HEADING_KINDS)}, got {self.kind!r}",
+                key="heading.kind",
+            )
+        if self.weight is not None:
+            w = number(self.weight, "heading.weight", nonnegative=True)
+            object.__setattr__(self, "weight", w)
+        if self.value is not None:
+            object.__setattr__(self, "value", number(self.value, "heading.value"))
+
+    @property
+    def column(self) -> str:
+        """The reference column this kind reads (``w2z``, ``q1`` or ``q4``)."""
+        return HEADING_COLUMNS[self.kind][0]
+
+    @property
+    def unit(self) -> str:
+        """The unit of the heading quantity."""
+        return HEADING_COLUMNS[self.kind][1]
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A reference motion of the shell centre, ``(x_r, y_r)(t)``, with an optional
+    heading column.
+
+    Parameters
+    ----------
+    kind : {"s_curve", "table", "path"}
+        The paper's analytic S-curve, a table (a CSV file), or a built-in path
+        (line, circle, figure-eight, lane change: :mod:`sphere_ocp.sim.paths`).
     s_curve : SCurve or None
         The analytic curve (``kind == "s_curve"``).
-    t, x, y, q4 : tuple of float
-        Tabulated samples [s, m, m, rad] (``kind == "table"``), linearly
-        interpolated and held constant outside their range.
+    t, x, y : tuple of float
+        Tabulated samples [s, m, m] (``kind == "table"``), linearly interpolated
+        and held constant outside their range.
+    heading : tuple of float
+        The table's heading column (``heading_column``), or empty.
+    heading_column : str
+        ``"w2z"``, ``"q1"`` or ``"q4"``: which heading quantity the table gives
+        (see :data:`HEADING_COLUMNS`), or "".
+    q4 : tuple of float
+        Former spelling of a ``q4`` heading column (kept for scripts).
+    path : Path or None
+        The built-in path (``kind == "path"``).
     source : str
         Where the table came from (for messages).
     """
@@ -57,43 +128,100 @@ class Reference:
     y: tuple[float, ...] = ()
     q4: tuple[float, ...] = ()
     source: str = ""
+    heading: tuple[float, ...] = ()
+    heading_column: str = ""
+    path: Path | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("s_curve", "table"):
-            raise ConfigError(f"expected 's_curve' or 'table', got {self.kind!r}", key="kind")
+        if self.kind not in REFERENCE_KINDS:
+            raise ConfigError(
+                f"expected one of {', '.join(REFERENCE_KINDS)}, got {self.kind!r}", key="kind"
+            )
         if self.kind == "s_curve" and self.s_curve is None:
             object.__setattr__(self, "s_curve", SCurve())
+        if self.kind == "path" and self.path is None:
+            raise ConfigError("a built-in path reference needs its path", key="kind")
         if self.kind == "table":
+            if self.q4 and not self.heading:
+                object.__setattr__(self, "heading", tuple(self.q4))
+                object.__setattr__(self, "heading_column", "q4")
             t = np.asarray(self.t, dtype=float)
             n = len(t)
-            if n < 2 or any(len(getattr(self, k)) != n for k in ("x", "y", "q4")):
-                raise ConfigError("a table needs >= 2 rows of t, x, y, q4", file=self.source)
+            cols = ("x", "y", "heading") if self.heading else ("x", "y")
+            if n < 2 or any(len(getattr(self, k)) != n for k in cols):
+                raise ConfigError("a table needs >= 2 rows of t, x, y", file=self.source)
             if not np.all(np.diff(t) > 0):
                 raise ConfigError("the column t must increase strictly", file=self.source)
+            if self.heading and self.heading_column not in ("w2z", "q1", "q4"):
+                raise ConfigError(
+                    f"expected a heading column w2z, q1 or q4, got {self.heading_column!r}",
+                    file=self.source,
+                )
 
-    def evaluate(self, t) -> np.ndarray:
-        """``(x_r, y_r, q4_r)`` at times ``t``: array ``(len(t), 3)``."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self.kind == "s_curve" and self.s_curve is not None:  # (set in __post_init__)
-            pos, _, _ = self.s_curve.evaluate(t)
-            return np.column_stack([np.broadcast_to(p, t.shape) for p in pos])
-        tt = np.asarray(self.t)
-        return np.column_stack(
-            [np.interp(t, tt, np.asarray(getattr(self, k))) for k in "x y q4".split()]
-        )
-
-    def velocity(self, t) -> np.ndarray:
-        """``(x_r', y_r', q4_r')`` at times ``t`` (finite differences for a table)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        if self.kind == "s_curve" and self.s_curve is not None:
-            _, vel, _ = self.s_curve.evaluate(t)
-            return np.column_stack([np.broadcast_to(v, t.shape) for v in vel])
+    def _table(self, t: np.ndarray, names: tuple[str, ...], derivative: bool = False):
         tt = np.asarray(self.t)
         out = []
-        for k in ("x", "y", "q4"):
-            d = np.gradient(np.asarray(getattr(self, k)), tt)
-            out.append(np.interp(t, tt, d))
+        for k in names:
+            vals = np.asarray(getattr(self, k)) if getattr(self, k) else 0.0 * tt
+            out.append(np.interp(t, tt, np.gradient(vals, tt) if derivative else vals))
         return np.column_stack(out)
+
+    def evaluate(self, t) -> np.ndarray:
+        """``(x_r, y_r, h_r)`` at times ``t``: array ``(len(t), 3)``; ``h_r`` is the
+        table's heading column, 0 without one (and for the analytic references)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.kind == "table":
+            return self._table(t, ("x", "y", "heading"))
+        pos, _, _ = self.motion(t)
+        return np.column_stack([pos, 0.0 * t])
+
+    def velocity(self, t) -> np.ndarray:
+        """``(x_r', y_r', h_r')`` at times ``t`` (finite differences for a table)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.kind == "table":
+            return self._table(t, ("x", "y", "heading"), derivative=True)
+        _, vel, _ = self.motion(t)
+        return np.column_stack([vel, 0.0 * t])
+
+    def acceleration(self, t) -> np.ndarray:
+        """``(x_r'', y_r'')`` at times ``t``, (n, 2) [m/s^2] (a table's from its B-spline)."""
+        return self.motion(t)[2]
+
+    def motion(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration of the shell centre, three (n, 2) arrays."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        f = self._motion_function
+        out = f.map(len(t))(t[None, :])
+        return tuple(np.array(o).T for o in out)  # type: ignore[return-value]
+
+    @cached_property
+    def _motion_function(self) -> ca.Function:
+        tsym = ca.MX.sym("t")
+        pos, vel, acc = self.symbolic(tsym)
+        return ca.Function("reference_motion", [tsym], [pos, vel, acc])
+
+    def symbolic(self, t):
+        """``(pos, vel, acc)``: (2,) CasADi columns of the MX symbol ``t``, the exact
+        derivatives of the analytic references and of a table's cubic B-spline (the
+        under-actuated inverse needs the acceleration)."""
+        if self.kind == "s_curve":
+            assert self.s_curve is not None  # set in __post_init__
+            pos, vel, acc = self.s_curve.symbolic(t)
+            return (ca.vertcat(pos[0], pos[1]), ca.vertcat(vel[0], vel[1]),
+                    ca.vertcat(acc[0], acc[1]))  # fmt: skip
+        if self.kind == "path":
+            assert self.path is not None
+            return self.path.symbolic(t)
+        return TablePath(self.t, self.x, self.y).symbolic(t)
+
+    def heading_symbolic(self, t):
+        """``(h, h')`` of the table's heading column as a B-spline of the MX symbol ``t``."""
+        if not self.heading:
+            return ca.MX(0.0), ca.MX(0.0)
+        tt = [float(v) for v in self.t]
+        f = ca.interpolant("ref_heading", "bspline", [tt], [float(v) for v in self.heading])
+        h = f(ca.fmin(ca.fmax(t, tt[0]), tt[-1]))
+        return h, ca.jacobian(h, t)
 
 
 @dataclass(frozen=True)
@@ -236,7 +364,9 @@ class CostWeights:
     + effort * int(sum tau_j^2) dt + work * int(sum max(tau_j q_{6+j}', 0)) dt
     + time * t_f + copper_loss * int(sum R_m (tau_j / (G eta k_t))^2) dt``.
 
-    The copper-loss term [J] needs a motor (:class:`MotorSpec`).
+    The copper-loss term [J] needs a motor (:class:`MotorSpec`). The heading term
+    ``h`` is w2z, q1 or q4 (:class:`Heading`), weighted by the tracking weight unless
+    the heading says otherwise.
     """
 
     tracking: float = 0.0
@@ -431,9 +561,15 @@ class StateConstraint:
 
 @dataclass(frozen=True)
 class Guess:
-    """Initial guess: from the reference (under-actuated inverse dynamics for the
-    S-curve), from an earlier ``solution.npz`` (``file``), or a straight line
-    between the boundary positions at rest-to-rest speed (``straight``)."""
+    """Initial guess (:mod:`sphere_ocp.ocp.guess`).
+
+    ``reference``: the under-actuated inverse dynamics along the reference (the
+    paper's for the S-curve under ``shell_q4``), falling back to ``kinematic`` where it
+    leaves its domain; ``kinematic``: the shell rolling along the reference with the
+    platform upright and zero torque; ``file``: an earlier ``solution.npz``;
+    ``straight``: along the reference's path if there is one, else the straight line
+    between the boundary positions (or on at the initial velocity without a final
+    position)."""
 
     kind: str = "reference"
     file: str | None = None
@@ -513,6 +649,8 @@ class OcpProblem:
     motor : MotorSpec or None
         Motor and gear of the wheels: the torque-speed envelope is imposed, and with
         ``rotor_dynamics`` the rotors are part of the model (see :func:`model_of`).
+    heading : Heading or None
+        The heading term of the cost; None takes the default (:attr:`heading_term`).
     """
 
     name: str = "problem"
@@ -527,8 +665,29 @@ class OcpProblem:
     guess: Guess = field(default_factory=Guess)
     solver: SolverOptions = field(default_factory=SolverOptions)
     motor: MotorSpec | None = None
+    heading: Heading | None = None
 
     def __post_init__(self) -> None:
+        ref, hd = self.reference, self.heading_term
+        if ref is not None and ref.kind == "table" and ref.heading and hd is not None:
+            if ref.heading_column != hd.column:
+                raise ConfigError(
+                    f"the reference gives a {ref.heading_column} column, but the heading "
+                    f"kind {hd.kind!r} reads {hd.column} [{hd.unit}]; set heading.kind to "
+                    f"{_KIND_OF_COLUMN[ref.heading_column]!r} or drop the column",
+                    file=ref.source or None, key="heading.kind",
+                )  # fmt: skip
+            if hd.value is not None:
+                raise ConfigError(
+                    f"give the {hd.column} reference either as the reference's column or as "
+                    "heading.value, not both", key="heading.value",
+                )  # fmt: skip
+        path = None if ref is None else ref.path
+        if path is not None and (
+            self.horizon.free or abs(path.timing.duration - self.horizon.initial) > 1e-9
+        ):
+            raise ConfigError("a built-in path needs the fixed horizon it was made for",
+                              key="horizon.duration")  # fmt: skip
         if self.cost.copper_loss > 0 and self.motor is None:
             raise ConfigError("a copper-loss cost needs a motor", key="cost.copper_loss")
         if self.cost.tracking > 0 and self.reference is None:
@@ -547,6 +706,35 @@ class OcpProblem:
             names = [c.name for c in cons]
             if len(set(names)) != len(names):
                 raise ConfigError("a state is constrained twice", key=where)
+
+    @property
+    def heading_term(self) -> Heading | None:
+        """The heading term in force: the ``heading`` section, else the default of the
+        spec's section "Heading": ``shell_q4`` for the S-curve, ``spin`` for every
+        other reference, and none without a reference."""
+        if self.heading is not None:
+            return self.heading
+        if self.reference is None:
+            return None
+        return Heading("shell_q4" if self.reference.kind == "s_curve" else "spin")
+
+    @property
+    def heading_weight(self) -> float:
+        """The heading term's weight (0 without one); by default the tracking weight."""
+        hd = self.heading_term
+        if hd is None:
+            return 0.0
+        return self.cost.tracking if hd.weight is None else float(hd.weight)
+
+    def heading_reference(self, t) -> np.ndarray:
+        """The heading term's reference at times ``t`` (n,): the reference table's
+        column, else ``heading.value``, else 0 [rad/s or rad]."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        hd, ref = self.heading_term, self.reference
+        if ref is not None and ref.kind == "table" and ref.heading:
+            return ref.evaluate(t)[:, 2]
+        value = 0.0 if hd is None or hd.value is None else hd.value
+        return np.full(t.shape, value)
 
     def replace(self, **changes: Any) -> OcpProblem:
         """A copy with some fields replaced (validated again)."""
@@ -577,15 +765,24 @@ def model_of(problem: OcpProblem, robot: SphereRobot | None = None) -> SphereRob
 
 def spec_initial_state(robot: SphereRobot, reference: Reference) -> np.ndarray:
     """The spec's initial state for a reference: at the reference's start, all angles 0,
-    quat = (1, 0, 0, 0), platform not rotating, shell rolling with the reference velocity."""
+    quat = (1, 0, 0, 0), platform not rotating, shell rolling with the reference velocity.
+
+    The shell's spin w2z starts at the reference's: its ``w2z`` column, the rate of its
+    ``q4`` column, else 0."""
     X0 = np.zeros(len(STATE_NAMES))
     pos = reference.evaluate(0.0)[0]
     vel = reference.velocity(0.0)[0]
+    if reference.heading_column == "w2z":
+        w2z = pos[2]
+    elif reference.heading_column == "q4":
+        w2z = vel[2]
+    else:
+        w2z = 0.0
     X0[XY] = pos[0], pos[1]
     X0[INDEX["quat_w"]] = 1.0
     X0[XY_RATES] = vel[0], vel[1]
-    X0[W2Z] = vel[2]
-    X0[WHEEL_RATES] = initial_wheel_rates(robot, (vel[0], vel[1]), vel[2])
+    X0[W2Z] = w2z
+    X0[WHEEL_RATES] = initial_wheel_rates(robot, (vel[0], vel[1]), w2z)
     return X0
 
 

@@ -4,7 +4,8 @@ Every error is a :class:`~sphere_ocp.errors.ConfigError` naming the file, the
 (dotted) key and what was expected. The keys are those of ``problems/*.yaml``:
 ``name``, ``robot`` (a file, or the parameters inline), ``horizon``,
 ``discretisation``, ``reference``, ``cost``, ``limits``, ``initial``, ``final``,
-``guess``, ``solver`` and ``motor`` (a catalog entry, or the numbers inline).
+``guess``, ``solver``, ``motor`` (a catalog entry, or the numbers inline) and
+``heading`` (model-spec, "Heading").
 Relative paths are relative to the problem file's folder.
 """
 
@@ -23,6 +24,7 @@ from sphere_ocp.ocp.problem import (
     CostWeights,
     Discretisation,
     Guess,
+    Heading,
     Horizon,
     Limits,
     MotorSpec,
@@ -32,13 +34,15 @@ from sphere_ocp.ocp.problem import (
     StateConstraint,
     spec_initial_state,
 )
+from sphere_ocp.sim.paths import Path as Path_
+from sphere_ocp.sim.paths import Timing
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import SPEEDS, STATE_NAMES
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
 
 _PROBLEM_KEYS = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
-    "initial", "final", "guess", "solver", "motor",
+    "initial", "final", "guess", "solver", "motor", "heading",
 )  # fmt: skip
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
@@ -46,6 +50,7 @@ _SECTION_KEYS = {
     "cost": ("tracking", "effort", "work", "time", "copper_loss"),
     "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
     "guess": ("kind", "file"),
+    "heading": ("kind", "weight", "value"),
     "solver": (
         "nlp_solver",
         "linear_solver",
@@ -60,6 +65,18 @@ _MOTOR_INLINE_KEYS = (
     "name", "k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency", "rotor_dynamics",
 )  # fmt: skip
 _SCURVE_KEYS = ("kind", "A1", "A2", "sigma", "omega", "phi")
+_TIMING_KEYS = ("speed", "ramp_s", "start", "stop")
+_PLACE_KEYS = ("heading_deg", "x0", "y0")
+#: The keys of each built-in path (besides ``kind``, the timing and the placement), and
+#: the :class:`~sphere_ocp.sim.paths.Path` field each one sets.
+_PATH_KEYS: dict[str, dict[str, str]] = {
+    "line": {},
+    "circle": {"radius": "radius", "direction": "direction"},
+    "figure_eight": {"size": "radius"},
+    "lane_change": {"offset": "offset", "transition": "transition", "at": "at"},
+}
+#: Heading columns a reference CSV may carry (one at most).
+_HEADING_COLUMNS = ("w2z", "q1", "q4")
 _BOUNDARY_PRESETS = {
     "initial": ("reference_start", "zero", "rest"),
     "final": ("zero", "rest"),
@@ -68,54 +85,103 @@ _BOUNDARY_PRESETS = {
 T = TypeVar("T")
 
 
-def _read_reference(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
-    """The ``reference`` section: an S-curve's parameters, or a CSV table of t, x, y, q4."""
+def _number(sec: Mapping[str, Any], key: str, file: str) -> float:
+    v = sec[key]
+    if isinstance(v, bool):
+        raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"reference.{key}")
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ConfigError(f"expected a number, got {v!r}", file=file,
+                          key=f"reference.{key}") from None  # fmt: skip
+
+
+def _read_path(sec: Mapping[str, Any], file: str, duration: float | None) -> Reference:
+    """A built-in path: its kind's sizes, the timing law and the placement."""
+    kind = sec["kind"]
+    own = _PATH_KEYS[kind]
+    check_keys(sec, ("kind", *_TIMING_KEYS, *_PLACE_KEYS, *own), ("speed",), file=file,
+               prefix="reference")  # fmt: skip
+    if duration is None:
+        raise ConfigError(f"a {kind} reference needs a fixed horizon (horizon.duration)",
+                          file=file, key="horizon.duration")  # fmt: skip
+    timing_kw: dict[str, Any] = {}
+    for k in _TIMING_KEYS:
+        if k in sec:
+            timing_kw[k] = str(sec[k]) if k in ("start", "stop") else _number(sec, k, file)
+    path_kw: dict[str, Any] = {}
+    for k in _PLACE_KEYS:
+        if k in sec:
+            path_kw[k] = _number(sec, k, file)
+    for k, field_name in own.items():
+        if k in sec:
+            path_kw[field_name] = str(sec[k]) if k == "direction" else _number(sec, k, file)
+    try:
+        path = Path_(kind, Timing(duration=duration, **timing_kw), **path_kw)
+    except ConfigError as exc:
+        name = {v: k for k, v in own.items()}.get(exc.key or "", exc.key)
+        raise ConfigError(exc.reason, file=file, key=f"reference.{name}") from None
+    return Reference(kind="path", path=path)
+
+
+def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
+    """A CSV reference: columns t, x, y and at most one heading column (w2z, q1, q4)."""
+    check_keys(sec, ("kind", "file"), ("file",), file=file, prefix="reference")
+    path = relative_path(sec["file"], base)
+    if not path.is_file():
+        raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
+    try:
+        cols = read_csv(path)
+    except (ValueError, OSError) as exc:
+        raise ConfigError(
+            f"reference file {path} is not a CSV of numbers with a 'name [unit]' header ({exc})",
+            file=file,
+            key="reference.file",
+        ) from None
+    missing = [c for c in ("t", "x", "y") if c not in cols]
+    if missing:
+        raise ConfigError(
+            f"reference file {path} lacks the columns {missing} (needs t, x, y; one of "
+            f"{', '.join(_HEADING_COLUMNS)} optional)",
+            file=file,
+            key="reference.file",
+        )
+    heading = [c for c in _HEADING_COLUMNS if c in cols]
+    if len(heading) > 1:
+        raise ConfigError(
+            f"reference file {path} has the heading columns {heading}; give one at most",
+            file=file,
+            key="reference.file",
+        )
+    hcol = heading[0] if heading else ""
+    try:
+        return Reference(
+            kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
+            heading=tuple(cols[hcol]) if hcol else (), heading_column=hcol, source=str(path),
+        )  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(
+            f"reference file {path}: {exc.reason}", file=file, key="reference.file"
+        ) from None
+
+
+def _read_reference(
+    sec: Mapping[str, Any], file: str, base: Path, duration: float | None = None
+) -> Reference:
+    """The ``reference`` section: the S-curve's parameters, a CSV table (t, x, y and
+    a heading column), or a built-in path (line, circle, figure_eight, lane_change)
+    over the fixed horizon ``duration``."""
     kind = sec.get("kind", "s_curve")
     if kind == "s_curve":
         check_keys(sec, _SCURVE_KEYS, file=file, prefix="reference")
-        kw = {}
-        for k in _SCURVE_KEYS[1:]:
-            if k in sec:
-                v = sec[k]
-                try:
-                    kw[k] = float(v)
-                except (TypeError, ValueError):
-                    raise ConfigError(
-                        f"expected a number, got {v!r}", file=file, key=f"reference.{k}"
-                    ) from None
+        kw = {k: _number(sec, k, file) for k in _SCURVE_KEYS[1:] if k in sec}
         return Reference(kind="s_curve", s_curve=SCurve(**kw))
     if kind == "csv":
-        check_keys(sec, ("kind", "file"), ("file",), file=file, prefix="reference")
-        path = relative_path(sec["file"], base)
-        if not path.is_file():
-            raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
-        try:
-            cols = read_csv(path)
-        except (ValueError, OSError) as exc:
-            raise ConfigError(
-                f"reference file {path} is not a CSV of numbers with a 'name [unit]' header "
-                f"({exc})",
-                file=file,
-                key="reference.file",
-            ) from None
-        missing = [c for c in ("t", "x", "y") if c not in cols]
-        if missing:
-            raise ConfigError(
-                f"reference file {path} lacks the columns {missing} (needs t, x, y; q4 optional)",
-                file=file,
-                key="reference.file",
-            )
-        q4 = cols.get("q4", 0.0 * cols["t"])
-        try:
-            return Reference(
-                kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
-                q4=tuple(q4), source=str(path),
-            )  # fmt: skip
-        except ConfigError as exc:
-            raise ConfigError(
-                f"reference file {path}: {exc.reason}", file=file, key="reference.file"
-            ) from None
-    raise ConfigError(f"expected kind 's_curve' or 'csv', got {kind!r}", file=file,
+        return _read_table(sec, file, base)
+    if kind in _PATH_KEYS:
+        return _read_path(sec, file, duration)
+    kinds = ", ".join(("s_curve", "csv", *_PATH_KEYS))
+    raise ConfigError(f"expected a kind of {kinds}, got {kind!r}", file=file,
                       key="reference.kind")  # fmt: skip
 
 
@@ -286,13 +352,6 @@ def problem_from_mapping(
     if robot is None:
         robot = _read_robot(data, fname, base)
     secs = {k: section(data, k, fname, allowed) for k, allowed in _SECTION_KEYS.items()}
-    try:
-        ref_sec = data.get("reference")
-        if ref_sec is not None and not isinstance(ref_sec, Mapping):
-            raise ConfigError("expected a mapping", key="reference")
-        reference = None if ref_sec is None else _read_reference(ref_sec, fname, base)
-    except ConfigError as exc:
-        raise relocate(exc, fname, "reference") from None
 
     def build(name: str, fn: Callable[..., T], **kw: Any) -> T:
         try:
@@ -310,6 +369,18 @@ def problem_from_mapping(
         )  # fmt: skip
     else:
         horizon = Horizon()
+    try:
+        ref_sec = data.get("reference")
+        if ref_sec is not None and not isinstance(ref_sec, Mapping):
+            raise ConfigError("expected a mapping", key="reference")
+        reference = (
+            None if ref_sec is None
+            else _read_reference(ref_sec, fname, base, horizon.duration)
+        )  # fmt: skip
+    except ConfigError as exc:
+        if exc.key and exc.key.startswith("horizon"):
+            raise
+        raise relocate(exc, fname, "reference") from None
     d = secs["discretisation"]
     mesh = d.get("mesh")
     disc = build(
@@ -327,6 +398,7 @@ def problem_from_mapping(
         g["file"] = str(relative_path(g["file"], base))
     guess = build("guess", Guess, **g)
     solver = build("solver", SolverOptions, **secs["solver"])
+    heading = build("heading", Heading, **secs["heading"]) if data.get("heading") else None
     motor = _read_motor(data.get("motor"), fname, base)
     initial = _read_boundary(data.get("initial"), "initial", fname, robot, reference)
     final = _read_boundary(data.get("final"), "final", fname, robot, reference)
@@ -335,9 +407,10 @@ def problem_from_mapping(
             name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
             discretisation=disc, limits=limits, cost=cost, reference=reference,
             initial=initial, final=final, guess=guess, solver=solver, motor=motor,
+            heading=heading,
         )  # fmt: skip
     except ConfigError as exc:
-        raise ConfigError(exc.reason, file=fname, key=exc.key) from None
+        raise ConfigError(exc.reason, file=exc.file or fname, key=exc.key) from None
 
 
 def load_problem(path: str | Path, robot: RobotParams | None = None) -> OcpProblem:

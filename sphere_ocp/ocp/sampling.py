@@ -28,7 +28,8 @@ def sample_times(result: OcpResult) -> np.ndarray:
 
 
 def sampled(result: OcpResult, problem: OcpProblem) -> dict[str, np.ndarray]:
-    """The plan on :func:`sample_times`: states, shell angles, torques, powers, reference."""
+    """The plan on :func:`sample_times`: states, shell angles, torques, powers, and the
+    reference ``(x_r, y_r, h_r)`` with the heading term's reference (:func:`reference_heading`)."""
     t = sample_times(result)
     X = result.sample(t)
     tau = result.controls(t)
@@ -40,8 +41,16 @@ def sampled(result: OcpResult, problem: OcpProblem) -> dict[str, np.ndarray]:
         "power": tau * X[:, WHEEL_RATES],
     }
     if problem.reference is not None:
-        out["ref"] = problem.reference.evaluate(t)
+        ref = problem.reference.evaluate(t)
+        ref[:, 2] = problem.heading_reference(t)
+        out["ref"] = ref
     return out
+
+
+def reference_heading(problem: OcpProblem) -> str:
+    """The heading quantity of a plan's reference columns: w2z, q1 or q4."""
+    hd = problem.heading_term
+    return "q4" if hd is None else hd.column
 
 
 def tracking_errors(result: OcpResult, problem: OcpProblem) -> tuple[float | None, float | None]:

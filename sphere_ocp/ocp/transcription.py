@@ -50,13 +50,13 @@ Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
                                  in [-1, 1]; w = (q7', q8', q9') ]
     g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed)]
 
-Parameter ``p`` of the NLP (27), the numbers the compiled per-interval Function
+Parameter ``p`` of the NLP (28), the numbers the compiled per-interval Function
 takes as inputs, so that one compiled library serves every robot, drive and motor::
 
     p = [ p_robot (18)   sphere_ocp.model.params.PARAM_NAMES
           p_drive (2)    (G, J_rotor); (1, 0) without rotors (the plain model)
           p_motor (3)    (c, b, R_m / (G eta k_t)^2) of the motor; (0, 1, 0) without
-          p_cost  (4)    weights (tracking, effort, work, copper_loss) ]
+          p_cost  (5)    weights (tracking, effort, work, copper_loss, heading) ]
 
 With a motor, the torque bound is also ``|tau| <= G eta k_t I_max``.
 
@@ -91,6 +91,7 @@ from sphere_ocp.state import (
     QUAT,
     QUAT_NAMES,
     SPEEDS,
+    W2Z,
     WHEEL_RATES,
     XY,
     index,
@@ -104,19 +105,38 @@ _Q3 = index("q3")
 #: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
 Q2_BOUND = 1.4
 #: Entries of ``p_motor`` = (c, b, R_m / (G eta k_t)^2) and ``p_cost`` =
-#: (tracking, effort, work, copper_loss) weights.
+#: (tracking, effort, work, copper_loss, heading) weights.
 N_MOTOR = 3
-N_COST = 4
+COST_WEIGHTS = ("tracking", "effort", "work", "copper_loss", "heading")
+"""The entries of ``p_cost``, in order."""
+N_COST = len(COST_WEIGHTS)
 #: (offset, length) of p_robot, p_drive, p_motor, p_cost in the NLP parameter ``p``.
 _P_SLICES = ((0, N_PARAMS), (N_PARAMS, N_DRIVE), (N_PARAMS + N_DRIVE, N_MOTOR),
              (N_PARAMS + N_DRIVE + N_MOTOR, N_COST))  # fmt: skip
 N_P = N_PARAMS + N_DRIVE + N_MOTOR + N_COST
 
 
+def cost_index(name: str) -> int:
+    """Position of the cost weight ``name`` (one of :data:`COST_WEIGHTS`) in ``p``."""
+    return N_PARAMS + N_DRIVE + N_MOTOR + COST_WEIGHTS.index(name)
+
+
 def heading_q4(quat):
     """Shell heading ``q4 = atan2(-R02[0,1], R02[1,1])`` (CasADi symbols), scale-free in quat."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     return ca.atan2(-2 * (x * y - w * z), w * w - x * x + y * y - z * z)
+
+
+def heading_value(kind: str, X):
+    """The heading quantity of a heading ``kind`` from the state ``X`` (18, CasADi):
+    w2z (``spin``), q1 (``platform_yaw``) or q4 (``shell_q4``)."""
+    if kind == "spin":
+        return X[W2Z]
+    if kind == "platform_yaw":
+        return X[INDEX["q1"]]
+    if kind == "shell_q4":
+        return heading_q4(X[QUAT])
+    raise ValueError(f"unknown heading kind {kind!r}")
 
 
 def shell_angles(quat: np.ndarray) -> np.ndarray:
@@ -162,7 +182,7 @@ def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
         else [m.torque_speed_slope, m.stall_torque, m.copper_coefficient]
     )
     cw = problem.cost
-    p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss]
+    p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss, problem.heading_weight]
     return np.r_[robot.p_robot, drive_vector(robot), p_motor, p_cost].astype(float)
 
 
@@ -271,7 +291,14 @@ class Transcription:
             self.scheme.name, self.scheme.degree if self.scheme.name == "radau" else 0,
             lim.tilt_max_deg is not None, lim.power_max is not None, pb.motor is not None,
             cw.tracking > 0, cw.effort > 0, cw.work > 0, cw.copper_loss > 0,
+            self.heading_kind,
         )  # fmt: skip
+
+    @property
+    def heading_kind(self) -> str | None:
+        """The heading term's kind, None without one (or with a zero weight)."""
+        hd = self.problem.heading_term
+        return hd.kind if hd is not None and self.problem.heading_weight > 0 else None
 
     # ------------------------------------------------------------------ pieces
     def _interval_function(self) -> ca.Function:
@@ -333,10 +360,12 @@ class Transcription:
         L = []
         for l, Xl in enumerate(dyn_states):
             term: ca.SX | int = 0
+            r = Rf[3 * l : 3 * (l + 1)]
             if cw.tracking > 0:
-                r = Rf[3 * l : 3 * (l + 1)]
-                xy, q4 = Xl[XY], heading_q4(Xl[QUAT])
-                term += Pc[0] * ((xy[0] - r[0]) ** 2 + (xy[1] - r[1]) ** 2 + (q4 - r[2]) ** 2)
+                xy = Xl[XY]
+                term += Pc[0] * ((xy[0] - r[0]) ** 2 + (xy[1] - r[1]) ** 2)
+            if self.heading_kind is not None:
+                term += Pc[4] * (heading_value(self.heading_kind, Xl) - r[2]) ** 2
             if cw.effort > 0:
                 term += Pc[1] * ca.sumsqr(U)
             if lay.work:
@@ -410,16 +439,19 @@ class Transcription:
         self.nlp = {"x": w, "f": fc, "g": gc}
 
     def reference_values(self) -> np.ndarray:
-        """Reference ``(x, y, q4)`` at the dynamics points, shape (3 nd, N); zero without one."""
+        """Reference ``(x, y, h)`` at the dynamics points, shape (3 nd, N): the path
+        (zero without one) and the heading term's reference (:meth:`OcpProblem.heading_reference`;
+        with a free horizon only a constant one)."""
         lay, sc, pb = self.layout, self.scheme, self.problem
         out = np.zeros((3 * sc.nd, lay.N))
-        if pb.reference is None or lay.free_time:
-            return out
-        T = pb.horizon.duration
+        T = pb.horizon.initial
         tk = T * self.fractions[:-1]
         hk = T * self.dtau
         for l, c in enumerate(sc.c_dyn):
-            out[3 * l : 3 * (l + 1), :] = pb.reference.evaluate(tk + c * hk).T
+            tl = tk + c * hk
+            if pb.reference is not None and not lay.free_time:
+                out[3 * l : 3 * l + 2, :] = pb.reference.evaluate(tl)[:, :2].T
+            out[3 * l + 2, :] = pb.heading_reference(tl)
         return out
 
     def _build_bounds(self) -> None:

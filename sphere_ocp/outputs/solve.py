@@ -12,13 +12,13 @@ from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.motor import motor_summary
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.sampling import sampled, tracking_errors
+from sphere_ocp.ocp.sampling import reference_heading, sampled, tracking_errors
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
 
 def solution_columns(result: OcpResult, problem: OcpProblem) -> list[Column]:
     """The CSV columns ``(name, unit, values)`` of :data:`sphere_ocp.schema.SOLUTION_COLUMNS`
-    (then :data:`~sphere_ocp.schema.REFERENCE_COLUMNS` with a reference), angles in rad."""
+    (then :func:`~sphere_ocp.schema.reference_columns` with a reference), angles in rad."""
     s = sampled(result, problem)
     X = s["X"]
     values: dict[str, np.ndarray] = {schema.TIME_COLUMN: s["t"]}
@@ -29,7 +29,8 @@ def solution_columns(result: OcpResult, problem: OcpProblem) -> list[Column]:
     cols = [(name, unit, values[name]) for name, unit in schema.SOLUTION_COLUMNS]
     if "ref" in s:
         ref = s["ref"]
-        cols += [(n, unit, ref[:, i]) for i, (n, unit) in enumerate(schema.REFERENCE_COLUMNS)]
+        names = schema.reference_columns(reference_heading(problem))
+        cols += [(n, unit, ref[:, i]) for i, (n, unit) in enumerate(names)]
     return cols
 
 
