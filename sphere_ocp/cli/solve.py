@@ -68,6 +68,7 @@ def _problem(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     """Solve, write every file (also of a failed solve), then report; exit 1 on a failure."""
     from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.transcription import heading_chart_error
     from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
 
     problem = _problem(args)
@@ -81,6 +82,10 @@ def run(args: argparse.Namespace) -> int:
         from sphere_ocp.outputs.report import write_report
 
         paths["report"] = write_report(args.out, args.out)
+    chart = heading_chart_error(problem, result.X)
+    if chart:
+        print(f"sphere-ocp: failed: {chart}; the plan is written to {args.out}", file=sys.stderr)
+        return EXIT_FAILED
     if not result.success:
         print(
             f"sphere-ocp: failed: IPOPT returned {result.status} after {result.iterations} "

@@ -139,6 +139,30 @@ def heading_value(kind: str, X):
     raise ValueError(f"unknown heading kind {kind!r}")
 
 
+#: |q5| [deg] beyond which the shell's Euler heading q4 is taken as undefined: the plan
+#: is near the gimbal point q5 = +-90 deg, where atan2's arguments both vanish.
+GIMBAL_LIMIT_DEG = 80.0
+
+
+def heading_chart_error(problem: OcpProblem, X: np.ndarray) -> str:
+    """Why a plan's heading term is ill-posed, or "" (model-spec, "Heading").
+
+    Under ``heading.kind: shell_q4`` a plan whose shell reaches |q5| > 80 deg holds a
+    chart coordinate near its singularity; the message names the setting to change.
+    """
+    hd = problem.heading_term
+    if hd is None or hd.kind != "shell_q4" or len(X) == 0:
+        return ""
+    q5 = np.degrees(np.max(np.abs(shell_angles(X[:, QUAT])[:, 1])))
+    if q5 <= GIMBAL_LIMIT_DEG:
+        return ""
+    return (
+        f"the shell reaches |q5| = {q5:.1f} deg, past {GIMBAL_LIMIT_DEG:g} deg, where the "
+        "heading kind 'shell_q4' (the shell's Euler heading q4) is undefined; set "
+        "heading.kind to 'spin' (or 'platform_yaw') in the problem's heading section"
+    )
+
+
 def shell_angles(quat: np.ndarray) -> np.ndarray:
     """``(q4, q5, q6)`` of R02 = Rz(q4) Rx(q5) Ry(q6) from quaternions ``(n, 4)`` (normalised)."""
     q = np.asarray(quat, dtype=float)
