@@ -38,6 +38,7 @@ CERTIFICATE_THRESHOLDS: dict[str, float] = {
     "max_dev_platform_rad": 1e-3,
     "max_midpoint_residual": 1e-2,
     "quat_norm_error": 1e-4,
+    "max_dev_shell_rad": 1e-3,
 }
 """Every criterion that decides a certificate's ``passed``, with its threshold (why each
 value: :mod:`sphere_ocp.ocp.certificate`)."""
@@ -45,17 +46,23 @@ value: :mod:`sphere_ocp.ocp.certificate`)."""
 CERTIFICATE_CRITERIA: tuple[str, ...] = tuple(CERTIFICATE_THRESHOLDS)
 """The certificate's criteria, in order."""
 
-DEVIATION_CRITERIA: tuple[str, ...] = ("max_dev_xy_m", "max_dev_q4_rad", "max_dev_platform_rad")
-"""The criteria measured against the re-simulation (infinite when it fails)."""
-
-CERTIFICATE_SUMMARY_KEYS: tuple[str, ...] = (
+DEVIATION_CRITERIA: tuple[str, ...] = (
     "max_dev_xy_m",
     "max_dev_q4_rad",
     "max_dev_platform_rad",
-    "max_midpoint_residual",
-    "passed",
+    "max_dev_shell_rad",
 )
-"""The keys of the ``certificate`` entry of a solve's ``summary.json``."""
+"""The criteria measured against the re-simulation (infinite when it fails)."""
+
+CERTIFICATE_Q4_MAX_Q5_DEG = 80.0
+"""``max_dev_q4_rad`` is null, and decides nothing, where the plan's |q5| exceeds this
+[deg]: q4 is a chart coordinate, undefined at |q5| = 90 deg and ill-conditioned near it
+(model-spec, "Heading")."""
+
+CERTIFICATE_SUMMARY_KEYS: tuple[str, ...] = (*CERTIFICATE_CRITERIA, "thresholds", "passed")
+"""The keys of the ``certificate`` entry of a solve's ``summary.json``: every criterion's
+figure (null where it does not apply), ``thresholds`` (criterion -> threshold, null where
+the criterion decides nothing) and ``passed``."""
 
 # ----------------------------------------------------------------------- summaries
 WHEEL_PEAK_KEYS: tuple[str, ...] = ("max_abs_tau_Nm", "max_abs_speed_rad_s", "max_abs_power_W")

@@ -235,11 +235,12 @@ def test_certificate_schema():
     assert THRESHOLDS is CERTIFICATE_THRESHOLDS
     assert tuple(THRESHOLDS) == CERTIFICATE_CRITERIA
     figures = {k: 0.5 * v for k, v in THRESHOLDS.items()}
-    cert = Certificate(**figures, passed=True)
+    cert = Certificate(**figures)
     summary = cert.summary()
     assert tuple(summary) == CERTIFICATE_SUMMARY_KEYS
     assert summary["passed"] is True
-    assert all(summary[k] == figures[k] for k in CERTIFICATE_SUMMARY_KEYS if k != "passed")
+    assert summary["thresholds"] == CERTIFICATE_THRESHOLDS
+    assert all(summary[k] == figures[k] for k in CERTIFICATE_CRITERIA)
 
 
 def test_certificate_rejects_a_coarse_mesh(paper_robot):

@@ -15,8 +15,19 @@ and why:
 
 * ``max_dev_xy_m <= 1e-3``: 1 mm, a hundredth of the S-curve's 0.1 m amplitude
   and well under any tracking error that matters for a 0.31 m ball.
-* ``max_dev_q4_rad`` and ``max_dev_platform_rad <= 1e-3`` rad (0.06 deg): the
-  same relative size for angles (1 mm at the shell's radius is 3e-3 rad).
+* ``max_dev_q4_rad``, ``max_dev_platform_rad`` and ``max_dev_shell_rad <= 1e-3``
+  rad (0.06 deg): the same relative size for angles (1 mm at the shell's radius is
+  3e-3 rad). ``max_dev_shell_rad`` is the rotation angle between the planned and the
+  re-simulated shell orientations, ``2 atan2(|vec(q1^-1 q2)|, |w|)``
+  (:func:`rotation_angle`): it bounds every Euler angle's change away from the
+  gimbal point and, unlike q4, is defined at every orientation (model-spec,
+  "Heading"). So the same 1e-3 rad applies.
+* ``max_dev_q4_rad`` is None, and decides nothing, where the plan's |q5| exceeds
+  :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG` (80 deg) anywhere: at
+  |q5| = 90 deg q4 is undefined, and near it a tiny rotation moves q4 by a large
+  angle, so its deviation would fail plans that are right. ``max_dev_shell_rad``
+  covers the shell's orientation there. The threshold map keeps the q4 key (the
+  summary's ``thresholds`` shows it as null then), so the set of keys never changes.
 * ``max_midpoint_residual <= 1e-2``: the residual of each state component is
   taken relative to that component's largest derivative along the plan, so 1e-2
   means the polynomial's slope is off by at most 1 % of its range between the
@@ -39,7 +50,12 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
-from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_THRESHOLDS, DEVIATION_CRITERIA
+from sphere_ocp.schema import (
+    CERTIFICATE_CRITERIA,
+    CERTIFICATE_Q4_MAX_Q5_DEG,
+    CERTIFICATE_THRESHOLDS,
+    DEVIATION_CRITERIA,
+)
 from sphere_ocp.sim.forward import simulate_sf, state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
 
@@ -53,16 +69,50 @@ def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
+def rotation_angle(q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """The angle of the rotation that takes orientation ``q1`` to ``q2`` [rad], in [0, pi].
+
+    ``q1``, ``q2``: unit quaternions, scalar first, ``(4,)`` or ``(n, 4)`` (normalised
+    here, so a norm drift does not count as a rotation). With ``r = q1^-1 q2``, the
+    angle is ``2 atan2(|vec(r)|, |w(r)|)``: well conditioned for small and large
+    angles alike, and the same for ``q`` and ``-q``.
+    """
+    a = np.atleast_2d(np.asarray(q1, dtype=float))
+    b = np.atleast_2d(np.asarray(q2, dtype=float))
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    w1, v1 = a[:, 0], a[:, 1:]
+    w2, v2 = b[:, 0], b[:, 1:]
+    w = w1 * w2 + np.sum(v1 * v2, axis=1)
+    v = w1[:, None] * v2 - w2[:, None] * v1 - np.cross(v1, v2)
+    angle = 2.0 * np.arctan2(np.linalg.norm(v, axis=1), np.abs(w))
+    return angle if np.ndim(q1) > 1 or np.ndim(q2) > 1 else angle[0]
+
+
+def q4_defined(quat: np.ndarray) -> bool:
+    """Whether the Euler heading q4 is a fair criterion along quaternions ``(n, 4)``:
+    |q5| stays within :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG`."""
+    q = np.asarray(quat, dtype=float).reshape(-1, 4)
+    q = q[np.all(np.isfinite(q), axis=1)]  # a failed solve's non-finite points say nothing
+    if len(q) == 0:
+        return True
+    q5 = shell_angles(q)[:, 1]
+    return bool(np.max(np.abs(q5)) <= np.radians(CERTIFICATE_Q4_MAX_Q5_DEG))
+
+
 def deviations(plan_X: np.ndarray, sim_X: np.ndarray) -> dict[str, float]:
-    """Largest xy, q4 and platform-angle differences between two state arrays (n, 18)."""
+    """Largest xy, q4, platform-angle and shell-orientation differences between two
+    state arrays (n, 18) (q4 always: :func:`certify` drops it past the gimbal limit)."""
     d = plan_X[:, XY] - sim_X[:, XY]
     dxy = np.hypot(d[:, 0], d[:, 1])
     q4p = shell_angles(plan_X[:, QUAT])[:, 0]
     q4s = shell_angles(sim_X[:, QUAT])[:, 0]
+    shell = rotation_angle(plan_X[:, QUAT], sim_X[:, QUAT])
     return {
         "max_dev_xy_m": float(np.max(dxy)),
         "max_dev_q4_rad": float(np.max(np.abs(_wrap(q4p - q4s)))),
         "max_dev_platform_rad": float(np.max(np.abs(plan_X[:, PLATFORM] - sim_X[:, PLATFORM]))),
+        "max_dev_shell_rad": float(np.max(shell)),
     }
 
 
@@ -95,9 +145,13 @@ def certify(
     """Certificate of ``result`` (see the module docstring).
 
     A failed re-simulation (e.g. a singular motion) gives infinite deviations,
-    ``passed = False`` and the reason in ``error``.
+    ``passed = False`` and the reason in ``error``. ``max_dev_q4_rad`` is None where
+    the plan (its mesh and collocation points) has |q5| past
+    :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG`. ``thresholds`` replaces
+    :data:`THRESHOLDS` (every criterion needed).
     """
     th = dict(THRESHOLDS if thresholds is None else thresholds)
+    plan_quats = np.concatenate([result.X[:, QUAT], result.Xs.reshape(-1, N_STATE)[:, QUAT]])
     qn = float(np.max(np.abs(np.linalg.norm(result.X[:, QUAT], axis=1) - 1.0)))
     error = ""
     try:
@@ -110,6 +164,19 @@ def certify(
         dev = {k: float("inf") for k in DEVIATION_CRITERIA}
         resim = np.zeros((0, N_STATE))
     res = midpoint_residual(result, robot)
-    figures = {**dev, "max_midpoint_residual": res, "quat_norm_error": qn}
-    passed = all(np.isfinite(figures[k]) and figures[k] <= th[k] for k in CERTIFICATE_CRITERIA)
-    return Certificate(**figures, passed=bool(passed), resim_X=resim, error=error)
+    figures: dict[str, float | None] = {
+        **dev,
+        "max_midpoint_residual": res,
+        "quat_norm_error": qn,
+    }
+    if not q4_defined(plan_quats):
+        figures["max_dev_q4_rad"] = None
+    cert = Certificate(
+        **{k: figures[k] for k in CERTIFICATE_CRITERIA},  # type: ignore[arg-type]
+        thresholds=th,
+        resim_X=resim,
+        error=error,
+    )
+    if not cert.passed:
+        log.info("certificate not passed: %s", "; ".join(cert.failure_messages()))
+    return cert

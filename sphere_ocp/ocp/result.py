@@ -2,28 +2,53 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS
+from sphere_ocp.schema import (
+    CERTIFICATE_CRITERIA,
+    CERTIFICATE_SUMMARY_KEYS,
+    CERTIFICATE_THRESHOLDS,
+)
 from sphere_ocp.state import N_STATE
+
+
+def _sci(x: float) -> str:
+    """``x`` in the shortest of 1-3 significant digits that reads back within 0.1 %."""
+    if not math.isfinite(x):
+        return str(x)
+    for d in range(3):
+        text = f"{x:.{d}e}"
+        if abs(float(text) - x) <= 1e-3 * abs(x):
+            return text
+    return f"{x:.2e}"
 
 
 @dataclass(frozen=True)
 class Certificate:
-    """A-posteriori check of a plan.
+    """A-posteriori check of a plan (:func:`sphere_ocp.ocp.certificate.certify`).
+
+    The criteria are :data:`sphere_ocp.schema.CERTIFICATE_CRITERIA`; each is a field
+    here. A criterion decides :attr:`passed` when its figure is not None: then it
+    passes when the figure is finite and at most its threshold.
 
     Attributes
     ----------
     max_dev_xy_m : float
         Largest distance between the plan's (x, y) and a CVODES re-simulation under
         the plan's torques, at the mesh points [m].
-    max_dev_q4_rad : float
-        The same for the shell heading q4 [rad].
+    max_dev_q4_rad : float or None
+        The same for the shell's Euler heading q4 [rad]; None (deciding nothing)
+        where the plan's |q5| exceeds
+        :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG` anywhere, since q4 is
+        undefined at |q5| = 90 deg.
     max_dev_platform_rad : float
         The same for the platform angles q1, q2, q3 (largest of the three) [rad].
     max_midpoint_residual : float
@@ -32,29 +57,83 @@ class Certificate:
         each relative to its largest ``|f_i|`` along the plan (dimensionless).
     quat_norm_error : float
         Largest ``| |quat| - 1 |`` at the plan's mesh points.
-    passed : bool
-        Every criterion within its threshold (:data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`).
+    max_dev_shell_rad : float
+        Largest rotation angle between the plan's and the re-simulation's shell
+        orientations at the mesh points, ``2 atan2(|vec(q1^-1 q2)|, |w(q1^-1 q2)|)``
+        [rad]; defined for every orientation.
+    thresholds : mapping of str to float
+        Each criterion's threshold (default
+        :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`).
     resim_X : (N+1, 18) array
         The re-simulated states at the mesh points (empty if it failed).
     error : str
-        Why the re-simulation failed, or "".
+        Why the re-simulation failed, or "" (the deviations are then infinite).
     """
 
     max_dev_xy_m: float
-    max_dev_q4_rad: float
+    max_dev_q4_rad: float | None
     max_dev_platform_rad: float
     max_midpoint_residual: float
     quat_norm_error: float
-    passed: bool
+    max_dev_shell_rad: float
+    thresholds: Mapping[str, float] = field(default_factory=lambda: dict(CERTIFICATE_THRESHOLDS))
     resim_X: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
     error: str = ""
 
-    def summary(self) -> dict[str, float | bool]:
+    def __post_init__(self) -> None:
+        missing = [k for k in CERTIFICATE_CRITERIA if k not in self.thresholds]
+        if missing:
+            raise ValueError(f"certificate thresholds lack {', '.join(missing)}")
+
+    def figure(self, name: str) -> float | None:
+        """The figure of criterion ``name`` (None where it does not apply)."""
+        if name not in CERTIFICATE_CRITERIA:
+            raise KeyError(f"{name!r} is not a certificate criterion {CERTIFICATE_CRITERIA}")
+        value = getattr(self, name)
+        return None if value is None else float(value)
+
+    def applied_thresholds(self) -> dict[str, float | None]:
+        """Criterion -> threshold, in the criteria's order; None for a criterion that
+        decides nothing (its figure is None)."""
+        return {
+            k: None if self.figure(k) is None else float(self.thresholds[k])
+            for k in CERTIFICATE_CRITERIA
+        }
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """The criteria that failed, in order (empty when the certificate passed). A
+        non-finite figure (a failed re-simulation) fails."""
+        out = []
+        for k, thr in self.applied_thresholds().items():
+            v = self.figure(k)
+            if v is not None and thr is not None and not (math.isfinite(v) and v <= thr):
+                out.append(k)
+        return tuple(out)
+
+    @property
+    def passed(self) -> bool:
+        """Every criterion that applies is within its threshold."""
+        return not self.failed
+
+    def failure_messages(self) -> tuple[str, ...]:
+        """One line per failed criterion, e.g. ``"quat_norm_error 2.3e-04 > 1e-04"``,
+        then ``"re-simulation failed: ..."`` if it did."""
+        lines = [
+            f"{k} {_sci(self.figure(k) or math.nan)} > {_sci(float(self.thresholds[k]))}"
+            for k in self.failed
+        ]
+        if self.error:
+            lines.append(f"re-simulation failed: {self.error}")
+        return tuple(lines)
+
+    def summary(self) -> dict[str, Any]:
         """The ``certificate`` entry of ``summary.json``: the keys
         :data:`sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS`, in that order."""
-        out: dict[str, float | bool] = {k: getattr(self, k) for k in CERTIFICATE_SUMMARY_KEYS}
-        out["passed"] = bool(self.passed)
-        return out
+        out: dict[str, Any] = {k: self.figure(k) for k in CERTIFICATE_CRITERIA}
+        out["thresholds"] = self.applied_thresholds()
+        out["passed"] = self.passed
+        return {k: out[k] for k in CERTIFICATE_SUMMARY_KEYS}
 
 
 @dataclass(frozen=True)
