@@ -90,14 +90,15 @@ def test_solve_writes_report_and_its_problem(tmp_path):
     from tests_paths import PROBLEMS
 
     out = tmp_path / "s"
-    proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(out), "--N", "20",
+    # N = 50: the coarsest of 20, 30, 40, 50 whose certificate passes (a failed one exits 1)
+    proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(out), "--N", "50",
                 "--quiet")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     html = (out / "report.html").read_text()
     assert "certificate" in html and "data:image/png;base64," in html
     assert (out / "summary.png").is_file()
     kept = (out / "problem.yaml").read_text()
-    assert kept == "# solved with: --N 20\n" + (PROBLEMS / "s_curve_tracking.yaml").read_text()
+    assert kept == "# solved with: --N 50\n" + (PROBLEMS / "s_curve_tracking.yaml").read_text()
     # the files follow the result schema: CSV columns, summary keys, certificate keys
     header = (out / schema.SOLUTION_CSV).read_text().splitlines()[0].split(",")
     columns = (*schema.SOLUTION_COLUMNS, *schema.REFERENCE_COLUMNS)
@@ -108,7 +109,7 @@ def test_solve_writes_report_and_its_problem(tmp_path):
     info = json.loads((out / schema.SOLVE_INFO_FILE).read_text())
     assert info["certificate_thresholds"] == schema.CERTIFICATE_THRESHOLDS
     proc = _run("solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(tmp_path / "n"),
-                "--N", "20", "--quiet", "--no-report")  # fmt: skip
+                "--N", "50", "--quiet", "--no-report")  # fmt: skip
     assert proc.returncode == 0 and not (tmp_path / "n" / "report.html").exists()
 
 

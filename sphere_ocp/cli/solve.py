@@ -89,21 +89,30 @@ def run(args: argparse.Namespace) -> int:
         )
         return EXIT_FAILED
     cert = result.certificate
-    if cert is None:
-        verdict = "not available"
-    else:
-        verdict = (
-            f"{'passed' if cert.passed else 'NOT passed'}: xy {cert.max_dev_xy_m:.2e} m, "
-            f"q4 {cert.max_dev_q4_rad:.2e} rad, platform {cert.max_dev_platform_rad:.2e} rad, "
-            f"residual {cert.max_midpoint_residual:.2e}"
-        )
     print(
         f"{problem.name}: {result.status}, {result.iterations} iterations, objective "
         f"{result.objective:.6g}, t_f = {result.final_time:.4g} s (build {result.t_build_s:.2f} s, "
-        f"solve {result.t_solve_s:.2f} s); certificate {verdict}"
+        f"solve {result.t_solve_s:.2f} s); certificate {_certificate_text(cert)}"
     )
-    if cert is not None and not cert.passed:
-        print("sphere-ocp: warning: the certificate did not pass; refine the mesh "
-              "(--N) and see solve_info.json", file=sys.stderr)  # fmt: skip
     print(f"wrote {len(paths)} files to {args.out}")
+    if cert is not None and not cert.passed:
+        for line in cert.failure_messages():
+            print(f"sphere-ocp: certificate NOT passed: {line}", file=sys.stderr)
+        print("sphere-ocp: failed: the plan did not certify; refine the mesh (--N) and see "
+              f"{args.out}/summary.json", file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
     return EXIT_OK
+
+
+def _certificate_text(cert) -> str:
+    """The verdict and every criterion's figure (``n/a`` where it decides nothing)."""
+    from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_Q4_MAX_Q5_DEG
+
+    if cert is None:
+        return "not available"
+    figures = []
+    for k in CERTIFICATE_CRITERIA:
+        v = cert.figure(k)
+        shown = f"n/a (|q5| > {CERTIFICATE_Q4_MAX_Q5_DEG:g} deg)" if v is None else f"{v:.2e}"
+        figures.append(f"{k} {shown}")
+    return f"{'passed' if cert.passed else 'NOT passed'}: {', '.join(figures)}"

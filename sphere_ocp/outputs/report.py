@@ -6,8 +6,9 @@ The page (``DIR/report.html``) holds, in sections with stable ids:
   named by ``solve_info.json`` if it still exists (for a paper run: its reference);
 * ``solver``: success, status, iterations, times, objective and the other
   scalar entries of ``summary.json`` (and of ``solve_info.json``, if present);
-* ``certificate``: the certificate's verdict (PASSED / FAILED / not available)
-  and its figures;
+* ``certificate``: the certificate's verdict (PASSED / FAILED / not available),
+  then every criterion with its figure, its threshold and whether it passed, failed
+  or was not applied (see :func:`criterion_verdicts`), and the failed ones named;
 * ``sizing``: the motor-sizing verdict when a catalog is given (see
   :data:`SIZING_HOOK`);
 * ``summary-plot``: ``summary.png``, the multi-panel summary written beside it;
@@ -76,11 +77,11 @@ _CERT_LABELS = {
     "max_dev_q4_rad": "max deviation of q4 [rad]",
     "max_dev_platform_rad": "max deviation of the platform angles [rad]",
     "max_midpoint_residual": "max midpoint residual",
+    "quat_norm_error": "max | |quat| - 1 |",
+    "max_dev_shell_rad": "max rotation between planned and re-simulated shell [rad]",
 }
 """Labels of the certificate's figures (any other key is shown by its name)."""
-_CERT_KEYS = tuple(
-    (k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_SUMMARY_KEYS if k != "passed"
-)
+_CERT_KEYS = tuple((k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_CRITERIA)
 
 _CSS = """
 body { font-family: sans-serif; max-width: 1100px; margin: 1em auto; padding: 0 1em;
@@ -219,6 +220,42 @@ def certificate_verdict(summary: Mapping[str, Any]) -> str:
     return "PASSED" if bool(cert["passed"]) else "FAILED"
 
 
+def _cert_thresholds(cert: Mapping[str, Any], fallback: Any) -> Mapping[str, Any]:
+    own = cert.get("thresholds")
+    if isinstance(own, Mapping):
+        return own
+    return fallback if isinstance(fallback, Mapping) else {}
+
+
+def criterion_verdicts(
+    cert: Mapping[str, Any], thresholds: Mapping[str, Any] | None = None
+) -> dict[str, str]:
+    """Each criterion of a summary's ``certificate`` entry -> ``"pass"``, ``"FAILED"``,
+    ``"not applied"`` or ``""`` (no threshold known).
+
+    The thresholds are the entry's own ``thresholds`` (a result written before it had
+    them: ``thresholds``, from ``solve_info.json``). A null threshold means the
+    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit); a null
+    figure under a threshold means it could not be measured (a failed re-simulation
+    writes inf, which JSON stores as null), which fails.
+    """
+    thr = _cert_thresholds(cert, thresholds)
+    keys = [k for k in schema.CERTIFICATE_CRITERIA if k in cert]
+    keys += [k for k in cert if k not in keys and k not in ("thresholds", "passed")]
+    out = {}
+    for k in keys:
+        value, limit = cert.get(k), thr.get(k, "")
+        if limit is None:
+            out[k] = "not applied"
+        elif not isinstance(limit, (int, float)) or isinstance(limit, bool):
+            out[k] = ""
+        elif isinstance(value, (int, float)) and math.isfinite(value) and value <= limit:
+            out[k] = "pass"
+        else:
+            out[k] = "FAILED"
+    return out
+
+
 def _certificate_section(res: ResultFiles) -> str:
     verdict = certificate_verdict(res.summary)
     cls = {"PASSED": "passed", "FAILED": "failed"}.get(verdict, "unknown")
@@ -227,19 +264,26 @@ def _certificate_section(res: ResultFiles) -> str:
     )
     cert = res.summary.get("certificate")
     if isinstance(cert, Mapping):
-        thr = res.info.get("certificate_thresholds")
-        thr = thr if isinstance(thr, Mapping) else {}
+        thr = _cert_thresholds(cert, res.info.get("certificate_thresholds"))
+        verdicts = criterion_verdicts(cert, thr)
         labels = dict(_CERT_KEYS)
-        keys = [k for k, _ in _CERT_KEYS if k in cert]
-        keys += [k for k in cert if k not in labels and k != "passed"]
-        head = "<tr><th>check</th><th>value</th>" + ("<th>threshold</th>" if thr else "") + "</tr>"
+        head = "<tr><th>criterion</th><th>value</th><th>threshold</th><th>verdict</th></tr>"
         lines = "".join(
-            f"<tr><th>{_esc(labels.get(k, k))}</th><td>{_esc(_fmt(cert[k]))}</td>"
-            + (f"<td>{_esc(_fmt(thr.get(k)))}</td>" if thr else "")
-            + "</tr>"
-            for k in keys
+            f'<tr id="criterion-{_esc(k)}"><th>{_esc(labels.get(k, k))}</th>'
+            f"<td>{_esc(_fmt(cert.get(k)))}</td><td>{_esc(_fmt(thr.get(k)))}</td>"
+            f'<td class="{"failed" if v == "FAILED" else ""}">{_esc(v)}</td></tr>'
+            for k, v in verdicts.items()
         )
         body += f"<table>{head}{lines}</table>"
+        failed = [k for k, v in verdicts.items() if v == "FAILED"]
+        if failed:
+            body += f'<p id="certificate-failed">Failed: {_esc(", ".join(failed))}</p>'
+        if verdicts.get("max_dev_q4_rad") == "not applied":
+            body += (
+                f'<p class="note">max_dev_q4_rad is not applied: the plan\'s |q5| exceeds '
+                f"{schema.CERTIFICATE_Q4_MAX_Q5_DEG:g} deg, where the Euler heading q4 is "
+                "ill-defined; the shell's rotation angle covers its orientation.</p>"
+            )
         if res.info.get("certificate_error"):
             body += f"<p>Certificate error: {_esc(res.info['certificate_error'])}</p>"
         body += (

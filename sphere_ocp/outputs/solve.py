@@ -36,16 +36,18 @@ def solution_columns(result: OcpResult, problem: OcpProblem) -> list[Column]:
 def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
     """``summary.json``: exactly :data:`sphere_ocp.schema.SOLVE_SUMMARY_KEYS`, in order
     (model-spec, "Interfaces"); its ``certificate`` has
-    :data:`~sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS`."""
+    :data:`~sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS` (:meth:`Certificate.summary`;
+    without a certificate: null figures, the schema's thresholds, ``passed`` false)."""
     s = sampled(result, problem)
     rms, mx = tracking_errors(result, problem)
     cert = result.certificate
     if cert is None:
-        certificate: dict = {k: float("nan") for k in schema.CERTIFICATE_SUMMARY_KEYS}
+        certificate: dict = {k: None for k in schema.CERTIFICATE_CRITERIA}
+        certificate["thresholds"] = dict(schema.CERTIFICATE_THRESHOLDS)
         certificate["passed"] = False
     else:
-        figures = cert.summary()
-        certificate = {k: figures[k] for k in schema.CERTIFICATE_SUMMARY_KEYS}
+        certificate = cert.summary()
+    certificate = {k: certificate[k] for k in schema.CERTIFICATE_SUMMARY_KEYS}
     values = {
         "success": bool(result.success),
         "status": result.status,
@@ -88,6 +90,7 @@ def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None
         "certificate_thresholds": schema.CERTIFICATE_THRESHOLDS,
         "quat_norm_error": None if cert is None else cert.quat_norm_error,
         "certificate_error": None if cert is None else cert.error,
+        "certificate_failed": None if cert is None else list(cert.failed),
         "robot": problem.robot.to_dict(),
         "motor": None if problem.motor is None else motor_summary(result, problem.motor),
     }
