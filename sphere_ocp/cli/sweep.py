@@ -79,11 +79,12 @@ def _warm_cache(spec: Any, payload: Any, out: Path) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the sweep and write its files; exit 1 if a point did not solve."""
+    """Run the sweep and write its files; exit 1 if a point did not solve or certify."""
     from sphere_ocp.analysis.motors import load_catalog
     from sphere_ocp.outputs.sweep import write_sweep_outputs
     from sphere_ocp.sweep import run_sweep
     from sphere_ocp.sweep.points import check_points, make_payload, solve_point
+    from sphere_ocp.sweep.rows import point_failed, point_verdict
     from sphere_ocp.sweep.spec import load_sweep
 
     spec = load_sweep(args.sweep)
@@ -108,18 +109,24 @@ def run(args: argparse.Namespace) -> int:
     rows, paths = write_sweep_outputs(
         run_, axis, out, extra={"scheduler": args.scheduler, "warm_cache_s": t_warm}
     )
-    ok = [r for r in rows if r.get("success") == "True"]
+    ok = [r for r in rows if not point_failed(r)]
     print(f"{len(rows)} points ({run_.computed} computed, {run_.skipped} already done) in "
-          f"{run_.wall_s:.1f} s on {run_.workers} worker(s); {len(ok)} succeeded")  # fmt: skip
+          f"{run_.wall_s:.1f} s on {run_.workers} worker(s); "
+          f"{len(ok)} solved and certified")  # fmt: skip
     for r in rows:
-        motor = r.get("motor") or "none feasible"
+        if point_failed(r):  # even if an older row names a motor
+            motor = f"no motor: {point_verdict(r)}"
+        elif r.get("motor"):
+            motor = f"{r['motor']} {float(r['ratio']):g}:1"
+        else:
+            motor = "none feasible"
         print(f"  {axis.name} = {float(r[axis.name]):g} {axis.unit}: "
               f"peak |tau| {float(r.get('peak_tau_Nm') or 'nan'):.3f} N m, "
-              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}"
-              + (f" {float(r['ratio']):g}:1" if r.get("motor") else ""))  # fmt: skip
+              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}")  # fmt: skip
     print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
     if run_.failed or len(ok) < len(rows):
-        print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve; "
-              "see the status column of results.csv", file=sys.stderr)  # fmt: skip
+        print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve or did not "
+              "certify; see the status and motor_status columns of results.csv",
+              file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     return EXIT_OK

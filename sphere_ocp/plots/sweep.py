@@ -8,6 +8,7 @@ import numpy as np
 
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.state import WHEELS
+from sphere_ocp.sweep.rows import point_failed, solved
 
 
 def _col(rows: list[dict], key: str) -> np.ndarray:
@@ -24,13 +25,14 @@ def _col(rows: list[dict], key: str) -> np.ndarray:
 def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path) -> Path:
     """Peak and RMS torque, peak speed and power per wheel against ``axis``; the motor chosen.
 
-    Failed points are drawn hollow.
+    Failed points (not solved, or not certified: :func:`sphere_ocp.sweep.rows.point_failed`)
+    are drawn hollow, and the motor strip names their failure instead of a motor.
     """
     x = _col(rows, axis)
     order = np.argsort(x)
     rows = [rows[i] for i in order]
     x = x[order]
-    ok = np.array([str(r.get("success")) in ("True", "true", "1") for r in rows])
+    ok = np.array([not point_failed(r) for r in rows], dtype=bool)
     fig = new_figure(figsize=(11, 9))
     gs = fig.add_gridspec(3, 2, height_ratios=(1, 1, 0.45))
     axes = np.array([[fig.add_subplot(gs[i, j]) for j in range(2)] for i in range(2)])
@@ -51,12 +53,16 @@ def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path
         ax.grid(True)
     axes[0, 0].legend()
     # the cheapest feasible motor x gear at each point, in a strip of its own
-    for xi, r in zip(x, rows, strict=True):
-        motor = r.get("motor") or ""
+    for xi, r, good in zip(x, rows, ok, strict=True):
+        # a failed point's row may still name a motor (rows written before failed points
+        # went unsized): its failure is shown instead
+        motor = (r.get("motor") or "") if good else ""
         try:
             label = f"{motor}\n{float(r.get('ratio', '')):g}:1" if motor else "none\nfeasible"
         except (TypeError, ValueError):
             label = motor
+        if not good:
+            label = "not\ncertified" if solved(r) else "not\nsolved"
         strip.text(xi, 0.5, label, ha="center", va="center", fontsize=7, rotation=90,
                    color="black" if motor else "tab:red")  # fmt: skip
     strip.set_yticks([])
@@ -67,5 +73,7 @@ def requirements_figure(rows: list[dict], axis: str, unit: str, path: str | Path
     strip.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
     for ax in axes.ravel():
         ax.set_xlim(strip.get_xlim())
-    fig.suptitle("Requirements per wheel against the sweep (hollow markers: failed solves)")
+    fig.suptitle(
+        "Requirements per wheel against the sweep (hollow markers: not solved or not certified)"
+    )
     return save(fig, path)

@@ -13,6 +13,9 @@ the results table. The engine
   that finished and a rerun skips what is done;
 * pins ``OPENBLAS_NUM_THREADS=1`` in every worker, so a point's numbers never
   depend on how many points run at once.
+
+A point counts as failed when its row says it did not solve or did not certify
+(:func:`sphere_ocp.sweep.rows.point_failed`).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.sweep.rows import point_failed
 from sphere_ocp.sweep.spec import SweepPoint, SweepSpec
 
 log = logging.getLogger(__name__)
@@ -289,7 +293,7 @@ def run_sweep(
             done[point.index] = full
             n_done += 1
             computed += 1
-            failed += not bool(row.get("success", False))
+            failed += point_failed(row)
             nxt = first_pending(by_chain[c], i + 1)
             if nxt is not None:
                 busy[backend.submit(fn, payload, by_chain[c][nxt], warm)] = (c, nxt)

@@ -24,6 +24,7 @@ from sphere_ocp.codegen import compile_count, compile_seconds
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.state import SPEEDS
+from sphere_ocp.sweep.rows import FAILED_CRITERIA, point_failed, point_verdict
 from sphere_ocp.sweep.spec import SweepPoint, SweepSpec
 from sphere_ocp.yaml_io import read_yaml_mapping
 
@@ -144,7 +145,15 @@ def _trajectory(result, problem) -> dict:
 
 
 def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, Any]:
-    """Solve one grid point; the row holds success, requirements and the motor verdict."""
+    """Solve one grid point; the row holds success, the certificate, requirements and the
+    motor verdict.
+
+    ``success`` is the solver's convergence; ``certificate_passed`` and
+    :data:`~sphere_ocp.sweep.rows.FAILED_CRITERIA` the certificate's verdict. A point
+    that did not solve or did not certify is failed (:func:`~sphere_ocp.sweep.rows.point_failed`):
+    its requirements are still recorded, but no motor is sized for it and
+    ``motor_status`` says why.
+    """
     from sphere_ocp.ocp.guess import from_result
     from sphere_ocp.ocp.sampling import tracking_errors
     from sphere_ocp.ocp.solver import solve
@@ -158,6 +167,7 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
         guess = from_result(warm, problem.horizon.duration)
     result = solve(problem, verbose=False, certificate=True, guess=guess)
     rms, worst = tracking_errors(result, problem)
+    cert = result.certificate
     row: dict[str, Any] = {
         "success": result.success,
         "status": result.status,
@@ -167,7 +177,8 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
         "final_time_s": result.final_time,
         "tracking_rms_m": rms,
         "tracking_max_m": worst,
-        "certificate_passed": None if result.certificate is None else result.certificate.passed,
+        "certificate_passed": None if cert is None else cert.passed,
+        FAILED_CRITERIA: "" if cert is None else " ".join(cert.failed),
     }
     traj_data = _trajectory(result, problem)
     traj = load_trajectory(traj_data)
@@ -186,7 +197,9 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
     best = None
     row["n_feasible"] = ""
     row["motor_status"] = "no catalog"
-    if payload.catalog is not None:
+    if point_failed(row):
+        row["motor_status"] = f"not sized: {point_verdict(row)}"
+    elif payload.catalog is not None:
         sizing = size_motors(traj, payload.catalog)
         best = sizing.cheapest
         row["n_feasible"] = len(sizing.feasible)
