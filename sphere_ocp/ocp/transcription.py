@@ -83,6 +83,7 @@ from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.collocation import Scheme, make_scheme
 from sphere_ocp.ocp.problem import OcpProblem, model_of
+from sphere_ocp.schema import CERTIFICATE_Q4_MAX_Q5_DEG
 from sphere_ocp.state import (
     INDEX,
     N_STATE,
@@ -139,9 +140,10 @@ def heading_value(kind: str, X):
     raise ValueError(f"unknown heading kind {kind!r}")
 
 
-#: |q5| [deg] beyond which the shell's Euler heading q4 is taken as undefined: the plan
-#: is near the gimbal point q5 = +-90 deg, where atan2's arguments both vanish.
-GIMBAL_LIMIT_DEG = 80.0
+#: |q5| [deg] beyond which the shell's Euler heading q4 is taken as undefined (the
+#: certificate's limit too): the plan is near the gimbal point q5 = +-90 deg, where
+#: atan2's arguments both vanish.
+GIMBAL_LIMIT_DEG = CERTIFICATE_Q4_MAX_Q5_DEG
 
 
 def heading_chart_error(problem: OcpProblem, X: np.ndarray) -> str:
