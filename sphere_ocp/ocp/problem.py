@@ -698,8 +698,9 @@ class OcpProblem:
             raise ConfigError("a time cost needs a free horizon (min and max)", key="cost.time")
         if self.solver.nlp_solver == "fatrop" and self.horizon.free:
             raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
-        if self.guess.kind == "reference" and self.reference is None:
-            raise ConfigError("guess kind 'reference' needs a reference", key="guess.kind")
+        if self.guess.kind in ("reference", "kinematic") and self.reference is None:
+            raise ConfigError(f"guess kind {self.guess.kind!r} needs a reference",
+                              key="guess.kind")  # fmt: skip
         if all(getattr(self.cost, k) == 0 for k in ("tracking", "effort", "work", "time")):
             raise ConfigError("every cost weight is zero", key="cost")
         for where, cons in (("initial", self.initial), ("final", self.final)):
