@@ -92,11 +92,13 @@ def table(rows: list[dict], title: str) -> str:
             f"{r['peak_spin_rad_s']:8.2e}  {cert}"
         )
     for name, fn in (("median", statistics.median), ("worst", max)):
+        v = {k: fn(r[k] for r in rows) for k in ("iterations", "t_build_s", "t_solve_s",
+                                                 "tracking_rms_m", "peak_tau_Nm",
+                                                 "peak_spin_rad_s")}  # fmt: skip
         lines.append(
-            f"{name:24s} {'':28s} {fn(r['iterations'] for r in rows):4.0f} "
-            f"{fn(r['t_build_s'] for r in rows):6.2f} {fn(r['t_solve_s'] for r in rows):6.2f} "
-            f"{fn(r['tracking_rms_m'] for r in rows):9.2e} {fn(r['peak_tau_Nm'] for r in rows):6.3f} "
-            f"{fn(r['peak_spin_rad_s'] for r in rows):8.2e}"
+            f"{name:24s} {'':28s} {v['iterations']:4.0f} {v['t_build_s']:6.2f} "
+            f"{v['t_solve_s']:6.2f} {v['tracking_rms_m']:9.2e} {v['peak_tau_Nm']:6.3f} "
+            f"{v['peak_spin_rad_s']:8.2e}"
         )
     ok = sum(r["success"] and r["certified"] for r in rows)
     lines.append(f"{ok} of {len(rows)} succeed and certify")
