@@ -21,7 +21,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.motor import DcMotor, GearedMotor
 from sphere_ocp.model.params import DriveParams, RobotParams
 from sphere_ocp.sim.paper import initial_wheel_rates
-from sphere_ocp.sim.paths import Path, TablePath
+from sphere_ocp.sim.paths import Path, TablePath, clamp_time
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number, optional_positive
@@ -220,7 +220,7 @@ class Reference:
             return ca.MX(0.0), ca.MX(0.0)
         tt = [float(v) for v in self.t]
         f = ca.interpolant("ref_heading", "bspline", [tt], [float(v) for v in self.heading])
-        h = f(ca.fmin(ca.fmax(t, tt[0]), tt[-1]))
+        h = f(clamp_time(t, tt[0], tt[-1]))
         return h, ca.jacobian(h, t)
 
 

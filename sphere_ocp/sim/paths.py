@@ -213,6 +213,15 @@ def unit_gerono_lap(n: int = 200001) -> float:
     return float(np.trapezoid(speed, th))
 
 
+def clamp_time(t, t0: float, t1: float):
+    """``t`` held to ``[t0, t1]`` (CasADi), with derivative 1 on the closed interval.
+
+    ``fmin(fmax(t, t0), t1)`` would give the derivative 1/2 at ``t0`` and ``t1`` (a
+    tie's), halving a table's velocity and acceleration at both of its ends.
+    """
+    return ca.if_else(t < t0, t0, ca.if_else(t > t1, t1, t))
+
+
 @dataclass(frozen=True)
 class TablePath:
     """A tabulated path ``(t, x, y)`` as a smooth function of time, for the inverse guess.
@@ -230,7 +239,7 @@ class TablePath:
         tt = [float(v) for v in self.t]
         fx = ca.interpolant("ref_x", "bspline", [tt], [float(v) for v in self.x])
         fy = ca.interpolant("ref_y", "bspline", [tt], [float(v) for v in self.y])
-        tc = ca.fmin(ca.fmax(t, tt[0]), tt[-1])
+        tc = clamp_time(t, tt[0], tt[-1])
         pos = ca.vertcat(fx(tc), fy(tc))
         vel = ca.jacobian(pos, t)
         acc = ca.jacobian(vel, t)
