@@ -223,23 +223,32 @@ def inverse_domain_deg(problem: OcpProblem) -> float:
     return 60.0 if lim is None else min(lim + 15.0, 60.0)
 
 
+def inverse_spin(problem: OcpProblem) -> Callable[[ca.MX], tuple] | None:
+    """The shell spin the under-actuated inverse holds along a problem's reference:
+    ``spin(t) -> (w2z, w2z')`` for :func:`sphere_ocp.sim.inverse.run_inverse`.
+
+    Under the heading ``spin``: its reference, the table's ``w2z`` column or
+    ``heading.value`` (default 0). Under ``platform_yaw``, ``shell_q4`` or no heading:
+    None, a shell that rolls without spinning (w2z = 0); the inverse then prescribes
+    no platform yaw or q4, which follow from the dynamics.
+    """
+    ref, hd = problem.reference, problem.heading_term
+    if hd is None or hd.kind != "spin":
+        return None
+    if ref is not None and ref.kind == "table" and ref.heading:
+        return ref.heading_symbolic
+    value = 0.0 if hd.value is None else float(hd.value)
+    return lambda t: (ca.MX(value), ca.MX(0.0))
+
+
 def from_inverse(robot: SphereRobot, problem: OcpProblem) -> InverseRun:
     """The under-actuated inverse dynamics along the reference, with the spin held to
-    its reference (:func:`sphere_ocp.sim.inverse.run_inverse`); it stops at the tilt
-    of :func:`inverse_domain_deg`."""
+    its reference (:func:`inverse_spin`, :func:`sphere_ocp.sim.inverse.run_inverse`);
+    it stops at the tilt of :func:`inverse_domain_deg`."""
     ref = _reference(problem)
     T = float(problem.horizon.initial)
-    hd = problem.heading_term
-    if hd is not None and hd.kind == "spin":
-        if ref.kind == "table" and ref.heading:
-            spin = ref.heading_symbolic
-        else:
-            value = 0.0 if hd.value is None else float(hd.value)
-            spin = lambda t: (ca.MX(value), ca.MX(0.0))  # noqa: E731
-    else:  # platform_yaw: the shell rolls without spinning
-        spin = None
     return run_inverse(
-        robot, ref.symbolic, round(T * 100) / 100, spin=spin,
+        robot, ref.symbolic, round(T * 100) / 100, spin=inverse_spin(problem),
         tilt_limit_deg=inverse_domain_deg(problem), compile=problem.solver.compile,
     )  # fmt: skip
 
