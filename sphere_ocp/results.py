@@ -1,7 +1,8 @@
 """Reading a RESULT directory: its CSV, ``summary.json``, ``solve_info.json`` and problem.
 
-A RESULT directory is the output of ``paper`` (``paper_s_curve.csv``) or of
-``solve`` (``solution.csv``); both have a ``summary.json``. :func:`load_result`
+A RESULT directory is the output of ``paper`` (``paper_s_curve.csv``), of
+``solve`` (``solution.csv``) or of ``inverse`` (``inverse.csv``); each has a
+``summary.json``. :func:`load_result`
 reads either; the animation, the report and the sizing read results through it.
 The file names come from :mod:`sphere_ocp.schema`.
 
@@ -52,7 +53,8 @@ class ResultFiles:
     ----------
     root : Path
     kind : str
-        ``"solve"`` or ``"paper"`` (from the CSV name).
+        ``"solve"``, ``"paper"`` or ``"inverse"`` (from the CSV name,
+        :data:`sphere_ocp.schema.RESULT_KINDS`).
     csv_path : Path
     columns : dict of str to ndarray
         The CSV's columns by bare name.
@@ -84,7 +86,7 @@ class ResultFiles:
 
 
 def load_result(result_dir: str | Path) -> ResultFiles:
-    """Read a RESULT directory of ``paper`` or ``solve``.
+    """Read a RESULT directory of ``paper``, ``solve`` or ``inverse``.
 
     Raises
     ------
@@ -107,7 +109,7 @@ def load_result(result_dir: str | Path) -> ResultFiles:
         log.warning("%s: no %s", root, schema.SUMMARY_FILE)
     info = read_json(root / schema.SOLVE_INFO_FILE)
     problem_path, problem = _find_problem(root, info)
-    kind = "solve" if csv_path.name == schema.SOLUTION_CSV else "paper"
+    kind = schema.RESULT_KINDS[csv_path.name]
     return ResultFiles(root, kind, csv_path, columns, summary, problem_path, problem, info)
 
 

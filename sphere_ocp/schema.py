@@ -26,10 +26,13 @@ SOLUTION_CSV = "solution.csv"
 SOLUTION_NPZ = "solution.npz"
 SOLVE_INFO_FILE = "solve_info.json"
 PAPER_CSV = "paper_s_curve.csv"
+INVERSE_CSV = "inverse.csv"
 PROBLEM_FILE = "problem.yaml"
 REPORT_FILE = "report.html"
-RESULT_CSVS = (SOLUTION_CSV, PAPER_CSV)
-"""The CSV of a RESULT directory: a solve's, or a paper run's."""
+RESULT_KINDS: dict[str, str] = {SOLUTION_CSV: "solve", PAPER_CSV: "paper", INVERSE_CSV: "inverse"}
+"""The CSV of each kind of RESULT directory, in order of preference, with its kind."""
+RESULT_CSVS = tuple(RESULT_KINDS)
+"""The CSV of a RESULT directory: a solve's, a paper run's or an inverse run's."""
 
 # -------------------------------------------------------------------- certificate
 CERTIFICATE_THRESHOLDS: dict[str, float] = {
@@ -79,6 +82,18 @@ SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
 
 PAPER_SUMMARY_KEYS: tuple[str, ...] = (*COMMON_SUMMARY_KEYS, "energy_residual_J")
 """The interface keys of a paper run's ``summary.json`` (it adds context after them)."""
+
+INVERSE_SUMMARY_KEYS: tuple[str, ...] = (
+    *COMMON_SUMMARY_KEYS,
+    "energy_residual_J",
+    "energy_residual_rel_max_T",
+    "max_T_J",
+    "max_tilt_deg",
+    "duration_s",
+    "samples",
+)
+"""The interface keys of an inverse run's ``summary.json``, in order (it adds context
+after them: the robot, the source, the heading)."""
 
 
 # ---------------------------------------------------------------------- CSV columns
@@ -174,6 +189,19 @@ PAPER_COLUMNS: tuple[tuple[str, str], ...] = (
     *PAPER_ENERGY_COLUMNS,
 )
 """The columns ``(name, unit)`` of ``paper_s_curve.csv``, in order."""
+
+INVERSE_COLUMNS: tuple[tuple[str, str], ...] = (
+    (TIME_COLUMN, "s"),
+    *zip(STATE_NAMES, STATE_UNITS, strict=True),
+    *PAPER_ACCELERATION_COLUMNS,
+    *((name, "N m") for name in TORQUE_COLUMNS),
+    *((name, "W") for name in POWER_COLUMNS),
+    *PAPER_ENERGY_COLUMNS,
+)
+"""The columns ``(name, unit)`` of ``inverse.csv``, in order: the time, the 18 states in
+the order of :data:`sphere_ocp.state.STATE_NAMES` (singularity-free: the shell as a
+quaternion), the wheel accelerations ``ddq7..ddq9``, the torques, the powers and the
+energies ``T``, ``V`` and the motor work."""
 
 SHELL_QUAT_COLUMNS: tuple[str, ...] = STATE_NAMES[QUAT]
 """The shell quaternion's columns (scalar first)."""

@@ -2,8 +2,8 @@
 
 A solution is read, never built, here. :func:`load_trajectory` accepts
 
-* a RESULT directory (the output of ``sphere-ocp solve`` or ``sphere-ocp paper``):
-  ``solution.csv`` is used if present, else ``paper_s_curve.csv``;
+* a RESULT directory (the output of ``sphere-ocp solve``, ``paper`` or ``inverse``):
+  the first of ``solution.csv``, ``paper_s_curve.csv`` and ``inverse.csv`` there;
 * a CSV file with the project's conventions (header ``name [unit]``, first
   column ``t [s]``), with per-wheel columns ``tau7 [N m]`` .. ``tau9``, the
   wheel speeds ``dq7 [rad/s]`` .. ``dq9`` (``w7`` .. ``w9`` are accepted as

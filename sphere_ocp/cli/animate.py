@@ -17,10 +17,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "animate",
         help="3-D animation of a result (GIF, or MP4 with ffmpeg)",
-        description="Animate the shell, platform and wheels of a paper or solve RESULT, "
+        description="Animate the shell, platform and wheels of a paper, solve or inverse RESULT, "
         "with the ground trace and the wheel torques.",
     )
-    p.add_argument("result", metavar="RESULT", help="output directory of 'paper' or 'solve'")
+    p.add_argument(
+        "result", metavar="RESULT", help="output directory of 'paper', 'solve' or 'inverse'"
+    )
     p.add_argument("--out", required=True, metavar="FILE", help="output file, .gif or .mp4")
     p.add_argument(
         "--speed",

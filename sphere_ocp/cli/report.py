@@ -16,7 +16,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Write DIR/report.html with the problem, the solver's figures, the "
         "certificate, the sizing verdict and every plot of RESULT, and DIR/summary.png.",
     )
-    p.add_argument("result", metavar="RESULT", help="output directory of 'paper' or 'solve'")
+    p.add_argument(
+        "result", metavar="RESULT", help="output directory of 'paper', 'solve' or 'inverse'"
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--motors", metavar="CATALOG", help="motor catalog for the sizing verdict")
     p.set_defaults(func=run)

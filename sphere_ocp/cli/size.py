@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="motor sizing: which motor x gear ratio can drive the wheels through a maneuver",
         description="Judge every motor x gear ratio of a catalog against a maneuver: "
         "torque-speed envelope, RMS torque, shaft speed. RESULT is the output "
-        "directory of `paper` or `solve`, or a CSV/NPZ file.",
+        "directory of `paper`, `solve` or `inverse`, or a CSV/NPZ file.",
     )
     p.add_argument("result", metavar="RESULT", help="RESULT directory, or a CSV or NPZ file")
     p.add_argument("--motors", required=True, metavar="FILE", help="motor catalog YAML file")

@@ -248,7 +248,10 @@ def _certificate_section(res: ResultFiles) -> str:
             "halfway between collocation points.</p>"
         )
     else:
-        why = " (a paper run: prescribed motion, inverse dynamics)" if res.kind == "paper" else ""
+        why = {
+            "paper": " (a paper run: prescribed motion, inverse dynamics)",
+            "inverse": " (an inverse run: prescribed motion, inverse dynamics)",
+        }.get(res.kind, "")
         body += f'<p class="note">This result carries no certificate{why}.</p>'
     return _section("certificate", "Certificate", body)
 
@@ -417,7 +420,7 @@ def write_report(
     Parameters
     ----------
     result_dir : path
-        Output directory of ``paper`` or ``solve``.
+        Output directory of ``paper``, ``solve`` or ``inverse``.
     out_dir : path
         Where to write; created if needed (it may be ``result_dir`` itself).
     motors : path, optional
