@@ -36,8 +36,8 @@ def test_unknown_option_exits_2():
 
 
 # Commands that build a robot take --robot; those that compile take --no-compile.
-BUILDS_ROBOT = {"paper", "export-c", "solve", "animate", "sweep"}
-COMPILES = {"paper", "export-c", "solve", "sweep"}
+BUILDS_ROBOT = {"paper", "inverse", "export-c", "solve", "animate", "sweep"}
+COMPILES = {"paper", "inverse", "export-c", "solve", "sweep"}
 
 
 def test_robot_and_no_compile_options():

@@ -19,13 +19,13 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from sphere_ocp.cli import animate, export_c, paper, report, size, solve, sweep
+from sphere_ocp.cli import animate, export_c, inverse, paper, report, size, solve, sweep
 from sphere_ocp.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, PROG, ArgumentParser
 from sphere_ocp.errors import ConfigError, SphereOcpError
 
 log = logging.getLogger("sphere_ocp")
 
-COMMANDS = (paper, export_c, size, sweep, animate, report, solve)
+COMMANDS = (paper, inverse, export_c, size, sweep, animate, report, solve)
 """The command modules, in the order of ``--help``."""
 
 __all__ = ["COMMANDS", "build_parser", "main"]
