@@ -202,6 +202,32 @@ def test_a_tilt_past_the_limit_keeps_its_rows(tmp_path, capsys):
     assert "tilted" in capsys.readouterr().err
 
 
+def test_the_default_tilt_limit_stops_a_platform_that_tips_over(tmp_path):
+    # A 0.25 m circle whose speed grows without bound (0.75 t m/s): the pendulum is
+    # swung over; past 90 deg the run stops with its rows, and exits 1.
+    t = np.arange(501) / 100
+    th = 1.5 * t**2
+    path = tmp_path / "tip.csv"
+    write_csv(path, [("t", "s", t), ("x", "m", 0.25 * np.sin(th)),
+                     ("y", "m", 0.25 * (1 - np.cos(th)))])  # fmt: skip
+    out = tmp_path / "out"
+    assert _inverse(path, "--out", out) == 1
+    s = _summary(out)
+    assert s["success"] is False and "90 deg" in s["status"]
+    assert 80 < s["max_tilt_deg"] <= 90 and s["samples"] < 501
+
+
+def test_a_problem_tilt_limit_is_reported_not_imposed(tmp_path, capsys):
+    problem = tmp_path / "circle.yaml"
+    text = CIRCLE.read_text().replace("robot: ../robot_paper.yaml\n", "")  # the paper's
+    assert "\nlimits:\n" in text
+    problem.write_text(text.replace("\nlimits:\n", "\nlimits:\n  tilt_max_deg: 3.0\n"))
+    assert _inverse(problem, "--out", tmp_path / "out", "--duration", "2") == 0
+    s = _summary(tmp_path / "out")
+    assert s["problem_tilt_limit_deg"] == 3.0 and s["max_tilt_deg"] > 3.0
+    assert "limits.tilt_max_deg" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     "change, where",
     [

@@ -22,8 +22,12 @@ from sphere_ocp.cli.common import (
     positive_float,
 )
 
-#: CVODES tolerances of the run (the energy balance closes to about rtol * max T).
+#: CVODES tolerances of the run (the energy balance closes to about 100 rtol * max T).
 RTOL, ATOL = 1e-9, 1e-11
+#: The default of ``--tilt-max`` [deg]: past 90 deg the platform's pendulum is above
+#: the shell's centre, the robot has tipped over, and the torques are no longer those
+#: of a maneuver (a path that does so still exits 1 with its rows written).
+TILT_MAX_DEG = 90.0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -46,7 +50,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument(
         "--tilt-max", type=positive_float, metavar="DEG",
-        help="stop (exit 1) once the platform tilts further than this [deg] (default: no limit)",
+        help="stop (exit 1) once the platform tilts further than this from the vertical "
+        f"[deg] (default: {TILT_MAX_DEG:g})",
     )  # fmt: skip
     add_no_compile_option(p)
     p.set_defaults(func=run)
@@ -63,12 +68,14 @@ def run(args: argparse.Namespace) -> int:
 
     robot = None if args.robot is None else load_robot(args.robot)
     source = load_inverse_source(args.source, robot=robot, duration=args.duration)
-    result = run_source(source, tilt_limit_deg=args.tilt_max, rtol=RTOL, atol=ATOL,
+    tilt_max = TILT_MAX_DEG if args.tilt_max is None else args.tilt_max
+    result = run_source(source, tilt_limit_deg=tilt_max, rtol=RTOL, atol=ATOL,
                         compile=not args.no_compile)  # fmt: skip
     params = source.robot.params
     extra = {
         "requested_duration_s": source.duration,
-        "tilt_limit_deg": args.tilt_max,
+        "tilt_limit_deg": tilt_max,
+        "problem_tilt_limit_deg": source.tilt_limit_deg,
         "cvodes_rtol": RTOL,
         "cvodes_atol": ATOL,
         "source": source.describe(),
@@ -86,6 +93,10 @@ def run(args: argparse.Namespace) -> int:
         f"energy residual {abs(result.energy_residual).max():.2e} J ({result.wall_time_s:.2f} s)"
     )
     print(f"wrote {len(paths)} files to {args.out}")
+    lim = source.tilt_limit_deg
+    if lim is not None and result.max_tilt_deg > lim:
+        print(f"{PROG}: warning: the path tilts the platform {result.max_tilt_deg:.1f} deg, past "
+              f"the problem's limits.tilt_max_deg of {lim:g} deg", file=sys.stderr)  # fmt: skip
     if not result.success:
         print(f"{PROG}: failed: {result.error}; the rows up to there are written to {args.out}",
               file=sys.stderr)  # fmt: skip

@@ -74,6 +74,9 @@ class InverseSource:
         Where the spin comes from, for the summary (e.g. ``"heading spin, value 0"``).
     duration : float
         Length of the run [s], a whole number of 100 Hz samples.
+    tilt_limit_deg : float or None
+        The problem's ``limits.tilt_max_deg`` (None for a path, or without one): a
+        plan's limit, reported against the run's tilt, not imposed on it.
     """
 
     kind: str
@@ -83,6 +86,7 @@ class InverseSource:
     spin: Callable[[ca.MX], tuple] | None
     spin_source: str
     duration: float
+    tilt_limit_deg: float | None = None
 
     def describe(self) -> dict:
         """The source for ``summary.json``."""
@@ -127,7 +131,7 @@ def _from_problem(path: Path, robot: RobotParams | None, duration: float | None)
         what = f"heading {hd.kind}: w2z = 0 (the shell rolls without spinning)"
     return InverseSource(
         "problem", file, model_of(problem), problem.reference, spin, what,
-        horizon if duration is None else duration,
+        horizon if duration is None else duration, problem.limits.tilt_max_deg,
     )  # fmt: skip
 
 
