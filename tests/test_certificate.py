@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 from tests_paths import PROBLEMS
 
 from sphere_ocp import schema
@@ -227,10 +228,16 @@ def _patch_solve(monkeypatch, plan, transform):
     monkeypatch.setattr("sphere_ocp.ocp.solver.solve", fake_solve)
 
 
-def _solve_cli(tmp_path, capsys):
+def _solve_cli(tmp_path, capsys, heading: str | None = None):
     out = tmp_path / "out"
-    rc = main(["solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(out),
-               "--N", str(N), "--quiet"])  # fmt: skip
+    problem = PROBLEMS / "s_curve_tracking.yaml"
+    if heading is not None:  # the same problem under another heading kind
+        data = yaml.safe_load(problem.read_text())
+        data["robot"] = str(PROBLEMS / "robot_paper.yaml")
+        data["heading"] = {"kind": heading}
+        problem = tmp_path / "problem.yaml"
+        problem.write_text(yaml.safe_dump(data))
+    rc = main(["solve", str(problem), "--out", str(out), "--N", str(N), "--quiet"])
     return rc, capsys.readouterr(), out
 
 
@@ -259,8 +266,10 @@ def test_cli_names_the_failed_criterion_and_exits_1_with_its_files(plan, tmp_pat
 
 
 def test_cli_past_80_degrees_prints_q4_as_not_applied(plan, tmp_path, capsys, monkeypatch):
+    """Past |q5| = 80 deg under a heading defined everywhere (spin); under the paper's
+    heading q4 the same plan is refused (tests/test_suite.py)."""
     _patch_solve(monkeypatch, plan, _rolled)
-    rc, io, out = _solve_cli(tmp_path, capsys)
+    rc, io, out = _solve_cli(tmp_path, capsys, heading="spin")
     assert rc == 0, io.err
     assert "max_dev_q4_rad n/a" in io.out and "certificate passed" in io.out
     cert = json.loads((out / schema.SUMMARY_FILE).read_text())["certificate"]

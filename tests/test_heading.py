@@ -138,7 +138,7 @@ def test_two_heading_columns_are_refused(tmp_path):
 
 def test_plan_csv_carries_the_matching_reference_column(tmp_path):
     """A plan's CSV names its heading reference after the kind: w2z_ref for spin."""
-    path = _write(tmp_path, _circle(discretisation={"scheme": "radau", "N": 24, "degree": 3}))
+    path = _write(tmp_path, _circle())
     out = tmp_path / "out"
     rc = main(["solve", str(path), "--out", str(out), "--quiet", "--no-report"])
     assert rc == 0
@@ -146,7 +146,8 @@ def test_plan_csv_carries_the_matching_reference_column(tmp_path):
     assert header[-3:] == ["x_ref [m]", "y_ref [m]", "w2z_ref [rad/s]"]
     s_curve = tmp_path / "s"
     rc = main(["solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(s_curve),
-               "--quiet", "--no-report", "--N", "20"])  # fmt: skip
+               "--quiet", "--no-report", "--N", "50"])  # fmt: skip
+    assert rc == 0
     header = (s_curve / "solution.csv").read_text().splitlines()[0].split(",")
     assert header[-1] == "q4_ref [rad]"
 
