@@ -67,6 +67,7 @@ class OcpResult:
     status : str
         IPOPT's return status.
     iterations : int
+        IPOPT iterations; of all stages together for a staged solve.
     t_build_s, t_solve_s : float
         Wall time of building the NLP and of IPOPT [s].
     objective : float
@@ -80,6 +81,10 @@ class OcpResult:
     stats : dict
         A subset of ``solver.stats()``.
     certificate : Certificate or None
+    stage_iterations : dict
+        Iterations of each stage of a staged solve (``{"fixed_time": n1,
+        "free_horizon": n2}`` for a free horizon started from a fixed-time plan;
+        their sum is ``iterations``); empty for a single solve.
     """
 
     success: bool
@@ -100,6 +105,7 @@ class OcpResult:
     lam_x: np.ndarray
     stats: dict = field(default_factory=dict)
     certificate: Certificate | None = None
+    stage_iterations: dict = field(default_factory=dict)
 
     @property
     def final_time(self) -> float:
