@@ -14,6 +14,11 @@ import numpy as np
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
+from sphere_ocp.ocp.min_time import (
+    FIXED_STAGE_OPTIONS,
+    FREE_STAGE_OPTIONS,
+    torque_limited_horizon,
+)
 from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.transcription import Transcription
@@ -117,12 +122,14 @@ def solve_transcription(
     certificate: bool = True,
     warm: OcpResult | None = None,
     warm_options: dict | None = None,
+    options: dict | None = None,
 ) -> OcpResult:
     """Run IPOPT (or fatrop, per ``problem.solver.nlp_solver``) on a built transcription.
 
     The start is ``guess``; ``warm``, an earlier result of the same layout, gives
     the primal and dual starting point instead (IPOPT's warm start, with
-    ``warm_options``, default :data:`WARM_START_OPTIONS`).
+    ``warm_options``, default :data:`WARM_START_OPTIONS`). ``options`` are further
+    nlpsol options (IPOPT's, as ``"ipopt.<name>"``), applied last.
     """
     pb = tr.problem
     opts = ipopt_options(pb, verbose=verbose)
@@ -136,6 +143,8 @@ def solve_transcription(
         tmid = guess.T * 0.5 * (tr.fractions[:-1] + tr.fractions[1:])
         U0 = np.clip(guess.tau_of_t(tmid), -pb.limits.tau_max, pb.limits.tau_max).reshape(n, 3)
         w0 = tr.pack(guess.T, guess.X_of_t, U0)
+    if options:
+        opts.update(options)
     t0 = time.perf_counter()
     if pb.solver.nlp_solver == "fatrop":
         solver = ca.nlpsol("planner", "fatrop", tr.nlp_p, fatrop_options(tr, verbose=verbose))
@@ -196,8 +205,12 @@ def solve(
     certificate: bool = True,
     guess: Trajectory | None = None,
 ) -> OcpResult:
-    """Build and solve ``problem``; with a free horizon, optionally warm-start from the
-    effort-optimal plan at the guessed horizon.
+    """Build and solve ``problem``; with a free horizon, optionally in two stages.
+
+    With a free horizon and ``solver.warm_start_fixed_time`` (and no ``guess``), the
+    effort-optimal plan at the fixed horizon ``horizon.guess`` is solved first; the
+    free-horizon solve starts from it, stretched to the horizon at which its peak
+    torque meets the bound (:mod:`sphere_ocp.ocp.min_time`).
 
     Parameters
     ----------
@@ -219,12 +232,17 @@ def solve(
     Returns
     -------
     OcpResult
-        Also for a failed solve (``success`` False, the last iterate).
+        Also for a failed solve (``success`` False, the last iterate). After two
+        stages, ``iterations`` is the total of both and ``stage_iterations`` gives
+        each: ``{"fixed_time": n1, "free_horizon": n2}``; ``stats["warm_start_s"]``
+        the first stage's build and solve time [s].
     """
     robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess
     build_extra = 0.0
+    first = None
+    free_options = None
     if problem.horizon.free and problem.solver.warm_start_fixed_time and not given:
         fixed = problem.replace(
             horizon=Horizon(duration=problem.horizon.initial),
@@ -232,12 +250,20 @@ def solve(
             name=problem.name + " (fixed-time warm start)",
         )
         first = solve_transcription(
-            Transcription(fixed, robot), guess, verbose=verbose, certificate=False
-        )
-        log.info("warm start at t_f = %.3f s: %s", fixed.horizon.duration, first.status)
+            Transcription(fixed, robot), guess, verbose=verbose, certificate=False,
+            options=FIXED_STAGE_OPTIONS,
+        )  # fmt: skip
         build_extra = first.t_build_s + first.t_solve_s
         if first.success:
-            guess = from_result(first)
+            Tn = torque_limited_horizon(first, problem)
+            guess = from_result(first, Tn)
+            free_options = FREE_STAGE_OPTIONS
+            log.info(
+                "warm start at t_f = %.3f s: %s; stretched to %.3f s",
+                fixed.horizon.duration, first.status, Tn,
+            )  # fmt: skip
+        else:
+            log.info("warm start at t_f = %.3f s: %s", fixed.horizon.duration, first.status)
     tr = Transcription(problem, robot)
     warm = None
     warm_options = None
@@ -249,9 +275,16 @@ def solve(
         earlier = None
     if earlier is not None and warm_startable(tr, earlier):
         warm = earlier
+        free_options = None  # a primal-dual warm start keeps its own barrier options
     result = solve_transcription(
-        tr, guess, verbose=verbose, certificate=certificate, warm=warm, warm_options=warm_options
-    )
-    if build_extra:
-        result = dataclasses.replace(result, stats={**result.stats, "warm_start_s": build_extra})
+        tr, guess, verbose=verbose, certificate=certificate, warm=warm,
+        warm_options=warm_options, options=free_options,
+    )  # fmt: skip
+    if first is not None:
+        result = dataclasses.replace(
+            result,
+            iterations=first.iterations + result.iterations,
+            stage_iterations={"fixed_time": first.iterations, "free_horizon": result.iterations},
+            stats={**result.stats, "warm_start_s": build_extra},
+        )
     return result
