@@ -1,0 +1,65 @@
+"""The minimum-time problem in two stages (fixed-time effort plan, then free horizon)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from tests_paths import PROBLEMS
+
+from sphere_ocp.config import load_problem
+from sphere_ocp.ocp.min_time import torque_limited_horizon
+from sphere_ocp.ocp.solver import solve
+from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, index
+
+#: t_f [s] of ``point_to_point_min_time.yaml`` at N = 40, as measured before the
+#: two-stage start changed (README's table: 4.4460 / 4.4442 / 4.4438 s at N = 40 / 80 /
+#: 160). The meshes differ by 0.05 %; another local minimum lies 2.5 % higher (4.559 s
+#: at N = 40), so 0.2 % tells them apart while allowing IPOPT's tolerance (1e-8) and the
+#: rounding of the reference figure.
+T_F_N40 = 4.4460
+RTOL_T_F = 2e-3
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=40)
+
+
+@pytest.fixture(scope="module")
+def result(problem):
+    return solve(problem, verbose=False)
+
+
+def test_min_time_succeeds_certifies_and_finds_the_known_minimum(problem, result):
+    assert result.success, result.status
+    assert result.certificate.passed, result.certificate
+    np.testing.assert_allclose(result.final_time, T_F_N40, rtol=RTOL_T_F)
+    lim = problem.limits
+    assert np.max(np.abs(result.U)) <= lim.tau_max * (1 + 1e-6)
+    speeds = np.concatenate([result.X[:, WHEEL_RATES], result.Xs[:, :, WHEEL_RATES].reshape(-1, 3)])
+    assert np.max(np.abs(speeds)) <= lim.speed_max * (1 + 1e-6)
+    tilt = np.degrees(np.arccos(np.cos(result.X[:, Q2]) * np.cos(result.X[:, index("q3")])))
+    assert np.max(tilt) <= lim.tilt_max_deg * (1 + 1e-6)
+    np.testing.assert_allclose(result.X[-1, XY], [2.0, 1.0], atol=1e-8)
+    np.testing.assert_allclose(result.X[-1, SPEEDS], 0.0, atol=1e-8)
+
+
+def test_both_stages_are_reported(result):
+    st = result.stage_iterations
+    assert set(st) == {"fixed_time", "free_horizon"}
+    assert min(st.values()) > 0
+    assert result.iterations == st["fixed_time"] + st["free_horizon"]
+    assert result.stats["warm_start_s"] > 0
+
+
+def test_torque_limited_horizon_scales_with_the_square_root_of_the_peak(problem, result):
+    # A plan whose peak torque is a quarter of the bound meets it at half its horizon
+    # (torques scale with (T / T_n)^2); t_min clips it.
+    tau = problem.limits.tau_max
+    T = result.final_time
+    quarter = dataclasses.replace(result, U=result.U / np.max(np.abs(result.U)) * tau / 4)
+    assert torque_limited_horizon(quarter, problem) == pytest.approx(T / 2, rel=1e-12)
+    tiny = dataclasses.replace(result, U=result.U * 1e-6)
+    assert torque_limited_horizon(tiny, problem) == problem.horizon.t_min
