@@ -84,8 +84,11 @@ SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     "tracking_max_m",
     "final_time_s",
     "certificate",
+    "stage_iterations",
 )
-"""The keys of a solve's ``summary.json``, in order."""
+"""The keys of a solve's ``summary.json``, in order. ``iterations`` is the total of
+every stage; ``stage_iterations`` gives each stage's of a staged solve (a free horizon:
+``{"fixed_time": n1, "free_horizon": n2}``), ``{}`` for a single solve."""
 
 PAPER_SUMMARY_KEYS: tuple[str, ...] = (*COMMON_SUMMARY_KEYS, "energy_residual_J")
 """The interface keys of a paper run's ``summary.json`` (it adds context after them)."""

@@ -54,6 +54,15 @@ def test_both_stages_are_reported(result):
     assert result.stats["warm_start_s"] > 0
 
 
+def test_summary_reports_both_stages(problem, result):
+    from sphere_ocp.outputs.solve import solve_summary
+
+    summary = solve_summary(result, problem)
+    st = summary["stage_iterations"]
+    assert set(st) == {"fixed_time", "free_horizon"}
+    assert st["fixed_time"] + st["free_horizon"] == summary["iterations"]
+
+
 def test_torque_limited_horizon_scales_with_the_square_root_of_the_peak(problem, result):
     # A plan whose peak torque is a quarter of the bound meets it at half its horizon
     # (torques scale with (T / T_n)^2); t_min clips it.

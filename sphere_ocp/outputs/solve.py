@@ -61,6 +61,7 @@ def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
         "tracking_max_m": mx,
         "final_time_s": result.final_time,
         "certificate": certificate,
+        "stage_iterations": {k: int(v) for k, v in result.stage_iterations.items()},
     }
     return {k: values[k] for k in schema.SOLVE_SUMMARY_KEYS}
 
