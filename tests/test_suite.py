@@ -19,7 +19,7 @@ import yaml
 from sphere_ocp.cli import main
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem import Heading
+from sphere_ocp.ocp.problem import CostWeights, Guess, Heading
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.sampling import tracking_errors
 from sphere_ocp.ocp.transcription import shell_angles
@@ -62,7 +62,7 @@ def test_suite_case_on_the_compact_robot():
     assert np.max(np.abs(r.X[:, W2Z])) < SPIN_MAX
 
 
-def _sideways(tmp_path: Path, heading: dict | None) -> Path:
+def _sideways(tmp_path: Path, heading: dict | None, max_iter: int | None = None) -> Path:
     """Roll 1.25 m straight along +y: with q4 = 0 that is q5 = -y / R, past -90 deg
     once y > R pi / 2 = 0.487 m."""
     data = {
@@ -77,6 +77,8 @@ def _sideways(tmp_path: Path, heading: dict | None) -> Path:
     }
     if heading is not None:
         data["heading"] = heading
+    if max_iter is not None:
+        data["solver"] = {"max_iter": max_iter}
     path = tmp_path / "sideways.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -96,19 +98,32 @@ def test_heading_is_defined_through_the_gimbal_point(tmp_path):
     assert r.certificate.max_dev_q4_rad is None
 
 
-def test_shell_q4_near_the_gimbal_point_stops_naming_the_heading(tmp_path):
+def test_shell_q4_near_the_gimbal_point_stops_naming_the_heading(tmp_path, capsys):
+    """Under ``shell_q4`` the same path is refused: its guess (the shell rolling along
+    the reference with q4 = 0) already passes |q5| = 80 deg, so the solve stops before
+    it starts, naming the heading setting."""
     path = _sideways(tmp_path, {"kind": "shell_q4"})
     out = tmp_path / "out"
     rc = main(["solve", str(path), "--out", str(out), "--quiet", "--no-report"])
-    assert rc == 1
-    assert (out / "summary.json").is_file()  # its files are written all the same
-
-
-def test_shell_q4_message(tmp_path, capsys):
-    path = _sideways(tmp_path, {"kind": "shell_q4"})
-    main(["solve", str(path), "--out", str(tmp_path / "o"), "--quiet", "--no-report"])
     err = capsys.readouterr().err
-    assert "heading" in err and "shell_q4" in err and "80" in err
+    assert rc == 1
+    assert "heading" in err and "shell_q4" in err and "80 deg" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_shell_q4_plan_past_the_gimbal_point_is_refused():
+    """A plan (not only a guess) past |q5| = 80 deg under shell_q4 is named too."""
+    from sphere_ocp.ocp.problem import OcpProblem
+    from sphere_ocp.ocp.transcription import heading_chart_error
+
+    ok = OcpProblem(heading=Heading("shell_q4"), guess=Guess("straight"),
+                    cost=CostWeights(effort=1.0))  # fmt: skip
+    X = np.zeros((3, 18))
+    X[:, 5] = 1.0
+    assert heading_chart_error(ok, X) == ""
+    X[1, 5:9] = [np.cos(np.radians(42.5)), np.sin(np.radians(42.5)), 0.0, 0.0]  # q5 = 85 deg
+    assert "85.0 deg" in heading_chart_error(ok, X)
+    assert heading_chart_error(ok.replace(heading=Heading("spin")), X) == ""
 
 
 def test_the_heading_changes_the_plan_not_only_its_name(tmp_path):

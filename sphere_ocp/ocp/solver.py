@@ -11,6 +11,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from sphere_ocp.errors import SingularityError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
@@ -21,7 +22,7 @@ from sphere_ocp.ocp.min_time import (
 )
 from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.transcription import Transcription, heading_chart_error
 
 log = logging.getLogger(__name__)
 
@@ -240,6 +241,12 @@ def solve(
     robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess
+    if not given and problem.reference is not None:
+        # Under the paper's heading q4, a reference that rolls the shell past the gimbal
+        # point makes the cost ill-posed: say so before spending the solve on it.
+        chart = heading_chart_error(problem, guess.X_of_t(np.linspace(0.0, guess.T, 401)))
+        if chart:
+            raise SingularityError(f"the reference's guess: {chart}")
     build_extra = 0.0
     first = None
     free_options = None
