@@ -7,6 +7,9 @@ converge (``success`` false) or when its plan did not certify
 ``failed_criteria`` names the certificate's failed criteria (space separated); rows
 written before that column existed read as ``""`` there, and still fail on
 ``certificate_passed``.
+
+The engine adds its own columns to every row: :data:`VERDICT`, :data:`POINT_HASH`,
+:data:`WARM_SHA` and, last, :data:`ROW_SHA`.
 """
 
 from __future__ import annotations
@@ -51,3 +54,14 @@ def point_verdict(row: Mapping[str, Any]) -> str:
         names = str(row.get(FAILED_CRITERIA) or "").split()
         return "certificate failed" + (f": {', '.join(names)}" if names else "")
     return "ok"
+
+
+# -------------------------------------------------------------- the engine's own columns
+VERDICT = "verdict"
+"""The row's column with :func:`point_verdict` (``"ok"`` or why the point failed)."""
+POINT_HASH = "point_hash"
+"""The row's column with the point's key (:func:`sphere_ocp.sweep.keys.point_hash`)."""
+WARM_SHA = "warm_sha256"
+"""The row's column with the digest of the warm-start file it handed on (empty if none)."""
+ROW_SHA = "row_sha256"
+"""The row's column with the checksum of its other cells (see ``keys.row_checksum``)."""
