@@ -1,7 +1,8 @@
 """``sphere-ocp sweep SWEEP.yaml --out DIR [--workers N] [--scheduler ADDRESS]``.
 
 Runs the sweep (:func:`sphere_ocp.sweep.run_sweep`), which writes ``results.csv``
-(one row per point, appended as points finish) and ``sweep.json``; then
+(one row per point, appended as points finish) and ``sweep.json`` (with the robot and
+the settings the points' keys cover); then
 :mod:`sphere_ocp.outputs.sweep` writes ``results.json`` and ``requirements.png``.
 """
 
@@ -50,7 +51,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "sweep", help="a grid of plans over maneuver and robot parameters, with motor verdicts"
     )
     p.add_argument("sweep", metavar="SWEEP.yaml", help="sweep file (see problems/)")
-    p.add_argument("--out", required=True, help="output directory (a rerun resumes it)")
+    p.add_argument(
+        "--out",
+        required=True,
+        help="output directory (a rerun with the same settings resumes it; one with other "
+        "settings is refused, naming the setting)",
+    )
     p.add_argument("--workers", type=int, default=1, help="local worker processes (1)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, e.g. tcp://host:8786")
     add_robot_option(p, "robot YAML file replacing the problem's")
@@ -78,12 +84,26 @@ def _warm_cache(spec: Any, payload: Any, out: Path) -> float:
     return time.perf_counter() - t0
 
 
+def _nm(row: dict, key: str) -> str:
+    """A torque of the table, or ``n/a`` where the row has none (a point that raised)."""
+    try:
+        return f"{float(row.get(key) or 'nan'):.3f} N m".replace("nan N m", "n/a")
+    except ValueError:
+        return "n/a"
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and write its files; exit 1 if a point did not solve or certify."""
     from sphere_ocp.analysis.motors import load_catalog
     from sphere_ocp.outputs.sweep import write_sweep_outputs
     from sphere_ocp.sweep import run_sweep
-    from sphere_ocp.sweep.points import check_points, make_payload, solve_point
+    from sphere_ocp.sweep.points import (
+        check_points,
+        make_payload,
+        robot_record,
+        solve_point,
+        sweep_settings,
+    )
     from sphere_ocp.sweep.rows import point_failed, point_verdict
     from sphere_ocp.sweep.spec import load_sweep
 
@@ -103,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
     run_ = run_sweep(
         spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
-        progress=ProgressLine(),
+        progress=ProgressLine(), settings=sweep_settings(spec, payload),
+        meta={"robot": robot_record(payload, args.robot)},
     )  # fmt: skip
     axis = spec.axes[0]
     rows, paths = write_sweep_outputs(
@@ -115,14 +136,14 @@ def run(args: argparse.Namespace) -> int:
           f"{len(ok)} solved and certified")  # fmt: skip
     for r in rows:
         if point_failed(r):  # even if an older row names a motor
-            motor = f"no motor: {point_verdict(r)}"
+            motor = f"no motor, FAILED: {point_verdict(r)}"
         elif r.get("motor"):
             motor = f"{r['motor']} {float(r['ratio']):g}:1"
         else:
             motor = "none feasible"
+        peak, rms = _nm(r, "peak_tau_Nm"), _nm(r, "rms_tau_Nm")
         print(f"  {axis.name} = {float(r[axis.name]):g} {axis.unit}: "
-              f"peak |tau| {float(r.get('peak_tau_Nm') or 'nan'):.3f} N m, "
-              f"RMS {float(r.get('rms_tau_Nm') or 'nan'):.3f} N m -> {motor}")  # fmt: skip
+              f"peak |tau| {peak}, RMS {rms} -> {motor}")  # fmt: skip
     print(f"wrote {paths['csv']}, {paths['json']}, {paths['png']}")
     if run_.failed or len(ok) < len(rows):
         print(f"sphere-ocp: failed: {len(rows) - len(ok)} point(s) did not solve or did not "

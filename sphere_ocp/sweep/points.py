@@ -24,9 +24,10 @@ from sphere_ocp.codegen import compile_count, compile_seconds
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.state import SPEEDS
+from sphere_ocp.sweep.keys import file_digest, flatten
 from sphere_ocp.sweep.rows import FAILED_CRITERIA, point_failed, point_verdict
 from sphere_ocp.sweep.spec import SweepPoint, SweepSpec
-from sphere_ocp.yaml_io import read_yaml_mapping
+from sphere_ocp.yaml_io import read_yaml_mapping, relative_path
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,45 @@ def apply_point(payload: SweepPayload, values: dict[str, float]) -> dict:
                 raise ConfigError("drive.G needs a motor section", file=payload.problem_file)
             motor["ratio"] = v
     return data
+
+
+#: The problem's entries that name a file, by section: their content is in the settings.
+NAMED_FILES = (("reference", "file"), ("motor", "catalog"), ("guess", "file"))
+
+
+def sweep_settings(spec: SweepSpec, payload: SweepPayload) -> dict[str, str]:
+    """Everything besides a point's axis values that determines its result, by name.
+
+    The base problem's content as every point sees it (the sweep's discretisation
+    overrides and ``--no-compile`` applied), flattened to dotted names
+    (``discretisation.N``, ``solver.max_iter``, ``cost.tracking``, ...); the robot's
+    parameters (``robot.m1``, ..., from the problem, its robot file or ``--robot``);
+    the digest of every file the problem names (``reference.file``, ``motor.catalog``,
+    ``guess.file``) and of the sweep's motor catalog (``motors``). The engine adds the
+    package's source hash (:func:`sphere_ocp.sweep.keys.source_hash`).
+    """
+    data = apply_point(payload, {})
+    base = Path(payload.problem_file).parent
+    data["robot"] = payload.robot_data  # its content; where it came from does not matter
+    for section, key in NAMED_FILES:
+        sec = data.get(section)
+        if isinstance(sec, dict) and isinstance(sec.get(key), str):
+            sec[key] = file_digest(relative_path(sec[key], base))
+    settings = flatten(data)
+    settings["motors"] = "none" if spec.motors_file is None else file_digest(spec.motors_file)
+    return settings
+
+
+def robot_record(payload: SweepPayload, robot_file: str | Path | None = None) -> dict[str, Any]:
+    """The robot of a sweep for its metadata: where it came from and its parameters."""
+    given = payload.problem_data.get("robot")
+    if robot_file is not None:
+        source = f"--robot {robot_file}"
+    elif isinstance(given, str):
+        source = str(relative_path(given, Path(payload.problem_file).parent))
+    else:
+        source = "inline in the problem" if given is not None else "the paper's (default)"
+    return {"source": source, "parameters": payload.robot_data}
 
 
 def check_points(spec: SweepSpec, payload: SweepPayload) -> None:
