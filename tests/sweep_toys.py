@@ -33,3 +33,17 @@ def failing_point(payload, point, warm):
     if point.index == payload["fail_at"]:
         raise RuntimeError("boom")
     return toy_point(payload, point, warm)
+
+
+def planner_toy_point(payload, point, warm):
+    """A stand-in for :func:`sphere_ocp.sweep.points.solve_point` (no solve): its numbers
+    follow the point's problem, so a stale row would show; it names a motor."""
+    from sphere_ocp.sweep.points import apply_point
+
+    data = apply_point(payload, point.as_dict())
+    n = float(data.get("discretisation", {}).get("N", 100))
+    x = sum(point.as_dict().values())
+    row = {"success": True, "status": "ok", "certificate_passed": True,
+           "peak_tau_Nm": x * n, "rms_tau_Nm": x, "motor": "toy_motor", "ratio": 5.0,
+           "motor_status": "ok"}  # fmt: skip
+    return row, None
