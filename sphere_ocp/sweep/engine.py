@@ -221,6 +221,12 @@ def _csv_text(fields: list[str], rows: Sequence[Mapping[str, Any]], header: bool
     return buf.getvalue()
 
 
+def _as_text(row: Mapping[str, Any]) -> dict[str, str]:
+    """``row`` as it reads back from the file (each value as csv writes it)."""
+    line = _csv_text(list(row), [row], header=False)
+    return dict(zip(row, next(csv.reader(io.StringIO(line, newline=""))), strict=True))
+
+
 @dataclass
 class _Stored:
     """What ``results.csv`` holds: its columns, its intact rows by index, what was torn."""
@@ -516,7 +522,7 @@ def run_sweep(
             full = {"index": point.index, "point_key": point.key, POINT_HASH: hashes[point.index],
                     **point.as_dict(), **row, "point_wall_s": secs,
                     VERDICT: point_verdict(row), WARM_SHA: warm_sha}  # fmt: skip
-            full[ROW_SHA] = row_checksum(full, ROW_SHA)
+            full[ROW_SHA] = row_checksum(_as_text(full), ROW_SHA)
             writer.write(full)
             done[point.index] = full
             n_done += 1
