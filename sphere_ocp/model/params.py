@@ -135,7 +135,21 @@ class RobotParams:
     -----
     The shell radius seen by the ground and by the wheels is ``R = l + r``.
     Values are validated when built; a bad value raises
-    :class:`~sphere_ocp.errors.ConfigError` naming the field.
+    :class:`~sphere_ocp.errors.ConfigError` naming the field. Besides each value's
+    own range, the geometry must make physical sense:
+
+    * ``L1 < l + r``: the platform's centre of gravity lies inside the shell;
+    * ``r < l``: a wheel does not reach past the shell's centre;
+    * ``sqrt(3) l cos(alpha) > 2 r``: the wheels do not intersect. Their centres
+      ``l u_j`` lie 120 deg apart in azimuth at elevation ``alpha``, so two of them
+      are ``sqrt(3) l cos(alpha)`` apart; each wheel (a thin disc of radius ``r``
+      about its centre, whatever its axis ``a_j``) lies inside the ball of radius
+      ``r`` about its centre, and two such balls are disjoint when the centres are
+      more than ``2 r`` apart. The condition is sufficient, not necessary: it also
+      refuses some discs that, tilted, would just miss each other (key ``alpha_deg``).
+
+    The paper's robot (0.306 m > 0.12 m) and ``problems/robot_compact.yaml``
+    (0.354 m > 0.12 m) pass.
     """
 
     r: float
@@ -190,6 +204,32 @@ class RobotParams:
         if g < 0.0:
             raise ConfigError(f"expected a non-negative value, got {g!r}", key="g")
         set_(self, "g", g)
+        self._check_geometry()
+
+    def _check_geometry(self) -> None:
+        """The geometry makes physical sense (see the class's Notes); each check names
+        its key."""
+        r, l, L1 = self.r, self.l, self.L1
+        if not L1 < l + r:
+            raise ConfigError(
+                f"the platform's centre of gravity must lie inside the shell: expected "
+                f"L1 < l + r = {l + r:g} m, got {L1:g} m",
+                key="L1",
+            )
+        if not r < l:
+            raise ConfigError(
+                f"a wheel must not reach past the shell's centre: expected r < l = {l:g} m, "
+                f"got {r:g} m",
+                key="r",
+            )
+        gap = math.sqrt(3.0) * l * math.cos(math.radians(self.alpha_deg))
+        if not gap > 2.0 * r:
+            raise ConfigError(
+                f"the wheels intersect: their centres are sqrt(3) l cos(alpha) = {gap:.4g} m "
+                f"apart, not more than 2 r = {2.0 * r:.4g} m (each wheel lies within r of "
+                "its centre); lower alpha_deg or r",
+                key="alpha_deg",
+            )
 
     # ------------------------------------------------------------------ constructors
     @classmethod
