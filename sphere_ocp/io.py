@@ -40,8 +40,22 @@ def write_csv(path: str | Path, columns: Sequence[Column], *, allow_nonfinite: b
     return path
 
 
-def read_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a CSV written by :func:`write_csv`; keys are the bare names (no unit)."""
+def read_csv(path: str | Path, *, allow_nonfinite: bool = False) -> dict[str, np.ndarray]:
+    """Read a CSV written by :func:`write_csv`; keys are the bare names (no unit).
+
+    Parameters
+    ----------
+    path : path-like
+    allow_nonfinite : bool
+        Accept NaN and inf (the last iterate of a result marked failed may hold them).
+
+    Raises
+    ------
+    ValueError
+        If the file has no data rows, a row of another length, a cell that is not a
+        number, or (unless ``allow_nonfinite``) a NaN or inf; the message names the
+        file, and for a bad value its row (1 = the first data row, line 2) and column.
+    """
     path = Path(path)
     with path.open("r", encoding="utf-8") as fh:
         header = fh.readline().strip().split(",")
@@ -51,6 +65,14 @@ def read_csv(path: str | Path) -> dict[str, np.ndarray]:
     names = [h.split(" [")[0].strip() for h in header]
     if mat.shape[1] != len(names):
         raise ValueError(f"{path}: header has {len(names)} columns, data has {mat.shape[1]}")
+    if not allow_nonfinite:
+        bad = np.argwhere(~np.isfinite(mat))
+        if bad.size:
+            i, j = (int(v) for v in bad[0])
+            raise ValueError(
+                f"{path}: row {i + 1} (line {i + 2}), column '{header[j].strip()}': expected a "
+                f"finite number, got {float(mat[i, j])!r}"
+            )
     return {n: mat[:, i] for i, n in enumerate(names)}
 
 

@@ -91,7 +91,9 @@ def load_result(result_dir: str | Path) -> ResultFiles:
     Raises
     ------
     ConfigError
-        If the directory, its CSV or a readable ``summary.json`` is missing or bad.
+        If the directory, its CSV or a readable ``summary.json`` is missing or bad; a
+        NaN or inf in the CSV is bad (naming its row and column) unless the summary
+        marks the run failed (``success: false``).
     """
     root = Path(result_dir)
     if not root.is_dir():
@@ -99,14 +101,17 @@ def load_result(result_dir: str | Path) -> ResultFiles:
     csv_path = next((root / n for n in CSV_NAMES if (root / n).is_file()), None)
     if csv_path is None:
         raise ConfigError(f"no result CSV: expected one of {', '.join(CSV_NAMES)}", file=str(root))
-    try:
-        columns = read_csv(csv_path)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot read the CSV ({exc})", file=str(csv_path)) from None
     spath = root / schema.SUMMARY_FILE
     summary = read_json(spath)
     if not spath.is_file():
         log.warning("%s: no %s", root, schema.SUMMARY_FILE)
+    failed = summary.get("success") is False
+    try:
+        # A result marked failed may hold NaN by design (a failed solve's last iterate).
+        columns = read_csv(csv_path, allow_nonfinite=failed)
+    except (OSError, ValueError) as exc:
+        why = str(exc).removeprefix(f"{csv_path}: ")
+        raise ConfigError(f"cannot read the CSV: {why}", file=str(csv_path)) from None
     info = read_json(root / schema.SOLVE_INFO_FILE)
     problem_path, problem = _find_problem(root, info)
     kind = schema.RESULT_KINDS[csv_path.name]
@@ -119,18 +124,25 @@ def read_json(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     ConfigError
-        If the file is not valid JSON or not an object.
+        If the file is not valid JSON (NaN and Infinity included) or not an object.
     """
     path = Path(path)
     if not path.is_file():
         return {}
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
     except json.JSONDecodeError as exc:
         raise ConfigError(f"not valid JSON ({exc})", file=str(path)) from None
+    except ValueError as exc:
+        raise ConfigError(str(exc), file=str(path)) from None
     if not isinstance(data, dict):
         raise ConfigError("expected a JSON object", file=str(path))
     return data
+
+
+def _no_constant(name: str) -> Any:
+    """``json.loads``'s hook for NaN and Infinity, which this package never writes."""
+    raise ValueError(f"holds {name}; expected finite numbers (or null)")
 
 
 def read_summary(result_dir: str | Path) -> dict[str, Any]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import base64
+import json
 import re
 import shutil
 import subprocess
@@ -199,6 +200,9 @@ def test_report_of_a_result_with_nan_still_writes_the_page(tmp_path):
     cols = read_csv(res / "solution.csv")
     cols["quat_w"][7] = float("nan")  # as in the last iterate of a failed solve
     write_csv(res / "solution.csv", [(k, "-", v) for k, v in cols.items()], allow_nonfinite=True)
+    summary = json.loads((res / "summary.json").read_text())
+    summary["success"] = False  # a result marked failed may hold NaN; any other may not
+    (res / "summary.json").write_text(json.dumps(summary))
     text = report.write_report(res, tmp_path / "out").read_text(encoding="utf-8")
     assert "No summary plot" in text and "t = 0.07 s" in text
     assert 'id="certificate-verdict">FAILED<' in text

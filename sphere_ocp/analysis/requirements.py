@@ -356,7 +356,8 @@ def _from_file(path: Path, wheels: tuple[int, ...]) -> WheelTrajectory:
     try:
         cols = read_csv(path)
     except (OSError, ValueError, IndexError) as exc:
-        raise ConfigError(f"not a readable CSV file ({exc})", file=src) from None
+        why = str(exc).removeprefix(f"{path}: ")
+        raise ConfigError(f"not a readable CSV file: {why}", file=src) from None
     if TIME_COLUMN not in cols:
         raise ConfigError("the first column must be 't [s]'", file=src)
     return _from_columns(cols, wheels, src)

@@ -138,7 +138,7 @@ def _from_problem(path: Path, robot: RobotParams | None, duration: float | None)
 def _from_csv(path: Path, robot: RobotParams | None, duration: float | None):
     file = str(path)
     try:
-        cols = read_csv(path)
+        cols = read_csv(path, allow_nonfinite=True)  # the columns used are checked below
     except (OSError, ValueError) as exc:
         raise ConfigError(f"not a CSV of numbers with a 'name [unit]' header ({exc})",
                           file=file) from None  # fmt: skip

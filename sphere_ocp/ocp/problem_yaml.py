@@ -11,9 +11,12 @@ Relative paths are relative to the problem file's folder.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
+
+import numpy as np
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
@@ -90,10 +93,14 @@ def _number(sec: Mapping[str, Any], key: str, file: str) -> float:
     if isinstance(v, bool):
         raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"reference.{key}")
     try:
-        return float(v)
+        out = float(v)
     except (TypeError, ValueError):
         raise ConfigError(f"expected a number, got {v!r}", file=file,
                           key=f"reference.{key}") from None  # fmt: skip
+    if not math.isfinite(out):
+        raise ConfigError(f"expected a finite number, got {v!r}", file=file,
+                          key=f"reference.{key}")  # fmt: skip
+    return out
 
 
 def _read_path(sec: Mapping[str, Any], file: str, duration: float | None) -> Reference:
@@ -131,7 +138,7 @@ def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
     if not path.is_file():
         raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
     try:
-        cols = read_csv(path)
+        cols = read_csv(path, allow_nonfinite=True)  # the columns used are checked below
     except (ValueError, OSError) as exc:
         raise ConfigError(
             f"reference file {path} is not a CSV of numbers with a 'name [unit]' header ({exc})",
@@ -154,6 +161,16 @@ def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
             key="reference.file",
         )
     hcol = heading[0] if heading else ""
+    for name in ("t", "x", "y", *heading):
+        bad = ~np.isfinite(cols[name])
+        if np.any(bad):
+            row = int(np.argmax(bad))
+            raise ConfigError(
+                f"reference file {path}: row {row + 1} (line {row + 2}), column '{name}': "
+                f"expected a finite number, got {float(cols[name][row])!r}",
+                file=file,
+                key="reference.file",
+            )
     try:
         return Reference(
             kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
@@ -242,19 +259,27 @@ def _read_motor(sec: Any, file: str, base: Path) -> MotorSpec | None:
         raise relocate(exc, file, "motor") from None
 
 
+def _finite(v: Any) -> float:
+    """A finite number (NaN and inf are refused: null is how a bound is left open)."""
+    if isinstance(v, bool):
+        raise ValueError
+    out = float(v)
+    if not math.isfinite(out):
+        raise ValueError
+    return out
+
+
 def _bound(v: Any) -> tuple[float, float] | None:
     """A boundary value: a number, [lower, upper] (null for no bound), or None (free)."""
     if isinstance(v, (list, tuple)):
         if len(v) != 2:
             raise ValueError
-        lo = -float("inf") if v[0] is None else float(v[0])
-        hi = float("inf") if v[1] is None else float(v[1])
+        lo = -float("inf") if v[0] is None else _finite(v[0])
+        hi = float("inf") if v[1] is None else _finite(v[1])
         return lo, hi
     if v is None:
         return None
-    if isinstance(v, bool):
-        raise ValueError
-    return float(v), float(v)
+    return _finite(v), _finite(v)
 
 
 def _read_boundary(
@@ -293,7 +318,7 @@ def _read_boundary(
             bound = _bound(v)
         except (TypeError, ValueError):
             raise ConfigError(
-                f"expected a number or [lower, upper] (null for no bound), got {v!r}",
+                f"expected a finite number or [lower, upper] (null for no bound), got {v!r}",
                 file=file,
                 key=f"{where}.{name}",
             ) from None
@@ -358,7 +383,8 @@ def problem_from_mapping(
             return fn(**kw)
         except ConfigError as exc:
             raise relocate(exc, fname, name) from None
-        except TypeError as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
+            # e.g. int(nan) of a solver.max_iter of .nan
             raise ConfigError(str(exc), file=fname, key=name) from None
 
     h = secs["horizon"]
