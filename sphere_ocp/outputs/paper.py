@@ -22,16 +22,18 @@ def paper_columns(run: PaperRun) -> list[Column]:
     return [(n, unit, col) for (n, unit), col in zip(schema.PAPER_COLUMNS, table.T, strict=True)]
 
 
-def paper_summary(run: PaperRun, extra: dict | None = None) -> dict:
-    """``summary.json`` of a paper run (spec keys plus context)."""
+def paper_summary(run: PaperRun, extra: dict | None = None, failure: str | None = None) -> dict:
+    """``summary.json`` of a paper run (spec keys plus context); ``failure`` (why a run
+    stopped early, with its time) makes ``success`` false and is the ``status``."""
     resid = run.energy_residual
+    max_T = float(np.max(run.T))
     summary = {
-        "success": True,
-        "status": "ok",
+        "success": failure is None,
+        "status": "ok" if failure is None else failure,
         **wheel_peaks(run.tau, run.dq[:, V_WHEELS]),
         "energy_residual_J": float(np.max(np.abs(resid))),
-        "energy_residual_rel_max_T": float(np.max(np.abs(resid)) / np.max(run.T)),
-        "max_T_J": float(np.max(run.T)),
+        "energy_residual_rel_max_T": float(np.max(np.abs(resid))) / max_T if max_T > 0 else None,
+        "max_T_J": max_T,
         "duration_s": float(run.t[-1]),
         "samples": int(len(run.t)),
         "cvodes_rtol": run.rtol,
@@ -52,14 +54,23 @@ def paper_summary(run: PaperRun, extra: dict | None = None) -> dict:
 
 
 def write_paper_outputs(
-    run: PaperRun, out_dir: str | Path, *, extra: dict | None = None, figures: bool = True
+    run: PaperRun,
+    out_dir: str | Path,
+    *,
+    extra: dict | None = None,
+    figures: bool = True,
+    failure: str | None = None,
 ) -> dict[str, Path]:
-    """Write the CSV, the summary and (optionally) the figures into ``out_dir``."""
+    """Write the CSV, the summary and (optionally) the figures into ``out_dir``.
+
+    ``failure`` is why a run stopped early (a singularity, a CVODES failure, with its
+    time): ``run`` then holds the samples up to there and the summary says
+    ``success: false`` with ``failure`` as its ``status``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {
         "csv": write_csv(out / CSV_NAME, paper_columns(run)),
-        "summary": write_json(out / schema.SUMMARY_FILE, paper_summary(run, extra)),
+        "summary": write_json(out / schema.SUMMARY_FILE, paper_summary(run, extra, failure)),
     }
     if figures:
         paths.update(paper_figures(run, out))

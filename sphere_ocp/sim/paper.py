@@ -8,8 +8,12 @@ torques off the three actuated rows.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
+import re
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -197,29 +201,50 @@ def run_paper(
         return integ_cache[m]
 
     states = [X0]
+
+    def accept(rows: np.ndarray, k0: int) -> None:
+        """Keep the samples ``k0 + 1 ..`` up to the first one past a margin (raises there)."""
+        tt = t_grid[k0 + 1 : k0 + 1 + len(rows)]
+        for col, what, hint in _MARGINS:
+            cosv = np.cos(rows[:, col])
+            bad = ~np.isfinite(cosv) | (np.abs(cosv) < COS_MARGIN)
+            if np.any(bad):
+                states.append(rows[: int(np.argmax(bad))])
+            check_margin(tt, cosv, what, hint)
+        states.append(rows)
+
+    def integrate(m: int, x0: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """The next ``m`` samples from ``x0``, or None and CVODES's reason."""
+        with _cvodes_messages() as messages:
+            try:
+                return np.array(integrator(m)(x0=x0, p=pvals)["xf"]).T, ""
+            except RuntimeError as exc:
+                reason = str(exc).strip().splitlines()[-1]
+        return None, "\n".join([*messages, reason])
+
     k = 0
     Xk = X0
     try:
         while k < n:
             m = min(per_chunk, n - k)
-            try:
-                out = np.array(integrator(m)(x0=Xk, p=pvals)["xf"]).T
-            except RuntimeError as exc:
-                c5, c2 = np.cos(Xk[_Q5]), np.cos(Xk[_Q2])
-                if min(abs(c5), abs(c2)) < 0.2:
-                    raise SingularityError(
-                        f"integration failed at t = {t_grid[k]:.3f} s with cos(q5) = {c5:.3g}, "
-                        f"cos(q2) = {c2:.3g}: the paper's coordinates are near a singularity"
-                    ) from None
-                raise SphereOcpError(f"CVODES failed at t = {t_grid[k]:.3f} s: {exc}") from None
-            tt = t_grid[k + 1 : k + 1 + m]
-            for col, what, hint in _MARGINS:
-                cosv = np.cos(out[:, col])
-                bad = ~np.isfinite(cosv) | (np.abs(cosv) < COS_MARGIN)
-                if np.any(bad):
-                    states.append(out[: int(np.argmax(bad))])
-                check_margin(tt, cosv, what, hint)
-            states.append(out)
+            out, why = integrate(m, Xk)
+            if out is None:
+                # Redo the chunk one sample at a time: keep every sample up to the failure.
+                stopped = _cvodes_time(t_grid[k], why)
+                for _ in range(m):
+                    row, why = integrate(1, Xk)
+                    if row is None:
+                        raise _failure(t_grid[k], Xk, why)
+                    try:
+                        accept(row, k)
+                    except SingularityError as exc:
+                        raise SingularityError(
+                            f"{exc} (CVODES could not integrate past it: it stopped {stopped})"
+                        ) from None
+                    Xk = row[-1]
+                    k += 1
+                continue
+            accept(out, k)
             Xk = out[-1]
             k += m
     except SphereOcpError as exc:
@@ -227,6 +252,53 @@ def run_paper(
         exc.partial = _assemble(robot, ref, t_grid[: len(X)], X, t_start, rtol)
         raise
     return _assemble(robot, ref, t_grid, np.vstack(states), t_start, rtol)
+
+
+#: CVODES's time in its messages ("At t = 0.726258, mxstep steps taken ...").
+_CVODES_T = re.compile(r"\bt = ([-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)")
+
+
+@contextlib.contextmanager
+def _cvodes_messages() -> Iterator[list[str]]:
+    """Send CVODES's own messages to the log (DEBUG), not the terminal.
+
+    CasADi prints SUNDIALS' warnings and errors to Python's ``sys.stderr``; they are
+    caught here, logged one record a line, and their lines are put into the yielded
+    list (filled when the block ends).
+    """
+    buf = io.StringIO()
+    lines: list[str] = []
+    try:
+        with contextlib.redirect_stderr(buf):
+            yield lines
+    finally:
+        lines.extend(line for line in buf.getvalue().splitlines() if line.strip())
+        for line in lines:
+            log.debug("CVODES: %s", line)
+
+
+def _cvodes_time(t0: float, messages: str) -> str:
+    """Where CVODES stopped, as text: its last reported time (relative to the call's
+    start ``t0``), else after the sample at ``t0``."""
+    found = _CVODES_T.findall(messages)
+    if found:
+        return f"at t = {t0 + float(found[-1]):.3f} s"
+    return f"between t = {t0:.2f} s and t = {t0 + 1.0 / SAMPLE_RATE_HZ:.2f} s"
+
+
+def _failure(t0: float, X: np.ndarray, messages: str) -> SphereOcpError:
+    """The error of an integration step from the sample ``X`` at ``t0`` that failed."""
+    c5, c2 = float(np.cos(X[_Q5])), float(np.cos(X[_Q2]))
+    when = _cvodes_time(t0, messages)
+    last = messages.strip().splitlines()[-1] if messages.strip() else "no message"
+    if min(abs(c5), abs(c2)) < 0.2:
+        (what, c, hint) = ("cos(q5)", c5, _MARGINS[0][2]) if abs(c5) <= abs(c2) else (
+            "cos(q2)", c2, _MARGINS[1][2])  # fmt: skip
+        return SingularityError(
+            f"CVODES stopped {when} with {what} = {c:.3g} at the last sample (t = {t0:.2f} s): "
+            f"the paper's coordinates are singular at {what} = 0; {hint}"
+        )
+    return SphereOcpError(f"CVODES failed {when} (last sample t = {t0:.2f} s): {last}")
 
 
 _MARGINS = (
