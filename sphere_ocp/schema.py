@@ -29,6 +29,9 @@ PAPER_CSV = "paper_s_curve.csv"
 INVERSE_CSV = "inverse.csv"
 PROBLEM_FILE = "problem.yaml"
 REPORT_FILE = "report.html"
+RUN_FILE = "run.json"
+"""Written by every staged run (:mod:`sphere_ocp.outputs.staging`): the command, its
+``complete`` or ``failed`` status and the error."""
 RESULT_KINDS: dict[str, str] = {SOLUTION_CSV: "solve", PAPER_CSV: "paper", INVERSE_CSV: "inverse"}
 """The CSV of each kind of RESULT directory, in order of preference, with its kind."""
 RESULT_CSVS = tuple(RESULT_KINDS)

@@ -10,6 +10,7 @@ import sys
 import textwrap
 
 import pytest
+import yaml
 
 from sphere_ocp import cli, schema
 
@@ -98,7 +99,9 @@ def test_solve_writes_report_and_its_problem(tmp_path):
     assert "certificate" in html and "data:image/png;base64," in html
     assert (out / "summary.png").is_file()
     kept = (out / "problem.yaml").read_text()
-    assert kept == "# solved with: --N 50\n" + (PROBLEMS / "s_curve_tracking.yaml").read_text()
+    assert kept.startswith("# The problem as solved: s_curve_tracking.yaml with --N 50.")
+    saved = yaml.safe_load(kept)
+    assert saved["discretisation"]["N"] == 50 and isinstance(saved["robot"], dict)
     # the files follow the result schema: CSV columns, summary keys, certificate keys
     header = (out / schema.SOLUTION_CSV).read_text().splitlines()[0].split(",")
     columns = (*schema.SOLUTION_COLUMNS, *schema.REFERENCE_COLUMNS)

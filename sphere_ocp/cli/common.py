@@ -83,3 +83,18 @@ def duration(text: str) -> float:
             f"expected a multiple of 0.01 s (the CSV's 100 Hz samples), got {text!r}"
         )
     return val
+
+
+def add_out_option(p: argparse.ArgumentParser, text: str = "output directory") -> None:
+    """``--out DIR`` and ``--force`` of a command whose result is written whole
+    (:mod:`sphere_ocp.outputs.staging`): a result directory is replaced, any other
+    non-empty directory only with ``--force``."""
+    p.add_argument(
+        "--out", required=True, metavar="DIR",
+        help=f"{text}; written whole at the end: a previous result there is replaced, "
+        "a non-empty directory that is not a result is refused (exit 2) unless --force",
+    )  # fmt: skip
+    p.add_argument(
+        "--force", action="store_true",
+        help="replace --out even if it is a non-empty directory that is not a result",
+    )  # fmt: skip

@@ -16,6 +16,7 @@ from sphere_ocp.cli.common import (
     EXIT_OK,
     PROG,
     add_no_compile_option,
+    add_out_option,
     add_robot_option,
     duration,
     load_robot,
@@ -42,7 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "(t [s], x [m], y [m], optionally w2z [rad/s]; the paper's robot).",
     )
     p.add_argument("source", metavar="PROBLEM_OR_PATH", help="problem YAML or path CSV")
-    p.add_argument("--out", required=True, help="output directory")
+    add_out_option(p)
     add_robot_option(p, "robot YAML file (default: the problem's, or the paper's for a CSV)")
     p.add_argument(
         "--duration", type=duration,
@@ -61,29 +62,18 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run the inverse and write its files; a run that stops early writes what it has,
     marked failed, and exits 1."""
-    from pathlib import Path
-
     from sphere_ocp.ocp.inverse_source import load_inverse_source, run_source
-    from sphere_ocp.outputs.inverse import write_inverse_outputs
+    from sphere_ocp.outputs.staging import staged_output
 
     robot = None if args.robot is None else load_robot(args.robot)
     source = load_inverse_source(args.source, robot=robot, duration=args.duration)
     tilt_max = TILT_MAX_DEG if args.tilt_max is None else args.tilt_max
-    result = run_source(source, tilt_limit_deg=tilt_max, rtol=RTOL, atol=ATOL,
-                        compile=not args.no_compile)  # fmt: skip
-    params = source.robot.params
-    extra = {
-        "requested_duration_s": source.duration,
-        "tilt_limit_deg": tilt_max,
-        "problem_tilt_limit_deg": source.tilt_limit_deg,
-        "cvodes_rtol": RTOL,
-        "cvodes_atol": ATOL,
-        "source": source.describe(),
-        "robot": params.to_dict(),
-        "robot_file": args.robot or ("the problem's" if source.kind == "problem" else
-                                     "paper (built in)"),
-    }  # fmt: skip
-    paths = write_inverse_outputs(result, args.out, extra=extra, title=Path(source.file).name)
+    with staged_output(args.out, "inverse", force=args.force) as stage:
+        result = run_source(source, tilt_limit_deg=tilt_max, rtol=RTOL, atol=ATOL,
+                            compile=not args.no_compile)  # fmt: skip
+        paths = _write(args, source, result, tilt_max, stage.path)
+        if not result.success:
+            stage.error = result.error
     tau = abs(result.tau).max(axis=0)
     power = abs(result.power).max(axis=0)
     print(
@@ -102,3 +92,24 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _write(args: argparse.Namespace, source, result, tilt_max: float, out) -> dict:
+    """The run's files in ``out``, with its settings in the summary."""
+    from pathlib import Path
+
+    from sphere_ocp.outputs.inverse import write_inverse_outputs
+
+    params = source.robot.params
+    extra = {
+        "requested_duration_s": source.duration,
+        "tilt_limit_deg": tilt_max,
+        "problem_tilt_limit_deg": source.tilt_limit_deg,
+        "cvodes_rtol": RTOL,
+        "cvodes_atol": ATOL,
+        "source": source.describe(),
+        "robot": params.to_dict(),
+        "robot_file": args.robot or ("the problem's" if source.kind == "problem" else
+                                     "paper (built in)"),
+    }  # fmt: skip
+    return write_inverse_outputs(result, out, extra=extra, title=Path(source.file).name)

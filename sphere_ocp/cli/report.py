@@ -26,10 +26,13 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``sphere-ocp report``."""
+    """Run ``sphere-ocp report``: its two files are written into ``--out`` in place (it may
+    be RESULT itself), after ``--out`` is checked."""
     from sphere_ocp.outputs.report import SUMMARY_PNG, certificate_verdict, write_report
+    from sphere_ocp.outputs.staging import check_output_dir
     from sphere_ocp.results import read_summary
 
+    check_output_dir(args.out, force=True)
     path = write_report(args.result, args.out, motors=args.motors)
     print(
         f"wrote {path} and {Path(args.out) / SUMMARY_PNG} "

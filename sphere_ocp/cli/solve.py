@@ -8,7 +8,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_robot_option
+from sphere_ocp.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    add_no_compile_option,
+    add_out_option,
+    add_robot_option,
+)
 from sphere_ocp.errors import ConfigError
 
 #: The options that change the problem file's discretisation.
@@ -19,7 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``solve`` on the CLI's subparsers; its handler is :func:`run`."""
     p = sub.add_parser("solve", help="plan a trajectory (direct collocation, IPOPT)")
     p.add_argument("problem", metavar="PROBLEM.yaml", help="problem file (see problems/)")
-    p.add_argument("--out", required=True, help="output directory")
+    add_out_option(p)
     add_robot_option(p, "robot YAML file (overrides the problem's)")
     p.add_argument("--N", type=int, help="number of mesh intervals")
     p.add_argument("--degree", type=int, help="Radau polynomial degree (1..5)")
@@ -66,23 +72,39 @@ def _problem(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    """Solve, write every file (also of a failed solve), then report; exit 1 on a failure."""
+    """Solve, write every file (also of a failed solve), then report; exit 1 on a failure.
+
+    The output directory is checked before the solve and written whole at the end
+    (:func:`~sphere_ocp.outputs.staging.staged_output`)."""
     from sphere_ocp.ocp.solver import solve
     from sphere_ocp.ocp.transcription import heading_chart_error
     from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
+    from sphere_ocp.outputs.staging import staged_output
 
     problem = _problem(args)
-    result = solve(problem, verbose=not args.quiet)
     src = Path(args.problem).resolve()
-    paths = write_solve_outputs(result, problem, args.out, extra={"problem_file": str(src)})
-    overrides = [f"--{k} {getattr(args, k)}" for k in (*_DISCRETISATION, "robot")
+    overrides = [f"--{k.replace('_', '-')} {getattr(args, k)}"
+                 for k in (*_DISCRETISATION, "robot", "linear_solver", "nlp_solver")
                  if getattr(args, k, None) is not None]  # fmt: skip
-    write_problem_file(args.out, src, overrides)
-    if not args.no_report:
-        from sphere_ocp.outputs.report import write_report
+    if args.no_compile:
+        overrides.append("--no-compile")
+    with staged_output(args.out, "solve", force=args.force) as stage:
+        result = solve(problem, verbose=not args.quiet)
+        out = stage.path
+        paths = write_solve_outputs(result, problem, out, extra={"problem_file": str(src)})
+        paths["problem"] = write_problem_file(out, src, problem, overrides)
+        if not args.no_report:
+            from sphere_ocp.outputs.report import write_report
 
-        paths["report"] = write_report(args.out, args.out)
-    chart = heading_chart_error(problem, result.X)
+            paths["report"] = write_report(out, out, shown_as=Path(args.out))
+        chart = heading_chart_error(problem, result.X)
+        cert = result.certificate
+        if chart:
+            stage.error = chart
+        elif not result.success:
+            stage.error = f"IPOPT returned {result.status} after {result.iterations} iterations"
+        elif cert is not None and not cert.passed:
+            stage.error = "the plan did not certify"
     if chart:
         print(f"sphere-ocp: failed: {chart}; the plan is written to {args.out}", file=sys.stderr)
         return EXIT_FAILED
@@ -93,7 +115,6 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED
-    cert = result.certificate
     print(
         f"{problem.name}: {result.status}, {result.iterations} iterations, objective "
         f"{result.objective:.6g}, t_f = {result.final_time:.4g} s (build {result.t_build_s:.2f} s, "

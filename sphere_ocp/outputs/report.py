@@ -34,6 +34,7 @@ import numpy as np
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.outputs.animate import load_trajectory
+from sphere_ocp.outputs.staging import write_text_atomic
 from sphere_ocp.plots.animate import WHEEL_COLOURS
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.results import ResultFiles, load_result, reference_path, torque_limits
@@ -457,7 +458,11 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
 
 # ---------------------------------------------------------------------- the page
 def write_report(
-    result_dir: str | Path, out_dir: str | Path, motors: str | Path | None = None
+    result_dir: str | Path,
+    out_dir: str | Path,
+    motors: str | Path | None = None,
+    *,
+    shown_as: str | Path | None = None,
 ) -> Path:
     """Write ``out_dir/report.html`` (self-contained) and ``out_dir/summary.png``.
 
@@ -469,6 +474,9 @@ def write_report(
         Where to write; created if needed (it may be ``result_dir`` itself).
     motors : path, optional
         A motor catalog for the sizing section (see :data:`SIZING_HOOK`).
+    shown_as : path, optional
+        The result's place as the page names it, when ``result_dir`` is a staging
+        directory that moves there (:mod:`sphere_ocp.outputs.staging`).
 
     Returns
     -------
@@ -485,7 +493,10 @@ def write_report(
     if motors_path is not None and not motors_path.is_file():
         raise ConfigError("motor catalog not found", file=str(motors_path))
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot make the output directory ({exc})", file=str(out)) from None
     skip = {SUMMARY_PNG} | ({SIZE_PNG} if motors_path is not None else set())
     figures = [p for p in res.figures if p.name not in skip]
     try:
@@ -498,14 +509,15 @@ def write_report(
         summary_body = f'<p class="note">No summary plot: {_esc(exc)}</p>'
 
     lim = torque_limits(res)
-    title = f"sphere_ocp report: {res.root.resolve().name}"
+    shown = Path(shown_as).resolve() if shown_as is not None else res.root.resolve()
+    title = f"sphere_ocp report: {shown.name}"
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
         f"<title>{_esc(title)}</title><style>{_CSS}</style></head><body>",
         f"<h1>{_esc(title)}</h1>",
-        f"<p>Result: {_esc(res.root.resolve())} ({_esc(res.csv_path.name)}, "
+        f"<p>Result: {_esc(shown)} ({_esc(res.csv_path.name)}, "
         f"{len(res.columns[schema.TIME_COLUMN])} rows); written {stamp}.</p>",
         _problem_section(res),
         _solver_section(res),
@@ -527,7 +539,6 @@ def write_report(
         f"<script>{_SCRIPT}</script>",
         "</body></html>",
     ]
-    path = out / REPORT_NAME
-    path.write_text("\n".join(parts) + "\n", encoding="utf-8")
+    path = write_text_atomic(out / REPORT_NAME, "\n".join(parts) + "\n")
     log.info("wrote %s (%d figures embedded)", path, len(figures) + 1)
     return path

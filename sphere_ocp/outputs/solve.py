@@ -3,17 +3,24 @@
 
 from __future__ import annotations
 
+import dataclasses
+import shutil
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import yaml
 
 from sphere_ocp import schema
+from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.motor import motor_summary
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.sampling import reference_heading, sampled, tracking_errors
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
+from sphere_ocp.yaml_io import read_yaml_mapping
 
 
 def solution_columns(result: OcpResult, problem: OcpProblem) -> list[Column]:
@@ -128,14 +135,82 @@ def write_solve_outputs(
     return paths
 
 
+#: Folder of a result that holds copies of the files its ``problem.yaml`` names.
+INPUTS_DIR = "inputs"
+
+
+def _copy_input(src: str | Path, inputs: Path, used: set[str], what: str) -> str:
+    """Copy ``src`` into ``inputs`` (a name not yet ``used``); return its path relative
+    to the result directory, as the saved problem names it."""
+    path = Path(src)
+    if not path.is_file():
+        raise ConfigError(f"cannot copy it into the result: {path} not found", key=what)
+    name = path.name if path.name not in used else f"{what.replace('.', '_')}_{path.name}"
+    used.add(name)
+    inputs.mkdir(exist_ok=True)
+    shutil.copyfile(path, inputs / name)
+    return f"{INPUTS_DIR}/{name}"
+
+
+def problem_mapping(
+    source: str | Path, problem: OcpProblem, out_dir: str | Path | None = None
+) -> dict[str, Any]:
+    """The problem file ``source`` made self-contained, as solved.
+
+    The robot is inline (``robot``: the numbers of ``problem.robot``), the
+    discretisation and the solver options are those of ``problem`` (the command
+    line's ``--N``, ``--degree``, ``--scheme``, ``--robot``, ``--linear-solver``,
+    ``--nlp-solver`` and ``--no-compile`` applied), and every file the problem names
+    (``reference.file``, ``motor.catalog``, ``guess.file``) is copied into
+    ``out_dir/inputs/`` and named relative to ``out_dir`` (with ``out_dir`` None,
+    they are named by their absolute paths).
+    """
+    data = read_yaml_mapping(source)
+    data["robot"] = problem.robot.to_dict()
+    d = problem.discretisation
+    disc: dict[str, Any] = {"scheme": d.scheme, "N": d.N, "degree": d.degree}
+    if d.mesh is not None:
+        disc["mesh"] = list(d.mesh)
+    data["discretisation"] = disc
+    data["solver"] = dataclasses.asdict(problem.solver)
+    used: set[str] = set()
+    inputs = None if out_dir is None else Path(out_dir) / INPUTS_DIR
+
+    def place(src: str, what: str) -> str:
+        if inputs is None:
+            return str(Path(src).resolve())
+        return _copy_input(src, inputs, used, what)
+
+    ref = data.get("reference")
+    if isinstance(ref, Mapping) and problem.reference is not None:
+        if problem.reference.kind == "table" and ref.get("file"):
+            data["reference"] = {**ref, "file": place(problem.reference.source, "reference.file")}
+    motor = data.get("motor")
+    if isinstance(motor, Mapping) and problem.motor is not None and motor.get("catalog"):
+        data["motor"] = {**motor, "catalog": place(problem.motor.catalog, "motor.catalog")}
+    guess = data.get("guess")
+    if isinstance(guess, Mapping) and problem.guess.file:
+        data["guess"] = {**guess, "file": place(problem.guess.file, "guess.file")}
+    return data
+
+
 def write_problem_file(
-    out_dir: str | Path, source: str | Path, overrides: list[str] | None = None
+    out_dir: str | Path,
+    source: str | Path,
+    problem: OcpProblem,
+    overrides: list[str] | None = None,
 ) -> Path:
-    """Copy the problem file ``source`` into the result as ``problem.yaml``, so that the
-    result stands on its own; ``overrides`` (the command line's changes to it, e.g.
-    ``["--N 20"]``) head it as a comment."""
-    src = Path(source)
-    note = f"# solved with: {' '.join(overrides)}\n" if overrides else ""
+    """Write ``problem.yaml`` into the result: the problem as solved, self-contained
+    (:func:`problem_mapping`), so that ``sphere-ocp solve RESULT/problem.yaml`` solves
+    it again; a comment names ``source`` and the command line's ``overrides``."""
+    data = problem_mapping(source, problem, out_dir)
+    note = (
+        f"# The problem as solved: {Path(source).name}"
+        + (f" with {' '.join(overrides)}" if overrides else "")
+        + ".\n# Self-contained: the robot is inline and the files it names are in "
+        + f"{INPUTS_DIR}/.\n"
+    )
     path = Path(out_dir) / schema.PROBLEM_FILE
-    path.write_text(note + src.read_text(encoding="utf-8"))
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    path.write_text(note + text, encoding="utf-8")
     return path
