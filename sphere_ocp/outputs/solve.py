@@ -204,11 +204,13 @@ def write_problem_file(
     (:func:`problem_mapping`), so that ``sphere-ocp solve RESULT/problem.yaml`` solves
     it again; a comment names ``source`` and the command line's ``overrides``."""
     data = problem_mapping(source, problem, out_dir)
+    copied = (Path(out_dir) / INPUTS_DIR).is_dir()
     note = (
         f"# The problem as solved: {Path(source).name}"
         + (f" with {' '.join(overrides)}" if overrides else "")
-        + ".\n# Self-contained: the robot is inline and the files it names are in "
-        + f"{INPUTS_DIR}/.\n"
+        + ".\n# Self-contained: the robot is inline"
+        + (f", the files it names are copied into {INPUTS_DIR}/" if copied else "")
+        + ".\n"
     )
     path = Path(out_dir) / schema.PROBLEM_FILE
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)

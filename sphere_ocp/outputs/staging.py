@@ -100,6 +100,14 @@ def check_output_dir(path: str | Path, *, key: str = "--out", force: bool = Fals
         Naming ``path`` (or the regular file in its way) and what was expected.
     """
     target = Path(path)
+    try:
+        return _check(target, key, force)
+    except OSError as exc:  # e.g. a folder on the way that this user may not enter
+        raise ConfigError(f"cannot check the directory ({exc.strerror or exc}: {exc.filename})",
+                          file=str(target), key=key) from None  # fmt: skip
+
+
+def _check(target: Path, key: str, force: bool) -> Path:
     blocking = _blocking_file(target)
     if blocking == target:
         raise ConfigError("is a regular file; expected a directory (or a new name)",
