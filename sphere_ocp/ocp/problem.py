@@ -615,11 +615,8 @@ class SolverOptions:
             raise ConfigError(
                 f"expected one of {', '.join(LINEAR_SOLVERS)}", key="solver.linear_solver"
             )
-        if (
-            isinstance(self.max_iter, bool)
-            or int(self.max_iter) != self.max_iter
-            or self.max_iter < 0
-        ):
+        mi = number(self.max_iter, "solver.max_iter")
+        if isinstance(self.max_iter, bool) or int(mi) != mi or mi < 0:
             raise ConfigError(
                 f"expected an integer >= 0, got {self.max_iter!r}", key="solver.max_iter"
             )
