@@ -45,10 +45,43 @@ compiled to a uniquely named temporary file in the cache directory and moved
 into place with :func:`os.replace`, so processes sharing the cache never load
 a half-written file; a per-key lock file (``fcntl.flock`` where available)
 keeps two processes from compiling the same library at the same time.
+
+Each library is installed with a checksum beside it (``<library>.sha256``, in
+the format of ``sha256sum``), and every load verifies the library against it
+before ``dlopen``: a truncated, emptied or overwritten library (which would
+crash the process in ``dlopen`` or give CasADi's "cannot open shared object")
+is rebuilt, with one warning. The cache holds only libraries, their checksums
+and the (empty) lock files; temporary files are removed whatever happens. The
+generated source of a failed compile is kept (as ``<library>.failed.c``) only if
+the environment variable ``SPHERE_OCP_KEEP_FAILED_SOURCES`` is set to a
+non-empty value other than ``0``.
+
+Progress and faults
+-------------------
+A compile logs one INFO record on the logger ``sphere_ocp.codegen`` when it
+starts (what is compiled, how much C, roughly how long it takes: about 10 ms
+per KB of C at ``-O1`` on one core, up to three times that on a loaded
+machine; the planner's library is about 1.5 MB, 15-45 s) and one when it ends.
+The library never prints; the CLI shows these records unless ``--quiet``.
+
+With ``fallback=True`` (what the simulations and the planner pass), faults
+do not stop the caller:
+
+* a compiler that fails, or a library that does not load, gives CasADi's
+  virtual machine (the original Functions), with one warning per process that
+  quotes the compiler's output;
+* a cache directory that cannot be created or written (a regular file in its
+  place, a read-only directory) gives a private temporary cache, removed when
+  the process exits, with one warning; if that fails too, the virtual machine.
+
+With ``fallback=False`` (the default) both raise :class:`~sphere_ocp.errors.CompileError`.
+``compile=False`` and a missing compiler give the virtual machine in both modes,
+with one warning.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import hashlib
 import json
@@ -57,8 +90,10 @@ import os
 import re
 import secrets
 import shlex
+import shutil
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -115,11 +150,31 @@ _C_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _OPT_LEVEL = re.compile(r"^-?O?(0|1|2|3|s|g|z|fast)$")
 _STDERR_HEAD = 4000
 _STDERR_TAIL = 1000
+# How much of the compiler's output a fallback warning quotes (the error has all of it).
+_QUOTE_LINES = 8
+_QUOTE_CHARS = 800
 # Bump when the layout of the cache key or of the generated file changes.
-_CACHE_FORMAT = 1
+# 2: every library has its checksum beside it.
+_CACHE_FORMAT = 2
+_CHECKSUM_SUFFIX = ".sha256"
+#: Set to a non-empty value other than "0" to keep the C source of a failed compile.
+KEEP_FAILED_ENV = "SPHERE_OCP_KEEP_FAILED_SOURCES"
+# Compile time per KB of generated C at -O1 [s], measured on the package's libraries
+# (gcc 12.2, 2 shared cores): paper_ode 303 KB in 3.6 s, ocp_interval 1476 KB in
+# 15.5 s, state_derivative_sf_p 353 KB in 5.4 s; a loaded machine takes up to ~3x.
+_S_PER_KB = (0.010, 0.030)
+# Compile time relative to -O1 (DEFAULT_OPT_LEVEL's measurements above).
+_OPT_FACTOR = {"0": 0.3, "1": 1.0}
 
 _lock = threading.Lock()
-_state: dict[str, object] = {"compiles": 0, "compile_s": 0.0, "warned": False}
+_state: dict[str, object] = {
+    "compiles": 0,
+    "compile_s": 0.0,
+    "warned": False,
+    "warned_cache": False,
+}
+_private: dict[str, Path] = {}
+_warned_bad: set[str] = set()
 _memo: dict[tuple, tuple[tuple[ca.Function, ...], dict[str, ca.Function]]] = {}
 
 
@@ -199,6 +254,7 @@ def compile_function(
     compile: bool = True,
     cache_dir: str | os.PathLike[str] | None = None,
     flags: Sequence[str] = (),
+    fallback: bool = False,
 ) -> ca.Function:
     """Compile one CasADi Function to C and load it as an External.
 
@@ -221,17 +277,26 @@ def compile_function(
         Where libraries are cached; None means :func:`default_cache_dir`.
     flags : sequence of str, default ()
         Extra compiler flags (they enter the cache key).
+    fallback : bool, default False
+        False: a compiler that fails, a library that does not load or a cache
+        that cannot be written raises :class:`~sphere_ocp.errors.CompileError`.
+        True: the first two return ``f`` (CasADi's virtual machine) and the
+        third compiles into a private temporary cache, each with one warning
+        per process that quotes the cause (see the module's docstring). The
+        simulations and the planner pass True.
 
     Returns
     -------
     casadi.Function
         An External with the same name, input/output names and sparsity as
-        ``f``; ``f`` itself if compilation is off or no compiler is found.
+        ``f``; ``f`` itself if compilation is off, no compiler is found, or
+        (with ``fallback``) compiling failed.
 
     Raises
     ------
     CompileError
-        If the compiler fails; the message carries its stderr.
+        Without ``fallback``: the compiler failed (the message carries its
+        output), the library did not load, or the cache cannot be written.
     ValueError
         If ``derivatives`` or ``opt_level`` is not understood.
     """
@@ -243,6 +308,7 @@ def compile_function(
         compile=compile,
         cache_dir=cache_dir,
         flags=flags,
+        fallback=fallback,
     )
     return out[f.name()]
 
@@ -256,6 +322,7 @@ def compile_library(
     compile: bool = True,
     cache_dir: str | os.PathLike[str] | None = None,
     flags: Sequence[str] = (),
+    fallback: bool = False,
 ) -> dict[str, ca.Function]:
     """Compile several CasADi Functions into one shared library with one compiler run.
 
@@ -276,17 +343,20 @@ def compile_library(
         As in :func:`compile_function`.
     flags : sequence of str, default ()
         As in :func:`compile_function`.
+    fallback : bool, default False
+        As in :func:`compile_function`.
 
     Returns
     -------
     dict of str to casadi.Function
         The loaded Functions keyed by their names (the originals if
-        compilation is off or no compiler is found).
+        compilation is off, no compiler is found, or with ``fallback``
+        compiling failed).
 
     Raises
     ------
     CompileError
-        If the compiler fails; the message carries its stderr.
+        As in :func:`compile_function`.
     ValueError
         If the arguments are inconsistent.
     """
@@ -326,6 +396,7 @@ def compile_library(
         extra,
         tuple(cmd),
         str(cache.resolve()),
+        fallback,
     )
     with _lock:
         hit = _memo.get(memo_key)
@@ -337,22 +408,189 @@ def compile_library(
     compile_flags = [opt, *extra, "-fPIC", "-shared"]
     link_flags = ["-lm"]
     key = _cache_key(source, cmd, compile_flags + link_flags)
-    cache.mkdir(parents=True, exist_ok=True)
-    library = cache / f"{name}-{key}{_library_suffix()}"
-    if library.exists():
-        _log.debug("cache hit: %s", library)
-    else:
-        with _file_lock(cache / f"{name}-{key}.lock"):
-            if library.exists():
-                _log.debug("cache hit after waiting for another process: %s", library)
-            else:
-                _build(source, cmd, compile_flags, link_flags, library, name)
-
-    loaded = {fname: ca.external(fname, str(library)) for fname in names}
+    build = _Build(source, cmd, compile_flags, link_flags, name, key)
+    originals = dict(zip(names, functions, strict=True))
+    try:
+        try:
+            library = _install(build, cache)
+        except OSError as exc:
+            if not fallback:
+                raise CompileError(
+                    f"the compile cache {cache} cannot be used for library {name!r}: {exc} "
+                    "(set SPHERE_OCP_CACHE to a writable directory)"
+                ) from exc
+            private = _private_cache()
+            _warn_once(
+                "warned_cache",
+                f"the compile cache {cache} cannot be used ({exc}); "
+                f"compiling into a private temporary cache {private}, removed at exit "
+                "(set SPHERE_OCP_CACHE to a writable directory to keep the libraries)",
+            )
+            try:
+                library = _install(build, private)
+            except OSError as exc2:
+                raise CompileError(f"the private cache {private} failed too: {exc2}") from exc2
+        loaded = _load(names, library)
+    except CompileError as exc:
+        if not fallback:
+            raise
+        _log.debug("library %s falls back to the virtual machine: %s", name, exc)
+        _warn_fallback(_quote(exc))
+        loaded = originals
     with _lock:
         # Keeping the originals alive keeps their hashes (object addresses) unique.
         _memo[memo_key] = (functions, loaded)
     return dict(loaded)
+
+
+class _CompilerFailure(CompileError):
+    """The compiler ran and failed; ``summary`` quotes its output for a warning."""
+
+    def __init__(self, message: str, summary: str) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+def _quote(exc: CompileError) -> str:
+    """What a fallback warning says about ``exc``: the compiler's output, cut short."""
+    if isinstance(exc, _CompilerFailure):
+        return exc.summary
+    return str(exc)
+
+
+class _Build:
+    """What one library is made of: its source, the command and flags, its name and key."""
+
+    def __init__(
+        self,
+        source: str,
+        cmd: list[str],
+        compile_flags: list[str],
+        link_flags: list[str],
+        name: str,
+        key: str,
+    ) -> None:
+        self.source = source
+        self.cmd = cmd
+        self.compile_flags = compile_flags
+        self.link_flags = link_flags
+        self.name = name
+        self.key = key
+
+    def library(self, cache: Path) -> Path:
+        return cache / f"{self.name}-{self.key}{_library_suffix()}"
+
+
+def _install(build: _Build, cache: Path) -> Path:
+    """Return the path of a verified library for ``build`` in ``cache``, compiling it if needed.
+
+    Raises
+    ------
+    OSError
+        The cache directory cannot be created or written.
+    CompileError
+        The compiler failed.
+    """
+    library = build.library(cache)
+    problem = _verify(library)
+    if problem is None:
+        _log.debug("cache hit: %s", library)
+        return library
+    if problem:
+        _warn_bad_entry(library, problem)
+    cache.mkdir(parents=True, exist_ok=True)
+    if not cache.is_dir():  # mkdir(exist_ok=True) accepts a symlink to a file
+        raise NotADirectoryError(f"not a directory: {cache}")
+    with _file_lock(cache / f"{build.name}-{build.key}.lock"):
+        problem = _verify(library)
+        if problem is None:
+            _log.debug("cache hit after waiting for another process: %s", library)
+            return library
+        if problem:  # still bad: nobody rebuilt it meanwhile
+            for stale in (library, _checksum_path(library)):
+                with contextlib.suppress(FileNotFoundError):
+                    stale.unlink()
+        _build(build, library)
+    return library
+
+
+def _load(names: list[str], library: Path) -> dict[str, ca.Function]:
+    """``casadi.external`` for each name; a library that does not load is a CompileError."""
+    try:
+        return {fname: ca.external(fname, str(library)) for fname in names}
+    except RuntimeError as exc:
+        raise CompileError(f"loading the compiled library {library} failed: {exc}") from exc
+
+
+def _checksum_path(library: Path) -> Path:
+    return library.with_name(library.name + _CHECKSUM_SUFFIX)
+
+
+def _sha256_file(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _verify(library: Path) -> str | None:
+    """Check ``library`` against its checksum before anything loads it.
+
+    Returns
+    -------
+    str or None
+        None if it is intact, ``""`` if there is no library, else what is wrong.
+    """
+    if not library.exists():
+        return ""
+    try:
+        recorded = _checksum_path(library).read_text().split()
+    except FileNotFoundError:
+        return "its checksum file is missing"
+    except (OSError, UnicodeDecodeError) as exc:
+        return f"its checksum file cannot be read ({exc})"
+    if len(recorded) != 2 or recorded[1] != library.name or len(recorded[0]) != 64:
+        return "its checksum file is malformed"
+    try:
+        actual = _sha256_file(library)
+    except OSError as exc:
+        return f"it cannot be read ({exc})"
+    if actual != recorded[0]:
+        size = library.stat().st_size
+        return (
+            f"its sha256 {actual[:12]}... differs from the recorded {recorded[0][:12]}... "
+            f"({size} bytes)"
+        )
+    return None
+
+
+def _warn_bad_entry(library: Path, problem: str) -> None:
+    with _lock:
+        if str(library) in _warned_bad:
+            return
+        _warned_bad.add(str(library))
+    _log.warning(
+        "the cached library %s is damaged (%s); rebuilding it", library, problem
+    )
+
+
+def _private_cache() -> Path:
+    """A cache directory of this process only, removed when it exits."""
+    with _lock:
+        path = _private.get("dir")
+        if path is None:
+            path = Path(tempfile.mkdtemp(prefix="sphere_ocp_cache-"))
+            _private["dir"] = path
+            atexit.register(shutil.rmtree, path, ignore_errors=True)
+    return path
+
+
+def _estimate(kb: int, opt: str) -> str:
+    """Roughly how long compiling ``kb`` KB of C at ``opt`` takes, as text."""
+    factor = _OPT_FACTOR.get(opt.lstrip("-O"), 2.0)
+    low, high = (max(1, round(kb * s * factor)) for s in _S_PER_KB)
+    return f"about {low}-{high} s" if high > low else f"about {low} s"
 
 
 def _reset_process_state() -> None:
@@ -363,17 +601,24 @@ def _reset_process_state() -> None:
         _state["compiles"] = 0
         _state["compile_s"] = 0.0
         _state["warned"] = False
+        _state["warned_cache"] = False
+        _warned_bad.clear()
+
+
+def _warn_once(flag: str, message: str) -> None:
+    with _lock:
+        if _state[flag]:
+            _log.debug("%s", message)
+            return
+        _state[flag] = True
+    _log.warning("%s", message)
 
 
 def _warn_fallback(reason: str) -> None:
-    with _lock:
-        if _state["warned"]:
-            return
-        _state["warned"] = True
-    _log.warning(
-        "sphere_ocp.codegen: %s; evaluation falls back to CasADi's virtual machine "
+    _warn_once(
+        "warned",
+        f"{reason}; evaluation falls back to CasADi's virtual machine "
         "(slower, but numerically equivalent)",
-        reason,
     )
 
 
@@ -481,27 +726,46 @@ def _truncate(text: str) -> str:
     return f"{text[:_STDERR_HEAD]}\n[... {omitted} characters omitted ...]\n{text[-_STDERR_TAIL:]}"
 
 
-def _build(
-    source: str,
-    cmd: list[str],
-    compile_flags: list[str],
-    link_flags: list[str],
-    library: Path,
-    name: str,
-) -> None:
-    """Compile ``source`` to a temporary file next to ``library`` and move it into place."""
+def _keep_failed() -> bool:
+    value = os.environ.get(KEEP_FAILED_ENV, "").strip()
+    return bool(value) and value != "0"
+
+
+def _build(build: _Build, library: Path) -> None:
+    """Compile to temporary files next to ``library``; install it and its checksum atomically.
+
+    Raises
+    ------
+    CompileError
+        The compiler could not be run or failed (its output is in the message).
+    OSError
+        The directory cannot be written.
+    """
+    name, cmd, source = build.name, build.cmd, build.source
     stem = library.name[: -len(library.suffix)]
     tag = f"{os.getpid()}-{secrets.token_hex(4)}"
     src_path = library.with_name(f".{stem}.{tag}.c")
     tmp_lib = library.with_name(f".{stem}.{tag}{library.suffix}.tmp")
-    argv = [*cmd, *compile_flags, "-o", str(tmp_lib), str(src_path), *link_flags]
-    src_path.write_text(source)
-    ok = False
+    tmp_sum = library.with_name(f".{stem}.{tag}{_CHECKSUM_SUFFIX}.tmp")
+    argv = [*cmd, *build.compile_flags, "-o", str(tmp_lib), str(src_path), *build.link_flags]
+    opt = build.compile_flags[0]
+    kb = len(source) // 1024
     try:
+        src_path.write_text(source)
+        _log.info(
+            "compiling %s (%d KB of C, %s) with %s: %s, once; then it is cached in %s",
+            name,
+            kb,
+            opt,
+            os.path.basename(cmd[0]),
+            _estimate(kb, opt),
+            library.parent,
+        )
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(argv, capture_output=True, text=True, check=False)
         except OSError as exc:
+            _log.info("compiling %s failed: could not run the compiler", name)
             raise CompileError(f"could not run the C compiler {shlex.join(argv)}: {exc}") from exc
         finally:
             with _lock:
@@ -510,27 +774,55 @@ def _build(
         with _lock:
             _state["compile_s"] = float(_state["compile_s"]) + elapsed  # type: ignore[arg-type]
         if proc.returncode != 0 or not tmp_lib.exists():
-            kept = library.with_name(f"{stem}.failed.c")
-            os.replace(src_path, kept)
-            output = (proc.stderr or "").strip() or (proc.stdout or "").strip() or "(no output)"
-            raise CompileError(
-                f"compiling library {name!r} failed (exit status {proc.returncode}) after "
-                f"{elapsed:.2f} s\ncommand: {shlex.join(argv)}\nsource kept at: {kept}\n"
-                f"compiler output:\n{_truncate(output)}"
-            )
+            _log.info("compiling %s failed after %.2f s", name, elapsed)
+            raise _failure(build, library, src_path, argv, proc, elapsed)
+        digest = _sha256_file(tmp_lib)
+        tmp_sum.write_text(f"{digest}  {library.name}\n")
+        # Checksum first: a reader that sees the new library also sees its checksum.
+        os.replace(tmp_sum, _checksum_path(library))
         os.replace(tmp_lib, library)
-        ok = True
         _log.info(
             "compiled %s (%d KB of C, %s) in %.2f s -> %s",
             name,
-            len(source) // 1024,
-            " ".join(compile_flags[:1] + compile_flags[1:-2]),
+            kb,
+            " ".join(build.compile_flags[:-2]),
             elapsed,
             library,
         )
     finally:
-        for leftover in (src_path, tmp_lib):
+        for leftover in (src_path, tmp_lib, tmp_sum):
             with contextlib.suppress(FileNotFoundError):
                 leftover.unlink()
-        if not ok:
-            _log.debug("compilation of %s did not install a library", name)
+
+
+def _failure(
+    build: _Build,
+    library: Path,
+    src_path: Path,
+    argv: list[str],
+    proc: subprocess.CompletedProcess[str],
+    elapsed: float,
+) -> _CompilerFailure:
+    """The error of a failed compile; keeps the source if :data:`KEEP_FAILED_ENV` asks."""
+    stem = library.name[: -len(library.suffix)]
+    if _keep_failed():
+        kept = library.with_name(f"{stem}.failed.c")
+        os.replace(src_path, kept)
+        where = f"source kept at: {kept}"
+    else:
+        where = f"source not kept (set {KEEP_FAILED_ENV}=1 to keep it)"
+    output = (proc.stderr or "").strip() or (proc.stdout or "").strip() or "(no output)"
+    lines = output.splitlines()
+    quoted = "\n".join(lines[:_QUOTE_LINES])[:_QUOTE_CHARS]
+    if len(lines) > _QUOTE_LINES or len(quoted) < len(output):
+        quoted += " [...]"
+    summary = (
+        f"compiling library {build.name!r} with {shlex.join(build.cmd)} failed "
+        f"(exit status {proc.returncode}); the compiler said: {quoted}"
+    )
+    return _CompilerFailure(
+        f"compiling library {build.name!r} failed (exit status {proc.returncode}) after "
+        f"{elapsed:.2f} s\ncommand: {shlex.join(argv)}\n{where}\n"
+        f"compiler output:\n{_truncate(output)}",
+        summary,
+    )

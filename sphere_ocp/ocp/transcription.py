@@ -298,7 +298,10 @@ class Transcription:
         key = (*self.structure(), bool(problem.solver.compile))
         if key not in _INTERVALS:
             _INTERVALS[key] = compile_function(
-                self._interval_function(), derivatives=2, compile=problem.solver.compile
+                self._interval_function(),
+                derivatives=2,
+                compile=problem.solver.compile,
+                fallback=True,
             )
         self.interval = _INTERVALS[key]
         self.rates = point_rates_p()

@@ -90,7 +90,7 @@ def simulate_sf(
     if taus.shape != (n - 1, 3):
         raise ValueError(f"tau must be None, (3,) or ({n - 1}, 3); got {taus.shape}")
     drive = robot.drive is not None
-    f = compile_function(state_derivative_p(drive), derivatives=1, compile=compile)
+    f = compile_function(state_derivative_p(drive), derivatives=1, compile=compile, fallback=True)
     X = ca.MX.sym("X", N_STATE)
     u = ca.MX.sym("u", 3)
     h = ca.MX.sym("h")

@@ -101,7 +101,7 @@ def _inverse_ode(compile: bool) -> ca.Function:
     dZ = ca.vertcat(dp, dquat, wr, dva, ca.dot(tau, wr), 1)
     f = ca.Function("inverse_sf_ode", [Z, ref, P, Pd], [dZ], ["Z", "ref", "p_robot", "p_drive"],
                     ["dZ"])  # fmt: skip
-    return compile_function(f, derivatives=1, compile=compile)
+    return compile_function(f, derivatives=1, compile=compile, fallback=True)
 
 
 @dataclass

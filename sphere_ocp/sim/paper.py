@@ -184,7 +184,7 @@ def run_paper(
     h = 1.0 / SAMPLE_RATE_HZ
     opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 200000}
     integ_cache: dict[int, ca.Function] = {}
-    f = compile_function(_ode_function(), derivatives=1, compile=compile)
+    f = compile_function(_ode_function(), derivatives=1, compile=compile, fallback=True)
     x_sym = ca.MX.sym("X", len(_STATE))
     params = ca.MX.sym("params", 5 + N_PARAMS)
     dae = {"x": x_sym, "p": params, "ode": f(x_sym, params[:5], params[5:])}
