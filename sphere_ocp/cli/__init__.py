@@ -20,13 +20,23 @@ import sys
 from collections.abc import Sequence
 
 from sphere_ocp.cli import animate, export_c, paper, report, size, solve, sweep
-from sphere_ocp.cli.common import EXIT_BAD_INPUT, EXIT_FAILED, PROG, ArgumentParser
+from sphere_ocp.cli.common import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    PROG,
+    ArgumentParser,
+    add_quiet_option,
+    configure_logging,
+)
 from sphere_ocp.errors import ConfigError, SphereOcpError
 
 log = logging.getLogger("sphere_ocp")
 
 COMMANDS = (paper, export_c, size, sweep, animate, report, solve)
 """The command modules, in the order of ``--help``."""
+
+QUIET_COMMANDS = (paper, solve, sweep)
+"""The commands that compile, and take ``--quiet`` to hide the compile progress."""
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -41,7 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=ArgumentParser)
     for command in COMMANDS:
-        command.add_parser(sub)
+        p = command.add_parser(sub)
+        if command in QUIET_COMMANDS:
+            add_quiet_option(p)
     return parser
 
 
@@ -56,10 +68,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sphere-ocp`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    level = logging.WARNING - 10 * args.verbose
-    logging.basicConfig(
-        level=max(level, logging.DEBUG), format="%(levelname)s %(name)s: %(message)s"
-    )
+    configure_logging(args.verbose, quiet=bool(getattr(args, "quiet", False)))
     _use_agg()
     try:
         return args.func(args)

@@ -4,6 +4,7 @@ robot option."""
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, NoReturn
@@ -40,6 +41,35 @@ def add_robot_option(p: argparse.ArgumentParser, text: str | None = None) -> Non
 def add_no_compile_option(p: argparse.ArgumentParser, text: str | None = None) -> None:
     """``--no-compile``: every command that compiles takes it."""
     p.add_argument("--no-compile", action="store_true", help=text or "use CasADi's virtual machine")
+
+
+PROGRESS_LOGGER = "sphere_ocp.codegen"
+"""The logger whose INFO records (a compile starts, a compile ends) the CLI shows by default."""
+
+
+def add_quiet_option(p: argparse.ArgumentParser) -> None:
+    """``--quiet``: hide the compile progress (a command may give it more to hide)."""
+    try:
+        p.add_argument("--quiet", action="store_true", help="hide the compile progress")
+    except argparse.ArgumentError:  # the command has its own --quiet; it hides this too
+        pass
+
+
+def configure_logging(verbose: int = 0, *, quiet: bool = False) -> None:
+    """Warnings by default, plus the compile progress unless ``quiet``; ``-v`` shows more.
+
+    Parameters
+    ----------
+    verbose : int
+        Each ``-v`` lowers the threshold of every logger by one level (INFO, DEBUG).
+    quiet : bool
+        Hide the INFO records of :data:`PROGRESS_LOGGER` (warnings still show).
+    """
+    level = max(logging.WARNING - 10 * verbose, logging.DEBUG)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger().setLevel(level)
+    progress = logging.WARNING if quiet else min(level, logging.INFO)
+    logging.getLogger(PROGRESS_LOGGER).setLevel(progress)
 
 
 def load_robot(path: str | None) -> RobotParams:
