@@ -42,13 +42,26 @@ class IODoc:
     layout: str = ""
 
 
+#: The input angles whose cosine vanishing is a coordinate singularity: the
+#: platform's roll q2 and the shell's second Euler angle q5 (paper coordinates).
+SINGULAR_ANGLES: tuple[str, ...] = ("q2", "q5")
+
+
 @dataclass(frozen=True)
 class FunctionDoc:
-    """Documentation of one Function: a summary and its inputs and outputs by name."""
+    """Documentation of one Function: a summary and its inputs and outputs by name.
+
+    ``singular`` names the angles of :data:`SINGULAR_ANGLES` at whose ``cos = 0``
+    this Function's outputs blow up (measured: for example the variant's dynamics
+    stay regular at cos q2 = 0, its kinematics ``rates_sf`` do not). The ``_eval``
+    wrapper flags an input entry with one of these symbols whose ``|cos|`` is below
+    ``SPHERE_COS_MARGIN``.
+    """
 
     summary: str
     inputs: dict[str, IODoc]
     outputs: dict[str, IODoc]
+    singular: tuple[str, ...] = ()
 
 
 Entry = tuple[str, str, str]
@@ -189,22 +202,26 @@ FUNCTION_DOCS: dict[str, FunctionDoc] = {
             "Cdq": IODoc(_gen_forces("q4", "Cdq_", "row of C(q, dq) dq, same rows as Q")),
             "G": IODoc(_gen_forces("q4", "G_", "row of G(q), same rows as Q")),
         },
+        singular=("q5",),
     ),
     "forward_dynamics": FunctionDoc(
         "Accelerations ddq from D ddq = Q - C dq - G, Q = (0, 0, 0, tau7, tau8, tau9).",
         {"q": IODoc(_Q), "dq": IODoc(_DQ), "tau": IODoc(_TAU)},
         {"ddq": IODoc(_DDQ)},
+        singular=("q5",),
     ),
     "inverse_dynamics": FunctionDoc(
         "Generalized forces Q = D ddq + C dq + G (rows 0-2 vanish on a feasible motion).",
         {"q": IODoc(_Q), "dq": IODoc(_DQ), "ddq": IODoc(_DDQ)},
         {"Q": IODoc(_QGEN)},
+        singular=("q5",),
     ),
     "underactuated_inverse": FunctionDoc(
         "The paper's eqs. (26)-(28): from the shell's accelerations ddq_u, the wheel "
         "accelerations ddq_a the unactuated rows require and the motor torques tau.",
         {"q": IODoc(_Q), "dq": IODoc(_DQ), "ddq_u": IODoc(_DDQ[:3])},
         {"ddq_a": IODoc(_DDQ[3:]), "tau": IODoc(_TAU)},
+        singular=("q5",),
     ),
     "dependent_rates": FunctionDoc(
         "Dependent rates from the wheel contact and rolling constraints.",
@@ -220,6 +237,7 @@ FUNCTION_DOCS: dict[str, FunctionDoc] = {
                 )
             )
         },
+        singular=("q2", "q5"),
     ),
     "full_rates": FunctionDoc(
         "Time derivative of the 11 full coordinates from the independent speeds.",
@@ -232,11 +250,13 @@ FUNCTION_DOCS: dict[str, FunctionDoc] = {
                 )
             )
         },
+        singular=("q2", "q5"),
     ),
     "energy": FunctionDoc(
         "Kinetic and potential energy in the paper's coordinates.",
         {"q": IODoc(_Q), "dq": IODoc(_DQ)},
         dict(_ENERGY),
+        singular=("q5",),
     ),
     "forward_dynamics_sf": FunctionDoc(
         "Shell-singularity-free variant: dv from D(p) dv = Q - C v - G, "
@@ -262,6 +282,7 @@ FUNCTION_DOCS: dict[str, FunctionDoc] = {
             "dp": IODoc(tuple((s + "'", "rad/s", "") for s, _, _ in _PLATFORM)),
             "dquat": IODoc(_DQUAT),
         },
+        singular=("q2",),
     ),
     RK4_NAME: FunctionDoc(
         "One classical fixed-step RK4 step of the shell-singularity-free variant, "
@@ -275,6 +296,7 @@ FUNCTION_DOCS: dict[str, FunctionDoc] = {
             "h": IODoc((("h", "s", "step length"),)),
         },
         {"X_next": RK4_STATE_DOC},
+        singular=("q2",),
     ),
 }
 
@@ -292,6 +314,13 @@ def check_doc(name: str, f: ca.Function, doc: FunctionDoc, with_params: bool) ->
             f"documented {expected_in} -> {list(doc.outputs)}"
         )
     docs = list(doc.inputs.values()) + ([P_ROBOT_DOC] if with_params else [])
+    symbols = {e[0] for d in doc.inputs.values() for e in d.entries}
+    for angle in doc.singular:
+        if angle not in SINGULAR_ANGLES or angle not in symbols:
+            raise ValueError(
+                f"{name}: singular angle {angle!r} must be one of {SINGULAR_ANGLES} "
+                "and an input entry"
+            )
     for io, sp, d in [(f"input {n}", f.sparsity_in(i), docs[i]) for i, n in enumerate(names_in)] + [
         (f"output {n}", f.sparsity_out(i), d)
         for i, (n, d) in enumerate(zip(f.name_out(), doc.outputs.values(), strict=True))

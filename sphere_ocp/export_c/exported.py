@@ -27,6 +27,21 @@ class ExportedFunction:
         f = self.function
         return int(f.sz_arg()), int(f.sz_res()), int(f.sz_iw()), int(f.sz_w())
 
+    @property
+    def singular_entries(self) -> tuple[tuple[str, int, str], ...]:
+        """``(input name, entry index, angle)`` of each input the ``_eval`` wrapper checks.
+
+        The entries whose symbol is one of ``doc.singular``: the wrapper returns
+        ``SPHERE_NEAR_SINGULAR`` when the cosine of one of them is below
+        ``SPHERE_COS_MARGIN`` in magnitude.
+        """
+        return tuple(
+            (name, k, sym)
+            for name, io in self.doc.inputs.items()
+            for k, (sym, _, _) in enumerate(io.entries)
+            if sym in self.doc.singular
+        )
+
 
 def comment_safe(text: str) -> str:
     """``text`` on one line, safe inside a C block comment."""

@@ -16,6 +16,7 @@ from sphere_ocp.export_c.exported import (
     regen_command,
     upper,
 )
+from sphere_ocp.sim.checks import COS_MARGIN
 from sphere_ocp.state import WHEELS
 
 
@@ -89,16 +90,23 @@ def render_header(
         + " as in the paper.",
         " * Matrices are stored column-major. All inputs and outputs are dense.",
         " * Singular configurations (cos q2 = 0; cos q5 = 0 in the paper's coordinates)",
-        " * give inf/NaN, and huge values near them: check the inputs (the _eval",
-        " * wrappers report non-finite outputs, see below).",
+        " * give inf/NaN, and huge FINITE values at and near them (about 1e46 at",
+        " * q5 = pi/2 exactly): the _eval wrappers flag them, see below. Each function",
+        ' * lists the angles it is singular in ("Singular at"); the others are regular.',
         " *",
         " * Two ways to call each function NAME:",
         " *  1. int NAME_eval(inputs..., outputs...): plain double arrays of the sizes",
-        " *     given in the prototype. Returns 0 on success, SPHERE_NONFINITE if an",
-        " *     output is NaN or inf (non-finite input or an exact singularity; the",
-        " *     outputs are still written), -1 if no memory could be checked out, or",
-        " *     the generated function's own nonzero flag. Its work arrays live on",
-        " *     the stack, so it is reentrant and thread-safe.",
+        " *     given in the prototype. The outputs are always written. Returns 0 on",
+        " *     success, else the bitwise OR of:",
+        " *       SPHERE_NONFINITE (1): an output is NaN or inf (a non-finite input",
+        " *         or an exact singularity);",
+        " *       SPHERE_NEAR_SINGULAR (2): an input angle the function is singular",
+        " *         in has |cos| < SPHERE_COS_MARGIN (0.02, the margin sphere_ocp's",
+        " *         own simulations stop at): the outputs may be huge and inaccurate;",
+        " *     or -1 if no memory could be checked out, or the generated function's",
+        " *     own nonzero flag (returned alone). Compile with -DSPHERE_COS_MARGIN=x",
+        " *     for another margin. Its work arrays live on the stack, so it is",
+        " *     reentrant and thread-safe.",
         " *  2. CasADi's calling convention: int NAME(const casadi_real** arg,",
         " *     casadi_real** res, casadi_int* iw, casadi_real* w, int mem) with",
         " *     arg of NAME_SZ_ARG pointers (inputs first, in order), res of NAME_SZ_RES",
@@ -132,8 +140,13 @@ def render_header(
         f"#define SPHERE_WITH_PARAMS {1 if with_params else 0}",
         "#define SPHERE_N_PARAMS 18",
         "",
-        "/* Returned by the _eval wrappers when an output is NaN or inf. */",
+        "/* Bits of the _eval wrappers' status: an output is NaN or inf; an input angle",
+        " * is within SPHERE_COS_MARGIN of a singularity of the function (|cos| below it). */",
         "#define SPHERE_NONFINITE 1",
+        "#define SPHERE_NEAR_SINGULAR 2",
+        "#ifndef SPHERE_COS_MARGIN",
+        f"#define SPHERE_COS_MARGIN {c_double(COS_MARGIN)}",
+        "#endif",
         "",
         "/* The robot's 18 parameters (order above): "
         + ("the default p_robot input. */" if with_params else "the numbers built in. */"),
@@ -163,6 +176,12 @@ def render_header(
             L += _io_lines(f"res[{i}]", f.name_out(i), f.sparsity_out(i), od)
         if with_params:
             L.append(" *   (p_robot: see the list at the top of this file)")
+        checked = ", ".join(f"cos {sym} = 0 ({name}[{k}])" for name, k, sym in ef.singular_entries)
+        L.append(
+            f" *   Singular at: {checked}; _eval flags SPHERE_NEAR_SINGULAR near it"
+            if checked
+            else " *   Singular at: none of cos q2 = 0, cos q5 = 0 (regular there)"
+        )
         L += [
             f" *   Work: sz_arg = {sz_arg}, sz_res = {sz_res}, sz_iw = {sz_iw}, sz_w = {sz_w}",
             " */",

@@ -6,7 +6,8 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-from sphere_ocp.export_c.exported import ExportedFunction, regen_command
+from sphere_ocp.export_c.exported import ExportedFunction, c_double, regen_command
+from sphere_ocp.sim.checks import COS_MARGIN
 
 
 def render_readme(
@@ -90,10 +91,19 @@ when each call has its own `arg`, `res`, `iw` and `w`.
 
 All inputs and outputs are dense; matrices are column-major. SI units, angles
 in rad. At singular configurations (cos q2 = 0; cos q5 = 0 in the paper's
-coordinates) the results are inf or NaN, and huge near them. The `_eval`
-wrappers return `SPHERE_NONFINITE` when an output is not finite; the raw
-functions do not check. Check the configuration before trusting a result near
-a singularity.
+coordinates) the results are inf or NaN, or huge but finite (about 1e46 at
+q5 = pi/2 exactly), and huge near them. The `_eval` wrappers always write
+their outputs and return 0, or the bitwise OR of these flags:
+
+- `SPHERE_NONFINITE` (1): an output is NaN or inf;
+- `SPHERE_NEAR_SINGULAR` (2): an input angle the function is singular in has
+  |cos| < `SPHERE_COS_MARGIN` ({c_double(COS_MARGIN)}); the outputs may be huge and inaccurate
+
+(or -1 if no memory could be checked out). `SPHERE_COS_MARGIN` is the margin at
+which `sphere_ocp`'s own simulations stop; build with `-DSPHERE_COS_MARGIN=x` for
+another. `sphere.h` lists, for each function, the angles it is singular in; the
+variant's dynamics (`*_sf`) are regular at cos q2 = 0, its kinematics are not.
+The raw functions do not check.
 
 `sphere_rk4_step` is one classical RK4 step of the shell-singularity-free
 variant's 18-entry state; it renormalizes the quaternion after the step.

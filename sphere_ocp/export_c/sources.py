@@ -29,6 +29,11 @@ def render_eval_source(funcs: Sequence[ExportedFunction], p_robot: Sequence[floa
         "  return sphere_p_robot_values;",
         "}",
         "",
+        "/* 1 if |cos x| < SPHERE_COS_MARGIN: x is near a coordinate singularity. */",
+        "static int sphere_near_singular(double x) {",
+        "  return fabs(cos(x)) < SPHERE_COS_MARGIN;",
+        "}",
+        "",
         "/* 1 if all n entries of x are finite. */",
         "static int sphere_all_finite(const double* x, int n) {",
         "  int i;",
@@ -51,7 +56,7 @@ def render_eval_source(funcs: Sequence[ExportedFunction], p_robot: Sequence[floa
             # C has no zero-length arrays: keep one entry where CasADi needs none.
             f"  casadi_int iw_[{max(sz_iw, 1)}];",
             f"  casadi_real w_[{max(sz_w, 1)}];",
-            "  int mem_, flag_;",
+            "  int mem_, flag_, status_ = 0;",
         ]
         L += [f"  arg_[{i}] = {name};" for i, name in enumerate(ins)]
         L += [f"  arg_[{i}] = 0;" for i in range(len(ins), sz_arg)]
@@ -65,10 +70,15 @@ def render_eval_source(funcs: Sequence[ExportedFunction], p_robot: Sequence[floa
             "  if (flag_ != 0) return flag_;",
             *[
                 f"  if (!sphere_all_finite({name}, {ef.function.nnz_out(i)})) "
-                "return SPHERE_NONFINITE;"
+                "status_ |= SPHERE_NONFINITE;"
                 for i, name in enumerate(outs)
             ],
-            "  return 0;",
+            *[
+                f"  if (sphere_near_singular({name}[{k}])) status_ |= SPHERE_NEAR_SINGULAR;"
+                f"  /* {sym} */"
+                for name, k, sym in ef.singular_entries
+            ],
+            "  return status_;",
             "}",
         ]
     L.append("")
