@@ -37,8 +37,10 @@ def _run(cmd: list[str], cwd: Path, timeout: float) -> None:
     except subprocess.TimeoutExpired as exc:
         raise CompileError(f"timed out after {timeout} s: {shlex.join(cmd)}") from exc
     if proc.returncode != 0:
+        output = (proc.stdout + proc.stderr).strip() or "(no output)"
         raise CompileError(
-            f"{shlex.join(cmd)} failed (exit {proc.returncode}):\n{proc.stdout}{proc.stderr}"
+            f"building the C export in {cwd} failed: {shlex.join(cmd)} "
+            f"(exit {proc.returncode}):\n{output}"
         )
 
 
@@ -107,9 +109,13 @@ def build_export(
             errors.append(f"timed out after {timeout} s: {shlex.join(cmd)}")
             continue
         if proc.returncode != 0:
-            errors.append(f"{shlex.join(cmd)} failed (exit {proc.returncode}):\n{text}")
+            output = text.strip() or "(no output)"
+            errors.append(f"{shlex.join(cmd)} (exit {proc.returncode}):\n{output}")
     if errors:
-        raise CompileError("\n".join(errors))
+        raise CompileError(
+            f"building the C export in {out} failed (the sources are written; "
+            "fix the compiler or build them with make):\n" + "\n".join(errors)
+        )
     static_lib = out / "libsphere.a"
     static_lib.unlink(missing_ok=True)
     _run([ar, "rcs", static_lib.name, *objects], out, timeout)
