@@ -1,8 +1,10 @@
 """C code generation for CasADi Functions: generate, compile, cache and load.
 
 This layer knows CasADi Functions, not robots. See :mod:`sphere_ocp.codegen.build`
-for the derivative levels, the cache layout and the fallback to CasADi's
-virtual machine when no C compiler is available,
+for the derivative levels, the cache layout (a checksum beside every library,
+verified before it is loaded), the progress records of a compile and the
+fallbacks (``fallback=True``: CasADi's virtual machine when the compiler fails,
+a private temporary cache when the cache cannot be written),
 :mod:`sphere_ocp.codegen.compiler` for the one compiler policy of the package
 (:func:`find_compiler`), and :mod:`sphere_ocp.codegen.cclean` for the cleaner
 that makes CasADi's generated C compile under ``-Wall -Wextra -Werror``.

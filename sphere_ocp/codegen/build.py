@@ -570,9 +570,7 @@ def _warn_bad_entry(library: Path, problem: str) -> None:
         if str(library) in _warned_bad:
             return
         _warned_bad.add(str(library))
-    _log.warning(
-        "the cached library %s is damaged (%s); rebuilding it", library, problem
-    )
+    _log.warning("the cached library %s is damaged (%s); rebuilding it", library, problem)
 
 
 def _private_cache() -> Path:
