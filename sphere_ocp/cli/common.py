@@ -67,7 +67,6 @@ def configure_logging(verbose: int = 0, *, quiet: bool = False) -> None:
     """
     level = max(logging.WARNING - 10 * verbose, logging.DEBUG)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
-    logging.getLogger().setLevel(level)
     progress = logging.WARNING if quiet else min(level, logging.INFO)
     logging.getLogger(PROGRESS_LOGGER).setLevel(progress)
 
