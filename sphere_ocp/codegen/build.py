@@ -59,9 +59,9 @@ non-empty value other than ``0``.
 Progress and faults
 -------------------
 A compile logs one INFO record on the logger ``sphere_ocp.codegen`` when it
-starts (what is compiled, how much C, roughly how long it takes: about 10 ms
-per KB of C at ``-O1`` on one core, up to three times that on a loaded
-machine; the planner's library is about 1.5 MB, 15-45 s) and one when it ends.
+starts (what is compiled, how much C, roughly how long it takes: 4-30 ms per
+KB of C at ``-O1``, from an idle to a loaded machine; the planner's library is
+about 1.5 MB, 6-44 s measured) and one when it ends.
 The library never prints; the CLI shows these records unless ``--quiet``.
 
 With ``fallback=True`` (what the simulations and the planner pass), faults
@@ -160,9 +160,10 @@ _CHECKSUM_SUFFIX = ".sha256"
 #: Set to a non-empty value other than "0" to keep the C source of a failed compile.
 KEEP_FAILED_ENV = "SPHERE_OCP_KEEP_FAILED_SOURCES"
 # Compile time per KB of generated C at -O1 [s], measured on the package's libraries
-# (gcc 12.2, 2 shared cores): paper_ode 303 KB in 3.6 s, ocp_interval 1476 KB in
-# 15.5 s, state_derivative_sf_p 353 KB in 5.4 s; a loaded machine takes up to ~3x.
-_S_PER_KB = (0.010, 0.030)
+# (gcc 12.2, 2 shared cores): paper_ode 303 KB in 2.3-3.6 s, ocp_interval 1443-1476 KB
+# in 6.2 s (idle) to 15.5 s, state_derivative_sf_p 353 KB in 2.3-5.4 s; a loaded
+# machine takes up to ~3x the busier figures (44 s for ocp_interval was reported).
+_S_PER_KB = (0.004, 0.030)
 # Compile time relative to -O1 (DEFAULT_OPT_LEVEL's measurements above).
 _OPT_FACTOR = {"0": 0.3, "1": 1.0}
 
