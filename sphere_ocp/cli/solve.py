@@ -35,7 +35,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--nlp-solver", choices=("ipopt", "fatrop"), help="NLP solver (fatrop: fixed horizon)"
     )
     add_no_compile_option(p)
-    p.add_argument("--quiet", action="store_true", help="hide IPOPT's iteration log")
+    p.add_argument("--quiet", action="store_true",
+                   help="hide IPOPT's iteration log and the compile progress")  # fmt: skip
     p.add_argument(
         "--no-report", action="store_true", help="do not write report.html and summary.png"
     )
