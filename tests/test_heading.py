@@ -221,3 +221,22 @@ def test_path_needs_a_fixed_horizon(tmp_path):
     with pytest.raises(ConfigError) as err:
         load_problem(_write(tmp_path, data))
     assert err.value.key == "horizon.duration"
+
+
+def test_suite_tables_are_what_their_script_makes(tmp_path):
+    """problems/suite/make_tables.py regenerates the suite's CSV references exactly,
+    and each runs at 100 Hz from rest at the origin along the path's timing law."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_tables", SUITE / "make_tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    for path in mod.main(tmp_path):
+        assert path.read_bytes() == (SUITE / path.name).read_bytes(), path.name
+        t, x, y = np.loadtxt(path, delimiter=",", skiprows=1).T
+        np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-9)
+        assert (x[0], y[0]) == (0.0, 0.0)
+        speed = np.hypot(np.diff(x), np.diff(y)) / 0.01
+        timing = mod.TABLES[path.name][1]
+        assert speed[0] < 1e-3 and speed[-1] < 1e-3  # from rest, to rest
+        assert np.max(speed) == pytest.approx(timing.speed, rel=2e-3)

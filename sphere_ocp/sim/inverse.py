@@ -33,6 +33,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.sim.checks import COS_MARGIN
+from sphere_ocp.sim.paper import initial_wheel_rates
 from sphere_ocp.state import (
     N_STATE,
     PLATFORM,
@@ -152,21 +153,6 @@ class InverseRun:
         return not self.error
 
 
-def upright_wheel_rates(robot: SphereRobot, vxy, w2z) -> np.ndarray:
-    """Wheel rates (3,) with the platform upright and not rotating (w1 = 0) [rad/s].
-
-    The contact constraint ``(l + r) a_j . (w2 - w1) = r q_{6+j}'`` with
-    ``w2 = (-y'/R, x'/R, w2z)`` and ``R01 = I``.
-    """
-    from sphere_ocp.model.kinematics import wheel_geometry
-
-    prm = robot.params
-    R = prm.R
-    _, axes = wheel_geometry(prm.alpha, prm.psi0)
-    w2 = np.array([-float(vxy[1]) / R, float(vxy[0]) / R, float(w2z)])
-    return (R / prm.r) * (np.array(axes).T @ w2)
-
-
 def run_inverse(
     robot: SphereRobot,
     path: Callable[[ca.MX], tuple],
@@ -241,7 +227,7 @@ def run_inverse(
     q0 = np.asarray(quat0, dtype=float)
     Z0[_Z_QUAT] = q0 / np.linalg.norm(q0)
     Z0[_Z_ANG] = wheel_angles0
-    Z0[_Z_RATE] = upright_wheel_rates(robot, r0[0:2], r0[4])
+    Z0[_Z_RATE] = initial_wheel_rates(robot, (r0[0], r0[1]), r0[4])
     rows = [Z0[None, :]]
     k, Zk, error = 0, Z0, ""
     cos_tilt_min = None if tilt_limit_deg is None else np.cos(np.radians(tilt_limit_deg))
