@@ -262,7 +262,7 @@ def test_failed_paper_run_keeps_its_rows_and_prints_one_line(tmp_path):
     robot = tmp_path / "tiny.yaml"
     robot.write_text(TINY_ROBOT)
     out = tmp_path / "p"
-    proc = _cli("paper", "--out", out, "--robot", robot)
+    proc = _cli("paper", "--out", out, "--robot", robot, "--quiet")  # no compile progress
     assert proc.returncode == 1, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr  # no raw CVODES warnings on the terminal

@@ -121,7 +121,7 @@ def test_cli_singular_run_writes_partial_and_exits_1(tmp_path, monkeypatch, caps
         omega: float = 0.5
 
     monkeypatch.setattr(paper_mod, "SCurve", Sideways)
-    rc = cli.main(["paper", "--out", str(tmp_path), "--duration", "4"])
+    rc = cli.main(["paper", "--out", str(tmp_path), "--duration", "4", "--quiet"])
     assert rc == 1
     err = capsys.readouterr().err
     assert "cos(q5)" in err and len(err.strip().splitlines()) == 1
