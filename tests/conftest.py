@@ -34,6 +34,15 @@ SLOW_TESTS = frozenset({
     "test_outputs",
     "test_cli_singular_run_writes_partial_and_exits_1",
     "test_csv_heading_column_must_match_the_kind",
+    "test_solve_no_report_leaves_no_older_report",
+    "test_cvodes_messages_go_to_the_log",
+    "test_saved_problem_solves_again_to_the_same_objective",
+    "test_failed_paper_run_keeps_its_rows_and_prints_one_line",
+    "test_rerun_replaces_the_result_whole",
+    "test_cli_shows_the_compile_progress_unless_quiet",
+    "test_sweep_whose_points_all_fail_recommends_nothing",
+    "test_reader_never_sees_half_written_library",
+    "test_passive_energy_conservation",
 })  # fmt: skip
 
 
