@@ -18,7 +18,7 @@ the world's x axis), unless ``x0``/``y0`` are given.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
@@ -136,7 +136,6 @@ class Path:
     heading_deg: float = 0.0
     x0: float = 0.0
     y0: float = 0.0
-    _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.kind not in PATH_KINDS:
