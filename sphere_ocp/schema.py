@@ -77,6 +77,12 @@ WHEEL_PEAK_KEYS: tuple[str, ...] = ("max_abs_tau_Nm", "max_abs_speed_rad_s", "ma
 COMMON_SUMMARY_KEYS: tuple[str, ...] = ("success", "status", *WHEEL_PEAK_KEYS)
 """The keys every ``summary.json`` has."""
 
+ENERGY_SUMMARY_KEYS: tuple[str, ...] = ("positive_work_J", "net_work_J", "copper_loss_J")
+"""The energy of a plan in a solve's ``summary.json``, lists of 3 for wheels 7, 8, 9 [J]:
+``positive_work_J`` (``int max(0, tau_j q_{6+j}') dt``), ``net_work_J``
+(``int tau_j q_{6+j}' dt``) and ``copper_loss_J`` (``int R_m (tau_j / (G eta k_t))^2
+dt``; null without a motor). Exact on the plan (:mod:`sphere_ocp.ocp.energy`)."""
+
 SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     *COMMON_SUMMARY_KEYS,
     "iterations",
@@ -88,10 +94,12 @@ SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     "final_time_s",
     "certificate",
     "stage_iterations",
+    *ENERGY_SUMMARY_KEYS,
 )
 """The keys of a solve's ``summary.json``, in order. ``iterations`` is the total of
 every stage; ``stage_iterations`` gives each stage's of a staged solve (a free horizon:
-``{"fixed_time": n1, "free_horizon": n2}``), ``{}`` for a single solve."""
+``{"fixed_time": n1, "free_horizon": n2}``), ``{}`` for a single solve; then the
+energy per wheel (:data:`ENERGY_SUMMARY_KEYS`)."""
 
 PAPER_SUMMARY_KEYS: tuple[str, ...] = (*COMMON_SUMMARY_KEYS, "energy_residual_J")
 """The interface keys of a paper run's ``summary.json`` (it adds context after them)."""

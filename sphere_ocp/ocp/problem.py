@@ -698,7 +698,8 @@ class OcpProblem:
         if self.guess.kind in ("reference", "kinematic") and self.reference is None:
             raise ConfigError(f"guess kind {self.guess.kind!r} needs a reference",
                               key="guess.kind")  # fmt: skip
-        if all(getattr(self.cost, k) == 0 for k in ("tracking", "effort", "work", "time")):
+        if all(getattr(self.cost, k) == 0 for k in ("tracking", "effort", "work", "time",
+                                                     "copper_loss")):  # fmt: skip
             raise ConfigError("every cost weight is zero", key="cost")
         for where, cons in (("initial", self.initial), ("final", self.final)):
             names = [c.name for c in cons]

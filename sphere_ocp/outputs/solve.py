@@ -15,6 +15,7 @@ import yaml
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
+from sphere_ocp.ocp.energy import wheel_energy
 from sphere_ocp.ocp.motor import motor_summary
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
@@ -69,6 +70,7 @@ def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
         "final_time_s": result.final_time,
         "certificate": certificate,
         "stage_iterations": {k: int(v) for k, v in result.stage_iterations.items()},
+        **wheel_energy(result, problem.motor),
     }
     return {k: values[k] for k in schema.SOLVE_SUMMARY_KEYS}
 
