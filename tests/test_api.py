@@ -1,0 +1,232 @@
+"""The planning API (:mod:`sphere_ocp.api`): ``from sphere_ocp import Problem, solve``.
+
+The same input through Python and through a problem file gives the same problem and
+the same error; ``to_csv`` writes the CLI's ``solution.csv`` byte for byte; states are
+read by name on the mesh and at any time as the CSV samples them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+from tests_paths import PROBLEMS, ROOT
+
+from sphere_ocp import schema
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.io import read_csv
+from sphere_ocp.model.params import RobotParams
+from sphere_ocp.state import INDEX, STATE_NAMES
+
+S_CURVE = PROBLEMS / "s_curve_tracking.yaml"
+
+#: problems/s_curve_tracking.yaml, written in Python.
+S_CURVE_SECTIONS = {
+    "name": "s_curve_tracking",
+    "robot": RobotParams.paper(),
+    "horizon": {"duration": 10.0},
+    "discretisation": {"scheme": "radau", "N": 100, "degree": 3},
+    "reference": {
+        "kind": "s_curve",
+        "A1": 0.2,
+        "A2": 0.1,
+        "sigma": 0.01,
+        "omega": 0.4 * np.pi,
+        "phi": 0.0,
+    },  # fmt: skip
+    "cost": {"tracking": 1000.0, "effort": 0.01},
+    "limits": {"tau_max": 1.0},
+    "initial": {"preset": "reference_start"},
+    "guess": {"kind": "reference"},
+    "solver": {"linear_solver": "mumps"},
+}
+
+
+def test_import_sphere_ocp_stays_light():
+    code = ("import sys, sphere_ocp; assert 'sphere_ocp.api' not in sys.modules; "
+            "assert 'sphere_ocp.ocp.solver' not in sys.modules; "
+            "from sphere_ocp import Problem, Result, solve; "
+            "assert Problem.__module__ == 'sphere_ocp.api'")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    import sphere_ocp
+
+    with pytest.raises(AttributeError):
+        sphere_ocp.no_such_name  # noqa: B018
+
+
+def test_problem_in_python_is_the_problem_file():
+    from sphere_ocp import Problem
+
+    py = Problem(**S_CURVE_SECTIONS)
+    assert py.ocp == Problem.from_yaml(S_CURVE).ocp
+    # the old names keep working and give the same problem
+    from sphere_ocp.config import load_problem
+    from sphere_ocp.ocp.problem import OcpProblem
+
+    assert isinstance(py.ocp, OcpProblem) and py.ocp == load_problem(S_CURVE)
+
+
+def test_with_methods_return_new_problems():
+    from sphere_ocp import Problem
+
+    p = Problem.from_yaml(S_CURVE)
+    q = p.with_limits(tau_max=0.3, speed_max=25.0)
+    assert (q.ocp.limits.tau_max, q.ocp.limits.speed_max) == (0.3, 25.0)
+    assert p.ocp.limits.tau_max == 1.0 and p.ocp.limits.speed_max is None
+    assert q.with_limits(speed_max=None).ocp.limits.speed_max is None
+    assert p.with_N(40).ocp.discretisation.N == 40 and p.ocp.discretisation.N == 100
+    assert p.with_horizon(12.0).ocp.horizon.duration == 12.0
+    assert p.with_cost(effort=0.5).ocp.cost == dataclasses.replace(p.ocp.cost, effort=0.5)
+    assert p.with_solver(max_iter=7).ocp.solver.max_iter == 7
+    free = Problem.from_yaml(PROBLEMS / "point_to_point_min_time.yaml")
+    fixed = free.replace(horizon={"duration": 6.0}, cost={"effort": 1.0})
+    assert fixed.ocp.horizon.duration == 6.0 and not fixed.ocp.horizon.free
+    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.guess == 5.5
+    # a new problem is validated as a whole, as a file would be
+    with pytest.raises(ConfigError) as exc:
+        free.with_horizon(6.0)  # the time cost needs a free horizon
+    assert exc.value.key == "cost.time"
+
+
+#: (sections changed, the dotted key the error names): each bad in its own way.
+BAD_INPUTS = [
+    ({"limits": {"tau_max": -1.0}}, "limits.tau_max"),
+    ({"limits": {"torque": 1.0}}, "limits.torque"),
+    ({"horizon": {"duration": 10.0, "min": 1.0}}, "horizon"),
+    ({"discretisation": {"N": 0}}, "discretisation.N"),
+    ({"reference": {"kind": "spiral"}}, "reference.kind"),
+    ({"reference": {"kind": "circle", "radius": -1.0, "speed": 0.2}}, "reference.radius"),
+    ({"cost": {"tracking": 0.0, "effort": 0.0}}, "cost"),
+    ({"initial": {"q9": "fast"}}, "initial.q9"),
+    ({"robot": {"r": 0.3}}, None),
+    ({"heading": {"kind": "north"}}, "heading.kind"),
+]
+
+
+@pytest.mark.parametrize(("changes", "key"), BAD_INPUTS)
+def test_api_and_yaml_give_the_same_error(tmp_path, changes, key):
+    from sphere_ocp import Problem
+
+    sections = {k: v for k, v in S_CURVE_SECTIONS.items() if k != "robot"}
+    sections.update(changes)
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(sections))
+    with pytest.raises(ConfigError) as from_file:
+        Problem.from_yaml(f)
+    with pytest.raises(ConfigError) as from_python:
+        Problem(**sections)
+    a, b = from_file.value, from_python.value
+    assert (a.key, a.reason) == (b.key, b.reason)
+    if key is not None:
+        assert a.key == key
+    assert str(a).startswith(str(f)) and "<problem>" in str(b)
+    # and changing a good problem into the bad one, too
+    good = Problem.from_yaml(S_CURVE)
+    with pytest.raises(ConfigError) as changed:
+        good.replace(**changes)
+    assert (changed.value.key, changed.value.reason) == (a.key, a.reason)
+
+
+def test_unknown_section_is_refused():
+    from sphere_ocp import Problem
+
+    with pytest.raises(ConfigError, match="unknown key.*'limit'"):
+        Problem(limit={"tau_max": 1.0})
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory):
+    """The S-curve at N = 50 through the CLI (quiet) and through the API."""
+    from sphere_ocp import Problem, solve
+    from sphere_ocp.cli import main
+
+    out = tmp_path_factory.mktemp("cli") / "run"
+    rc = main(["solve", str(S_CURVE), "--out", str(out), "--N", "50", "--quiet", "--no-report"])
+    assert rc == 0
+    problem = Problem.from_yaml(S_CURVE).with_N(50)
+    return out, problem, solve(problem)
+
+
+@pytest.mark.slow
+def test_solve_is_quiet_unless_asked(capfd):
+    from sphere_ocp import Problem, solve
+
+    p = Problem.from_yaml(S_CURVE).with_N(10).with_solver(max_iter=3)
+    solve(p, certificate=False)
+    quiet = capfd.readouterr().out
+    solve(p, verbose=True, certificate=False)
+    loud = capfd.readouterr().out
+    assert "iter" not in quiet and "Ipopt" not in quiet
+    assert "iter" in loud and "Ipopt" in loud
+
+
+@pytest.mark.slow
+def test_to_csv_is_the_cli_solution_csv(coarse, tmp_path):
+    out, _, result = coarse
+    mine = result.to_csv(tmp_path / "plan.csv")
+    assert mine.read_bytes() == (out / schema.SOLUTION_CSV).read_bytes()
+
+
+@pytest.mark.slow
+def test_states_by_name_on_the_mesh_and_at_any_time(coarse):
+    out, _, r = coarse
+    assert r.passed
+    assert np.array_equal(r.time, r.t) and np.array_equal(r.torques, r.U)
+    for name in STATE_NAMES:
+        assert np.array_equal(r.state(name), r.X[:, INDEX[name]])
+    cols = read_csv(out / schema.SOLUTION_CSV)
+    t = cols["t"]
+    for name in ("x", "q2", "dq7", "q4", "q5"):  # the CSV holds 12 significant digits
+        assert np.allclose(r.state(name, t), cols[name], rtol=1e-11, atol=1e-15)
+    assert np.allclose(r.torque(t), np.column_stack([cols[c] for c in schema.TORQUE_COLUMNS]))
+    # between the CSV's rows, the polynomial (the CSV's own interpolant)
+    tm = np.array([0.123, 4.5678])
+    assert np.allclose(r.state("y", tm), r.raw.sample(tm)[:, INDEX["y"]], rtol=0, atol=0)
+    with pytest.raises(KeyError, match="unknown state 'q10'"):
+        r.state("q10")
+
+
+@pytest.mark.slow
+def test_summary_certificate_and_save(coarse, tmp_path):
+    out, problem, r = coarse
+    cli = json.loads((out / schema.SUMMARY_FILE).read_text())
+    mine = r.summary
+    assert tuple(mine) == schema.SOLVE_SUMMARY_KEYS
+    for k in ("objective", "iterations", "max_abs_tau_Nm", *schema.ENERGY_SUMMARY_KEYS):
+        assert mine[k] == cli[k]
+    assert r.certificate is r.raw.certificate and r.certificate.passed
+    paths = r.save(tmp_path / "saved", report=False)
+    for name in (schema.SOLUTION_CSV, schema.SOLUTION_NPZ, schema.SUMMARY_FILE,
+                 schema.SOLVE_INFO_FILE, schema.PROBLEM_FILE):  # fmt: skip
+        assert (tmp_path / "saved" / name).is_file()
+    assert paths["csv"].read_bytes() == (out / schema.SOLUTION_CSV).read_bytes()
+    from sphere_ocp import Problem
+
+    again = Problem.from_yaml(tmp_path / "saved" / schema.PROBLEM_FILE)
+    assert again.ocp.discretisation.N == 50 and again.ocp.reference == problem.ocp.reference
+
+
+@pytest.mark.slow
+def test_problem_built_in_python_solves_and_saves(tmp_path):
+    from sphere_ocp import Problem, solve
+
+    p = Problem(
+        name="short_line",
+        horizon={"duration": 4.0},
+        discretisation={"N": 20},
+        reference={"kind": "line", "speed": 0.2, "ramp_s": 1.0},
+        cost={"tracking": 1000.0, "effort": 0.01},
+        initial={"preset": "reference_start"},
+    )
+    r = solve(p)
+    assert r.passed
+    assert r.state("x")[-1] == pytest.approx(0.2 * 3.0, abs=2e-3)
+    r.save(tmp_path / "line", report=False)
+    again = Problem.from_yaml(tmp_path / "line" / schema.PROBLEM_FILE)
+    assert again.ocp.reference == p.ocp.reference and again.ocp.cost == p.ocp.cost
