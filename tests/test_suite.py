@@ -39,7 +39,7 @@ def _solve(name: str, N: int | None, robot=None, tilt=None):
     return pb, solve(pb, verbose=False)
 
 
-@pytest.mark.parametrize("name", ["lane_change", "circle_r05_v04", "random_spline"])
+@pytest.mark.parametrize("name", ["lane_change", "circle_r05_v04", "random_spline", "waypoints"])
 def test_suite_case_plans_and_certifies(name):
     """On the suite's own 0.1 s mesh (a 0.2 s mesh leaves a residual between the
     collocation points of 0.014-0.022, past the certificate's 0.01)."""

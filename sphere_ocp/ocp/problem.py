@@ -21,7 +21,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.motor import DcMotor, GearedMotor
 from sphere_ocp.model.params import DriveParams, RobotParams
 from sphere_ocp.sim.paper import initial_wheel_rates
-from sphere_ocp.sim.paths import Path, TablePath, clamp_time
+from sphere_ocp.sim.paths import Path, TablePath, WaypointPath, clamp_time
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number, optional_positive
@@ -102,7 +102,7 @@ class Reference:
     ----------
     kind : {"s_curve", "table", "path"}
         The paper's analytic S-curve, a table (a CSV file), or a built-in path
-        (line, circle, figure-eight, lane change: :mod:`sphere_ocp.sim.paths`).
+        (line, circle, figure-eight, lane change, waypoints: :mod:`sphere_ocp.sim.paths`).
     s_curve : SCurve or None
         The analytic curve (``kind == "s_curve"``).
     t, x, y : tuple of float
@@ -115,7 +115,7 @@ class Reference:
         (see :data:`HEADING_COLUMNS`), or "".
     q4 : tuple of float
         Former spelling of a ``q4`` heading column (kept for scripts).
-    path : Path or None
+    path : Path, WaypointPath or None
         The built-in path (``kind == "path"``).
     source : str
         Where the table came from (for messages).
@@ -130,7 +130,7 @@ class Reference:
     source: str = ""
     heading: tuple[float, ...] = ()
     heading_column: str = ""
-    path: Path | None = None
+    path: Path | WaypointPath | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KINDS:

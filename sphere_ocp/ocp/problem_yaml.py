@@ -37,8 +37,8 @@ from sphere_ocp.ocp.problem import (
     StateConstraint,
     spec_initial_state,
 )
+from sphere_ocp.sim.paths import WAYPOINT_KIND, Timing, WaypointPath
 from sphere_ocp.sim.paths import Path as Path_
-from sphere_ocp.sim.paths import Timing
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import SPEEDS, STATE_NAMES
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
@@ -78,6 +78,8 @@ _PATH_KEYS: dict[str, dict[str, str]] = {
     "figure_eight": {"size": "radius"},
     "lane_change": {"offset": "offset", "transition": "transition", "at": "at"},
 }
+_WAYPOINT_KEYS = ("kind", "points", "speed")
+_POINT_KEYS = ("x", "y", "t", "speed")
 #: Heading columns a reference CSV may carry (one at most).
 _HEADING_COLUMNS = ("w2z", "q1", "q4")
 _BOUNDARY_PRESETS = {
@@ -129,6 +131,78 @@ def _read_path(sec: Mapping[str, Any], file: str, duration: float | None) -> Ref
         name = {v: k for k, v in own.items()}.get(exc.key or "", exc.key)
         raise ConfigError(exc.reason, file=file, key=f"reference.{name}") from None
     return Reference(kind="path", path=path)
+
+
+def _read_waypoints(sec: Mapping[str, Any], file: str) -> Reference:
+    """Waypoints: ``points``, a list of ``{x, y}`` with an optional ``t`` [s] or
+    ``speed`` [m/s] each (or ``[x, y]`` pairs), and ``speed``, the speed at the
+    interior points that give none; the ends are at rest unless they give a speed.
+    Either every point gives ``t`` (the first 0), or none does."""
+    check_keys(sec, _WAYPOINT_KEYS, ("points",), file=file, prefix="reference")
+    pts = sec["points"]
+    if not isinstance(pts, list) or len(pts) < 2:
+        raise ConfigError("expected a list of two or more points {x, y[, t | speed]}",
+                          file=file, key="reference.points")  # fmt: skip
+    xs, ys, ts, vs = [], [], [], []
+    for i, p in enumerate(pts):
+        where = f"reference.points[{i}]"
+        if isinstance(p, list) and len(p) == 2:
+            p = {"x": p[0], "y": p[1]}
+        if not isinstance(p, Mapping):
+            raise ConfigError(f"expected {{x, y}} or [x, y], got {p!r}", file=file, key=where)
+        check_keys(p, _POINT_KEYS, ("x", "y"), file=file, prefix=where)
+        if "t" in p and "speed" in p:
+            raise ConfigError("give a time or a speed, not both", file=file, key=where)
+        num = {k: _number(p, k, file) for k in _POINT_KEYS if k in p}
+        xs.append(num["x"])
+        ys.append(num["y"])
+        ts.append(num.get("t"))
+        vs.append(num.get("speed"))
+    timed = [t is not None for t in ts]
+    if any(timed):
+        if not all(timed):
+            i = timed.index(False)
+            raise ConfigError("a time at every point, or at none", file=file,
+                              key=f"reference.points[{i}].t")  # fmt: skip
+        if "speed" in sec or any(v is not None for v in vs):
+            raise ConfigError("the points' times set the speeds: give times or speeds",
+                              file=file, key="reference.speed")  # fmt: skip
+    cruise = _number(sec, "speed", file) if "speed" in sec else None
+    n = len(xs)
+    speeds: list[float] = []
+    if not any(timed):
+        for i, v in enumerate(vs):
+            if v is None:
+                if 0 < i < n - 1 and cruise is None:
+                    raise ConfigError("give reference.speed, or a speed or time at each point",
+                                      file=file, key=f"reference.points[{i}]")  # fmt: skip
+                v = cruise if 0 < i < n - 1 else 0.0
+            speeds.append(float(v))  # type: ignore[arg-type]
+    try:
+        path = WaypointPath(x=tuple(xs), y=tuple(ys), speeds=tuple(speeds),
+                            times=tuple(float(t) for t in ts) if any(timed) else ())  # type: ignore[arg-type]  # fmt: skip
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, file=file, key=f"reference.{exc.key}") from None
+    return Reference(kind="path", path=path)
+
+
+def _waypoint_horizon(h: Mapping[str, Any], horizon: Horizon, path: WaypointPath,
+                      file: str) -> Horizon:  # fmt: skip
+    """The horizon of a waypoint reference: the waypoints' duration. A
+    ``horizon.duration`` must agree with it (to 1e-9 s)."""
+    T = path.duration
+    if "duration" in h:
+        if abs(float(horizon.initial) - T) > 1e-9:
+            raise ConfigError(
+                f"{horizon.initial:g} s contradicts the {T:.6g} s the waypoints "
+                "(reference.points) take; drop horizon.duration or make the points agree",
+                file=file, key="horizon.duration",
+            )  # fmt: skip
+        return horizon
+    if h.get("min") is not None or h.get("max") is not None:
+        raise ConfigError("a waypoint reference sets the horizon; drop horizon.min and max",
+                          file=file, key="horizon")  # fmt: skip
+    return Horizon(duration=T)
 
 
 def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
@@ -186,8 +260,8 @@ def _read_reference(
     sec: Mapping[str, Any], file: str, base: Path, duration: float | None = None
 ) -> Reference:
     """The ``reference`` section: the S-curve's parameters, a CSV table (t, x, y and
-    a heading column), or a built-in path (line, circle, figure_eight, lane_change)
-    over the fixed horizon ``duration``."""
+    a heading column), a built-in path (line, circle, figure_eight, lane_change)
+    over the fixed horizon ``duration``, or waypoints (which set the horizon)."""
     kind = sec.get("kind", "s_curve")
     if kind == "s_curve":
         check_keys(sec, _SCURVE_KEYS, file=file, prefix="reference")
@@ -197,7 +271,9 @@ def _read_reference(
         return _read_table(sec, file, base)
     if kind in _PATH_KEYS:
         return _read_path(sec, file, duration)
-    kinds = ", ".join(("s_curve", "csv", *_PATH_KEYS))
+    if kind == WAYPOINT_KIND:
+        return _read_waypoints(sec, file)
+    kinds = ", ".join(("s_curve", "csv", *_PATH_KEYS, WAYPOINT_KIND))
     raise ConfigError(f"expected a kind of {kinds}, got {kind!r}", file=file,
                       key="reference.kind")  # fmt: skip
 
@@ -407,6 +483,8 @@ def problem_from_mapping(
         if exc.key and exc.key.startswith("horizon"):
             raise
         raise relocate(exc, fname, "reference") from None
+    if reference is not None and isinstance(reference.path, WaypointPath):
+        horizon = _waypoint_horizon(h, horizon, reference.path, fname)
     d = secs["discretisation"]
     mesh = d.get("mesh")
     disc = build(
