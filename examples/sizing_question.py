@@ -1,0 +1,87 @@
+"""A sizing question: up to what speed can the 24 V brushed motor of
+problems/motors.yaml, through its 5.2:1 gearhead, drive the robot round a 0.5 m
+circle, keeping within 5 mm of it?
+
+Each speed is planned with the motor's torque-speed envelope as a constraint; the
+answer is the fastest speed whose plan tracks within the tolerance (the script says
+whether each plan certifies: on a coarse --N some do not).
+
+    python examples/sizing_question.py              # writes examples/figures/sizing_question.png
+    python examples/sizing_question.py --N 40 --speeds 0.2,0.4 --out /tmp/sizing.png
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from matplotlib.figure import Figure
+
+from sphere_ocp import Problem, solve
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ROOT / "examples" / "figures"
+TOLERANCE_M = 0.005
+MOTOR = {"catalog": "motors.yaml", "name": "brushed_24v_20w",
+         "gearhead": "planetary_1stage", "ratio": 5.2}  # fmt: skip
+
+
+def circle(speed: float, N: int | None) -> Problem:
+    """The 0.5 m circle at ``speed`` [m/s], one lap and a ramp at each end; ``N``
+    intervals, by default a 0.1 s mesh."""
+    duration = round(2 * 3.141592653589793 * 0.5 / speed + 2.0, 1)
+    N = N or round(10 * duration)
+    return Problem(
+        name=f"circle_{speed:g}",
+        base_dir=ROOT / "problems",  # the motor catalog's folder
+        horizon={"duration": duration},
+        discretisation={"N": N},
+        reference={"kind": "circle", "radius": 0.5, "speed": speed, "ramp_s": 2.0},
+        cost={"tracking": 1000.0, "effort": 0.01},
+        limits={"tau_max": 1.0},
+        motor=MOTOR,
+        initial={"preset": "reference_start"},
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--N", type=int, help="mesh intervals per plan (default: a 0.1 s mesh)")
+    ap.add_argument("--speeds", default="0.2,0.3,0.4,0.5,0.6", help="speeds [m/s], comma-separated")
+    ap.add_argument("--out", type=Path, default=FIGURES / "sizing_question.png")
+    args = ap.parse_args(argv)
+
+    speeds = [float(v) for v in args.speeds.split(",")]
+    rows = []
+    for v in speeds:
+        r = solve(circle(v, args.N))
+        s = r.summary
+        ok = r.success and s["tracking_max_m"] <= TOLERANCE_M
+        rows.append((v, s["tracking_max_m"], max(s["max_abs_tau_Nm"]), ok))
+        cert = "certified" if r.passed else "NOT certified (refine --N)"
+        print(f"{v:.2f} m/s: {r.status}, {cert}, max tracking error "
+              f"{s['tracking_max_m']:.2e} m, peak torque {rows[-1][2]:.3f} N m -> "
+              f"{'yes' if ok else 'no'}")  # fmt: skip
+    good = [v for v, *_, ok in rows if ok]
+    answer = f"up to {max(good):g} m/s" if good else "not even the slowest speed tried"
+    print(f"answer: {answer}")
+
+    peak = circle(speeds[0], args.N).ocp.motor.peak_torque  # type: ignore[union-attr]
+    fig = Figure(figsize=(10, 3.8), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.semilogy([r[0] for r in rows], [r[1] for r in rows], "o-")
+    ax1.axhline(TOLERANCE_M, color="r", ls="--", lw=1, label="5 mm")
+    ax1.set(xlabel="speed [m/s]", ylabel="max tracking error [m]", title=f"answer: {answer}")
+    ax1.legend()
+    ax2.plot([r[0] for r in rows], [r[2] for r in rows], "o-", label="plan's peak |tau|")
+    ax2.axhline(peak, color="k", ls=":", lw=1, label="motor's peak torque at the wheel")
+    ax2.set(xlabel="speed [m/s]", ylabel="torque [N m]", title="24 V brushed, 5.2:1")
+    ax2.legend()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
