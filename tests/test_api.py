@@ -106,6 +106,11 @@ BAD_INPUTS = [
     ({"initial": {"q9": "fast"}}, "initial.q9"),
     ({"robot": {"r": 0.3}}, None),
     ({"heading": {"kind": "north"}}, "heading.kind"),
+    # three waypoints at 0.3 m/s take about 10.3 s, not the horizon's 10 s
+    (
+        {"reference": {"kind": "waypoints", "speed": 0.3, "points": [[0, 0], [1, 0], [2, 1]]}},
+        "horizon.duration",
+    ),  # fmt: skip
 ]
 
 
