@@ -11,7 +11,7 @@ from tests_paths import PROBLEMS
 from sphere_ocp.config import load_problem
 from sphere_ocp.ocp.min_time import torque_limited_horizon
 from sphere_ocp.ocp.solver import solve
-from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, index
+from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index
 
 #: t_f [s] of ``point_to_point_min_time.yaml`` at N = 40, as measured before the
 #: two-stage start changed (README's table: 4.4460 / 4.4442 / 4.4438 s at N = 40 / 80 /
@@ -72,3 +72,35 @@ def test_torque_limited_horizon_scales_with_the_square_root_of_the_peak(problem,
     assert torque_limited_horizon(quarter, problem) == pytest.approx(T / 2, rel=1e-12)
     tiny = dataclasses.replace(result, U=result.U * 1e-6)
     assert torque_limited_horizon(tiny, problem) == problem.horizon.t_min
+
+
+def test_the_plan_re_simulated_reaches_the_target(problem, result):
+    # The planned torques, integrated by an adaptive integrator from the planned start
+    # (independently of the collocation), bring the shell to rest at (2, 1) m.
+    from sphere_ocp.ocp.problem import model_of
+    from sphere_ocp.sim.forward import simulate_sf
+
+    sim = simulate_sf(model_of(problem, None), result.X[0], result.t, result.U)
+    np.testing.assert_allclose(sim.X[-1, XY], [2.0, 1.0], atol=5e-3)
+    np.testing.assert_allclose(sim.X[-1, XY_RATES], 0.0, atol=5e-3)
+
+
+def test_t_f_is_no_less_than_the_rest_to_rest_bound(result):
+    # A rest-to-rest motion over the distance D with |a| <= A and |v| <= V takes at
+    # least max(2 sqrt(D / A), D / V): half the way at the most accelerating. A and V
+    # are the plan's own peaks (at its mesh and collocation points, so A and V are
+    # under-estimated by at most the sampling: 2 % margin).
+    D = np.hypot(2.0, 1.0)
+    A = np.max(np.linalg.norm(result.F[:, :, XY_RATES], axis=-1))
+    V = max(
+        np.max(np.linalg.norm(result.X[:, XY_RATES], axis=-1)),
+        np.max(np.linalg.norm(result.Xs[:, :, XY_RATES], axis=-1)),
+    )
+    bound = max(2.0 * np.sqrt(D / A), D / V)
+    assert result.final_time >= bound * 0.98, (result.final_time, bound)
+
+
+def test_both_stages_take_few_iterations(result):
+    # Measured 16 + 44 = 60 at N = 40 (before the free stage's regularisation options:
+    # 16 + 51; IPOPT's defaults, unstretched: hundreds). A cap with a 50 % margin.
+    assert result.iterations <= 90, result.stage_iterations

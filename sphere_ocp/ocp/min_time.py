@@ -10,11 +10,27 @@ A free horizon is solved in two stages by :func:`sphere_ocp.ocp.solver.solve`:
 
 Measured on ``problems/point_to_point_min_time.yaml`` (N = 80, OPENBLAS_NUM_THREADS=1),
 iterations of the two stages: 18 + 217 with IPOPT's defaults and the plan at 8 s
-unstretched; 6 + 73 stretched, adaptive barrier; 6 + 72 with these options. The
-problem has several local minima (e.g. t_f = 4.444 s and 4.553 s at N = 80): the path
-IPOPT takes decides which one it finds, and the iteration counts are erratic under
-small changes of options or guess. ``benchmarks/bench_min_time.py`` measures them on
-cases these options were not chosen on.
+unstretched; 6 + 73 stretched, adaptive barrier; 6 + 72 with a monotone barrier from
+0.1; 6 + 49 with these options (the Hessian's regularisation, below). The problem has
+several local minima (e.g. t_f = 4.444 s and 4.553 s at N = 80): the path IPOPT takes
+decides which one it finds, and the iteration counts are erratic under small changes
+of options or guess. ``benchmarks/bench_min_time.py`` measures them on cases these
+options were not chosen on.
+
+Where the iterations go. Even started from the optimum itself (primal only, the duals
+cold), the free stage takes 32-96 iterations: 32 with bound pushes of 1e-8 and mu from
+1e-5, 56 from mu 1e-3, 96 from mu 0.1. A better primal start alone therefore cannot
+bring the total near 60, and the ones measured were worse than the stretched effort plan
+(free-stage iterations, N = 80): a second effort stage at the torque-limited horizon
+(67 + 136), a min-max-torque stage with an auxiliary peak variable (104-144 + 88-118),
+a smooth ``sum tau^4`` or ``tau^8`` stage (118-232 + 53-113; it also finds other
+minima, 4.353 and 4.366 s), a homotopy on the effort weight (1 -> 0.1 -> 0.01 -> 1e-4
+with primal-dual warm starts: 26 + 39 + 20 + 27). What does pay is how IPOPT
+regularises the Hessian: the problem is non-convex (the platform's yaw and the shell's
+spin grow from zero; the optimum has them at -1.1 rad and 6 rad/s), IPOPT adds
+``delta I`` to the Hessian's block at almost every iteration, and by default grows it 8x
+per failed inertia test and shrinks it only 3x after: the steps are then short,
+gradient-like steps.
 """
 
 from __future__ import annotations
@@ -33,11 +49,21 @@ FIXED_STAGE_OPTIONS = {"ipopt.bound_mult_init_method": "mu-based"}
 #: The free-horizon stage. IPOPT's adaptive barrier drops mu to 1e-9 within a few
 #: iterations of the (stationary but for t_f) start, and then crawls along the bounds,
 #: mu jumping back up many times; a monotone barrier from 0.1 keeps the iterates
-#: central while t_f moves by 25 %.
+#: central while t_f moves by 25 %. The Hessian's regularisation grows 2x per failed
+#: inertia test (IPOPT: 8x) and shrinks 10x after a step (IPOPT: 3x), so that it stays
+#: near the least that makes the step a descent step. Free-stage iterations measured
+#: with these options against without the two (``bench_min_time.py``): N = 80 49 / 72,
+#: N = 40 44 / 51, N = 160 129 / 326, to (3, -1) 62 / 72, to (1, 2) 39 / 48, the compact
+#: robot 68 / 63, tau_max 0.3 101 / 133, the same t_f in each (to (3, -1): 5.3514
+#: against 5.3553 s, a slightly better minimum). Other factors were worse on some of
+#: these (grow, shrink): (4x, 10x) 59 at N = 80; (2x, 5x) 62; (2x, 3x) 109 and t_f =
+#: 4.353 s; (2x, 20x) 148 with tau_max 0.3 and 149 on the compact robot.
 FREE_STAGE_OPTIONS = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": 0.1,
     "ipopt.bound_mult_init_method": "mu-based",
+    "ipopt.perturb_inc_fact": 2.0,
+    "ipopt.perturb_dec_fact": 0.1,
 }
 
 
