@@ -1,9 +1,9 @@
 """Iterations of the minimum-time problem's two stages, against the former start.
 
 For each case (``problems/point_to_point_min_time.yaml`` and variants: other meshes,
-targets, robot, torque limit) it prints, for the current two-stage start
-(:func:`sphere_ocp.ocp.solver.solve`, see :mod:`sphere_ocp.ocp.min_time`) and for the
-former one measured in the same run as the baseline (IPOPT's default options in both
+targets, robot, torque limit, the fixed-time stage's horizon) it prints, for the current
+two-stage start (:func:`sphere_ocp.ocp.solver.solve`, see :mod:`sphere_ocp.ocp.min_time`)
+and for the former one measured in the same run as the baseline (IPOPT's default options in both
 stages, the free stage started from the fixed-time plan unstretched): the iterations
 of each stage, their total, t_f, the solve time of both stages and whether the plan
 certifies; then the ratio of the totals (baseline / current). Nothing is asserted.
@@ -28,22 +28,25 @@ from sphere_ocp.yaml_io import read_yaml_mapping
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 PROBLEM = PROBLEMS / "point_to_point_min_time.yaml"
 
-#: name -> (N, target (x, y) [m], tau_max [N m], robot file or None)
+#: name -> (N, target (x, y) [m], tau_max [N m], robot file or None, horizon.guess [s])
 CASES = {
-    "default": (80, (2.0, 1.0), 0.5, None),
-    "N40": (40, (2.0, 1.0), 0.5, None),
-    "N160": (160, (2.0, 1.0), 0.5, None),
-    "to(3,-1)": (80, (3.0, -1.0), 0.5, None),
-    "to(1,2)": (80, (1.0, 2.0), 0.5, None),
-    "compact": (80, (2.0, 1.0), 0.5, PROBLEMS / "robot_compact.yaml"),
-    "tau0.3": (80, (2.0, 1.0), 0.3, None),
+    "default": (80, (2.0, 1.0), 0.5, None, 8.0),
+    "N40": (40, (2.0, 1.0), 0.5, None, 8.0),
+    "N160": (160, (2.0, 1.0), 0.5, None, 8.0),
+    "to(3,-1)": (80, (3.0, -1.0), 0.5, None, 8.0),
+    "to(1,2)": (80, (1.0, 2.0), 0.5, None, 8.0),
+    "compact": (80, (2.0, 1.0), 0.5, PROBLEMS / "robot_compact.yaml", 8.0),
+    "tau0.3": (80, (2.0, 1.0), 0.3, None, 8.0),
+    "guess6": (80, (2.0, 1.0), 0.5, None, 6.0),
+    "guess10": (80, (2.0, 1.0), 0.5, None, 10.0),
 }
 
 
 def case_problem(name: str):
     """The problem of one case."""
-    N, (x, y), tau_max, robot = CASES[name]
+    N, (x, y), tau_max, robot, guess = CASES[name]
     data = read_yaml_mapping(PROBLEM)
+    data["horizon"]["guess"] = guess
     data["discretisation"]["N"] = N
     data["final"]["x"], data["final"]["y"] = x, y
     data["limits"]["tau_max"] = tau_max

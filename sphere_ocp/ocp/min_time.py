@@ -57,7 +57,10 @@ FIXED_STAGE_OPTIONS = {"ipopt.bound_mult_init_method": "mu-based"}
 #: robot 68 / 63, tau_max 0.3 101 / 133, the same t_f in each (to (3, -1): 5.3514
 #: against 5.3553 s, a slightly better minimum). Other factors were worse on some of
 #: these (grow, shrink): (4x, 10x) 59 at N = 80; (2x, 5x) 62; (2x, 3x) 109 and t_f =
-#: 4.353 s; (2x, 20x) 148 with tau_max 0.3 and 149 on the compact robot.
+#: 4.353 s; (2x, 20x) 148 with tau_max 0.3 and 149 on the compact robot. The count
+#: still depends on where stage 2 starts: with ``horizon.guess`` 6 / 7 / 8 / 9 / 10 s,
+#: both stages together take 91 / 58 / 55 / 67 / 71 iterations (86 / 67 / 78 / 86 / 81
+#: without the two options), every one to t_f = 4.44418 s.
 FREE_STAGE_OPTIONS = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": 0.1,
