@@ -1,0 +1,644 @@
+"""The condensed transcription: multiple shooting with an implicit Radau integrator.
+
+The discretisation is the lifted one of :mod:`sphere_ocp.ocp.transcription`, the
+same equations; only the NLP differs. Its variables are, per stage ``k``, the
+block ``v_k = [X_k (18), tau_k (3), s_k (3 nd, only with a work cost), T_k (1,
+only with a free horizon)]`` and then ``X_N``. The interval's inner unknowns
+``Z_k = (Xs_k, dv_k)`` are eliminated: for given ``y_k = (X_k, tau_k, s_k, h_k)``
+Newton's method solves the interval Function's equality rows (defects and
+inverse dynamics) ``G(Z, y) = 0``, and the implicit-function theorem gives the
+exact first and second derivatives of ``Z(y)``:
+
+* ``S = dZ/dy = -G_Z^{-1} G_y``;
+* for a constraint or cost ``c(y, Z(y))`` weighted by ``lambda``, with the adjoint
+  ``mu = -G_Z^{-T} (dc/dZ)^T lambda``, the Hessian of ``lambda^T c`` is
+  ``[I; S]^T H [I; S]`` where ``H`` is the Hessian of
+  ``lambda^T c + mu^T G`` with respect to ``(y, Z)``.
+
+The multiplier ``mu`` is the lifted NLP's multiplier of the equality rows ``G``,
+so a result is stored in the lifted layout (``w``, ``lam_g``, ``lam_x``) and every
+consumer of a result (warm starts, the certificate, guesses, files) is unchanged.
+
+Constraints, per stage: ``X_{k+1} - Xs_k[last]`` (18), ``T_{k+1} - T_k`` (free
+horizon, k < N - 1), the interval Function's path rows ``gin`` at every state
+point (interior ones included), and the state bounds at the interior state points
+(``q2``, and the wheel rates under ``speed_max``) as rows: the lifted
+transcription has them as bounds on ``Xs``. Then ``|quat_0|^2 - 1`` when the
+initial quaternion is free.
+
+The per-interval pieces are three small compiled SX Functions (residual and its
+Jacobians; path rows and cost with their gradients; the Hessian of the weighted
+sum); the linear algebra of the elimination is batched over the intervals in
+numpy (dense LU of the ``nz x nz`` Jacobian ``G_Z``, ``nz = 18 ns + 6 nd``).
+IPOPT is given the NLP as callbacks with its exact Jacobian and Hessian.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sphere_ocp.codegen import compile_function
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.ode import N_DV
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.state import Q2, QUAT, WHEEL_RATES
+
+log = logging.getLogger(__name__)
+
+#: Newton on ``G(Z, y) = 0``: at most this many steps; stop when max |G| is below
+#: :data:`NEWTON_TOL` (the defects are in the state's units, the inverse-dynamics
+#: rows in N m).
+NEWTON_MAX_STEPS = 30
+NEWTON_TOL = 1e-12
+
+#: Compiled per-interval pieces by structure (see :meth:`Transcription.structure`).
+_PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function]] = {}
+
+
+class CondensedTranscription(Transcription):
+    """The condensed NLP of one problem (see the module docstring).
+
+    It is a :class:`~sphere_ocp.ocp.transcription.Transcription` (``layout``,
+    ``pack``, ``unpack``, ``lbx`` ... describe the lifted vectors a result stores);
+    the condensed NLP has its own bounds ``c_lbx, c_ubx, c_lbg, c_ubg``.
+    """
+
+    def __init__(self, problem: OcpProblem, robot: SphereRobot | None = None):
+        t0 = time.perf_counter()
+        super().__init__(problem, robot)
+        lay, sc = self.layout, self.scheme
+        self.ns, self.nd = sc.ns, sc.nd
+        self.nz = NX * sc.ns + N_DV * sc.nd
+        self.nS = 3 * sc.nd if lay.work else 0
+        self.ny = NX + NU + self.nS + 1  # (X, U, s, h)
+        self.nv = NX + NU + self.nS + (1 if lay.free_time else 0)
+        self.speed_rows = problem.limits.speed_max is not None
+        key = (*self.structure(), self.speed_rows, bool(problem.solver.compile))
+        if key not in _PIECES:
+            _PIECES[key] = tuple(  # type: ignore[assignment]
+                compile_function(f, derivatives=0, compile=problem.solver.compile, fallback=True)
+                for f in self._pieces()
+            )
+        self.fres_1, self.fout_1, self.fhes_1 = _PIECES[key]
+        N = lay.N
+        self.nco = int(self.fout_1.size1_out(0))
+        self.n_gin = self.n_in_stage
+        self._build_condensed_bounds()
+        self._build_patterns()
+        self.ref = np.asarray(self.reference_values(), float)
+        self.t_build_s = time.perf_counter() - t0
+        log.info(
+            "condensed transcription N=%d: %d variables, %d constraints, built in %.2f s",
+            N, self.c_lbx.size, self.c_lbg.size, self.t_build_s,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ pieces
+    def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """``fres``: (Z, y, ref, p) -> (G, G_Z, G_y); ``fout``: -> (co, J, dco/d(y,Z),
+        dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) -> Hessian (y, Z)."""
+        sc = self.scheme
+        F = self._interval_function()
+        Z = ca.SX.sym("Z", self.nz)
+        Y = ca.SX.sym("y", self.ny)
+        Rf = ca.SX.sym("ref", 3 * sc.nd)
+        P = ca.SX.sym("p", int(self.p_values.size))
+        Xk, U = Y[:NX], Y[NX : NX + NU]
+        S, h = Y[NX + NU : NX + NU + self.nS], Y[self.ny - 1]
+        Xs, DV = Z[: NX * sc.ns], Z[NX * sc.ns :]
+        Pr, Pd, Pm, Pc = (P[o : o + n] for o, n in _P_SLICES)
+        geq, gin, J = F(Xk, U, Xs, DV, S, h, Rf, Pr, Pd, Pm, Pc)
+        rows = [gin]
+        for j in range(sc.ns - 1):  # interior state points: the bounds of X as rows
+            Xj = Xs[NX * j : NX * (j + 1)]
+            rows.append(Xj[Q2])
+            if self.speed_rows:
+                rows.append(Xj[WHEEL_RATES])
+        co = ca.vertcat(*rows)
+        yz = ca.vertcat(Y, Z)
+        ins, names = [Z, Y, Rf, P], ["Z", "y", "ref", "p"]
+        fres = ca.Function(
+            "cond_res", ins, [geq, ca.jacobian(geq, Z), ca.jacobian(geq, Y)], names,
+            ["G", "G_Z", "G_y"],
+        )  # fmt: skip
+        fout = ca.Function(
+            "cond_out", ins, [co, J, ca.jacobian(co, yz), ca.gradient(J, yz)], names,
+            ["co", "J", "jac_co", "grad_J"],
+        )  # fmt: skip
+        lam = ca.SX.sym("lam_co", co.size1())
+        sig = ca.SX.sym("sigma")
+        mu = ca.SX.sym("mu", self.nz)
+        Lg = ca.dot(lam, co) + sig * J + ca.dot(mu, geq)
+        H, _ = ca.hessian(Lg, yz)
+        fhes = ca.Function(
+            "cond_hes", [*ins, lam, sig, mu], [H], [*names, "lam_co", "sigma", "mu"], ["H"]
+        )
+        return fres, fout, fhes
+
+    # ------------------------------------------------------------------ bounds, patterns
+    def _build_condensed_bounds(self) -> None:
+        lay, pb = self.layout, self.problem
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        W = self.lbx[: N * nb].reshape(N, nb), self.ubx[: N * nb].reshape(N, nb)
+        cols = np.r_[
+            np.arange(nb)[sl["X"]], np.arange(nb)[sl["U"]], np.arange(nb)[sl["s"]],
+            np.arange(nb)[sl["T"]],
+        ]  # fmt: skip
+        self.c_lbx = np.r_[W[0][:, cols].ravel(), self.lbx[N * nb :]]
+        self.c_ubx = np.r_[W[1][:, cols].ravel(), self.ubx[N * nb :]]
+        # gin bounds: the last stage's block of the lifted bounds (no T row there).
+        end = self.lbg.size - (1 if self.quat_constraint else 0)
+        gin_lo = self.lbg[end - self.n_in_stage : end]
+        gin_hi = self.ubg[end - self.n_in_stage : end]
+        nxb = self.ns - 1
+        xb_lo, xb_hi = [], []
+        for _ in range(nxb):
+            xb_lo.append([-Q2_BOUND])
+            xb_hi.append([Q2_BOUND])
+            if self.speed_rows:
+                sm = float(pb.limits.speed_max)  # type: ignore[arg-type]
+                xb_lo.append([-sm] * 3)
+                xb_hi.append([sm] * 3)
+        co_lo = np.r_[gin_lo, np.concatenate(xb_lo)] if xb_lo else gin_lo
+        co_hi = np.r_[gin_hi, np.concatenate(xb_hi)] if xb_hi else gin_hi
+        lo, hi = [], []
+        for k in range(N):
+            t = 1 if (lay.free_time and k < N - 1) else 0
+            lo.append(np.r_[np.zeros(NX + t), co_lo])
+            hi.append(np.r_[np.zeros(NX + t), co_hi])
+        if self.quat_constraint:
+            lo.append(np.zeros(1))
+            hi.append(np.zeros(1))
+        self.c_lbg, self.c_ubg = np.concatenate(lo), np.concatenate(hi)
+        self.co_lo = co_lo
+
+    def _build_patterns(self) -> None:
+        """Row/column indices of the Jacobian's and the Hessian's nonzeros, in the order
+        the values are produced; their CCS order and sparsity."""
+        lay = self.layout
+        N, nv, nco = lay.N, self.nv, self.co_lo.size
+        free = lay.free_time
+        rows, cols = [], []
+        self.g_off = np.zeros(N, dtype=int)
+        r = 0
+        for k in range(N):
+            self.g_off[k] = r
+            c0 = k * nv
+            # continuity: +I on X_{k+1}, dense -dXlast/dv_k
+            rr = r + np.arange(NX)
+            rows.append(rr)
+            cols.append((k + 1) * nv + np.arange(NX))
+            rows.append(np.repeat(rr, nv))
+            cols.append(np.tile(c0 + np.arange(nv), NX))
+            r += NX
+            if free and k < N - 1:
+                rows.append(np.array([r, r]))
+                cols.append(np.array([(k + 1) * nv + nv - 1, c0 + nv - 1]))
+                r += 1
+            rr = r + np.arange(nco)
+            rows.append(np.repeat(rr, nv))
+            cols.append(np.tile(c0 + np.arange(nv), nco))
+            r += nco
+        if self.quat_constraint:
+            rows.append(np.full(4, r))
+            cols.append(np.arange(QUAT.start, QUAT.stop))
+            r += 1
+        rj, cj = np.concatenate(rows), np.concatenate(cols)
+        self.jac_order = np.lexsort((rj, cj))
+        self.jac_sp = ca.Sparsity.triplet(r, N * nv + NX, rj[self.jac_order].tolist(),
+                                          cj[self.jac_order].tolist())  # fmt: skip
+        # Hessian: the upper triangle of each stage's dense block.
+        iu, ju = np.triu_indices(nv)
+        self.hes_iu, self.hes_ju = iu, ju
+        rh = (np.arange(N)[:, None] * nv + iu[None, :]).ravel()
+        ch = (np.arange(N)[:, None] * nv + ju[None, :]).ravel()
+        self.hes_order = np.lexsort((rh, ch))
+        n = N * nv + NX
+        self.hes_sp = ca.Sparsity.triplet(n, n, rh[self.hes_order].tolist(),
+                                          ch[self.hes_order].tolist())  # fmt: skip
+        # Where the quaternion's Hessian (2 lam I) lands in stage 0's upper triangle.
+        q = np.arange(QUAT.start, QUAT.stop)
+        self.hes_quat = np.array([np.flatnonzero((iu == i) & (ju == i))[0] for i in q])
+
+    # ------------------------------------------------------------------ vectors
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stage blocks ``V`` (N, nv), ``X_N`` and the inputs ``y`` (N, ny) of a condensed x."""
+        N, nv = self.layout.N, self.nv
+        x = np.asarray(x, float).ravel()
+        V = x[: N * nv].reshape(N, nv)
+        XN = x[N * nv :]
+        Y = np.empty((N, self.ny))
+        Y[:, : NX + NU + self.nS] = V[:, : NX + NU + self.nS]
+        if self.layout.free_time:
+            Y[:, -1] = V[:, -1] * self.dtau
+        else:
+            Y[:, -1] = self._fixed_duration() * self.dtau
+        return V, XN, Y
+
+    def condense(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A lifted vector ``w`` as the condensed ``x`` and its inner unknowns ``Z`` (N, nz)."""
+        lay = self.layout
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        W = np.asarray(w, float)[: N * nb].reshape(N, nb)
+        V = np.hstack([W[:, sl["X"]], W[:, sl["U"]], W[:, sl["s"]], W[:, sl["T"]]])
+        x = np.r_[V.ravel(), np.asarray(w, float)[N * nb :]]
+        Z = np.hstack([W[:, sl["Xs"]], W[:, sl["dv"]]])
+        return x, Z
+
+    def lift(self, x: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """The lifted vector ``w`` of a condensed ``x`` and its ``Z``."""
+        lay = self.layout
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        V, XN, _ = self.split(x)
+        W = np.zeros((N, nb))
+        W[:, sl["X"]] = V[:, :NX]
+        W[:, sl["U"]] = V[:, NX : NX + NU]
+        W[:, sl["s"]] = V[:, NX + NU : NX + NU + self.nS]
+        W[:, sl["T"]] = V[:, NX + NU + self.nS :]
+        W[:, sl["Xs"]] = Z[:, : NX * self.ns]
+        W[:, sl["dv"]] = Z[:, NX * self.ns :]
+        return np.r_[W.ravel(), XN]
+
+    def _xb_index(self) -> np.ndarray:
+        """Entries of ``Xs_k`` (flattened, NX * ns) that the interior-bound rows are."""
+        idx = []
+        wr = np.arange(WHEEL_RATES.start, WHEEL_RATES.stop)
+        for j in range(self.ns - 1):
+            idx.append([NX * j + Q2])
+            if self.speed_rows:
+                idx.append(NX * j + wr)
+        return np.concatenate(idx).astype(int) if idx else np.zeros(0, int)
+
+    def lift_duals(self, lam_g: np.ndarray, lam_x: np.ndarray, mu: np.ndarray) -> tuple:
+        """Lifted ``(lam_g, lam_x)`` from the condensed multipliers and the adjoint ``mu``."""
+        lay = self.layout
+        N, nb, nv = lay.N, lay.nb, self.nv
+        sl = lay.slices()
+        free = lay.free_time
+        out_g = []
+        xb_l = np.zeros((N, NX * self.ns))
+        xbi = self._xb_index()
+        for k in range(N):
+            r = self.g_off[k]
+            t = 1 if (free and k < N - 1) else 0
+            cont = lam_g[r : r + NX + t]
+            co = lam_g[r + NX + t : r + NX + t + self.nco]
+            out_g.append(np.r_[cont, mu[k], co[: self.n_gin]])
+            xb_l[k, xbi] = co[self.n_gin :]
+        if self.quat_constraint:
+            out_g.append(lam_g[-1:])
+        V = lam_x[: N * nv].reshape(N, nv)
+        W = np.zeros((N, nb))
+        W[:, sl["X"]] = V[:, :NX]
+        W[:, sl["U"]] = V[:, NX : NX + NU]
+        W[:, sl["s"]] = V[:, NX + NU : NX + NU + self.nS]
+        W[:, sl["T"]] = V[:, NX + NU + self.nS :]
+        W[:, sl["Xs"]] = xb_l
+        return np.concatenate(out_g), np.r_[W.ravel(), lam_x[N * nv :]]
+
+    def condense_duals(self, lam_g: np.ndarray, lam_x: np.ndarray) -> tuple:
+        """Condensed ``(lam_g, lam_x)`` of lifted multipliers (for a warm start)."""
+        lay = self.layout
+        N, nb = lay.N, lay.nb
+        sl = lay.slices()
+        free = lay.free_time
+        neq = self.n_eq_stage
+        out = []
+        r = 0
+        W = np.asarray(lam_x, float)[: N * nb].reshape(N, nb)
+        xbi = self._xb_index()
+        for k in range(N):
+            t = 1 if (free and k < N - 1) else 0
+            blk = lam_g[r : r + neq + t + self.n_gin]
+            out.append(np.r_[blk[: NX + t], blk[neq + t :], W[k, sl["Xs"]][xbi]])
+            r += neq + t + self.n_gin
+        if self.quat_constraint:
+            out.append(lam_g[-1:])
+        V = np.hstack([W[:, sl["X"]], W[:, sl["U"]], W[:, sl["s"]], W[:, sl["T"]]])
+        return np.concatenate(out), np.r_[V.ravel(), np.asarray(lam_x, float)[N * nb :]]
+
+
+class _Buffered:
+    """A mapped Function evaluated on numpy arrays in place (CasADi's ``buffer``).
+
+    Inputs are (N, n) arrays, one row an interval; each output comes back as a dense
+    (N, rows, cols) array (or (N, rows) for a column).
+    """
+
+    def __init__(self, f: ca.Function, N: int):
+        self.fm = f.map(N)
+        self.buf, self.run = self.fm.buffer()
+        self.N = N
+        self.out: list[np.ndarray] = [np.zeros(self.fm.nnz_out(i)) for i in range(f.n_out())]
+        for i, o in enumerate(self.out):
+            self.buf.set_res(i, memoryview(o))
+        self.shape = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
+        self.pattern = [f.sparsity_out(i).get_triplet() for i in range(f.n_out())]
+        self.dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
+        self._args: list[np.ndarray] = []
+
+    def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
+        self._args = [np.ascontiguousarray(a, dtype=float) for a in args]
+        for i, a in enumerate(self._args):
+            self.buf.set_arg(i, memoryview(a))
+        self.run()
+        res = []
+        for o, (n1, n2), (r, c), d in zip(self.out, self.shape, self.pattern, self.dense):
+            v = o.reshape(self.N, -1)
+            if d:
+                M = v.reshape(self.N, n2, n1).transpose(0, 2, 1)
+            else:
+                M = np.zeros((self.N, n1, n2))
+                M[:, np.asarray(r, int), np.asarray(c, int)] = v
+            res.append(M[:, :, 0].copy() if n2 == 1 else M)
+        return res
+
+
+class _Evaluator:
+    """Values and derivatives of the condensed NLP at one point, cached by the point."""
+
+    def __init__(self, tr: CondensedTranscription, Z0: np.ndarray):
+        self.tr = tr
+        self.Z = np.array(Z0, float)  # the last solution: the next Newton start
+        self.key: bytes | None = None
+        N = tr.layout.N
+        self.P = np.tile(tr.p_values, (N, 1))
+        self.R = np.ascontiguousarray(tr.ref.T)
+        self.fres = _Buffered(tr.fres_1, N)
+        self.fout = _Buffered(tr.fout_1, N)
+        self.fhes = _Buffered(tr.fhes_1, N)
+        self.newton_steps = 0
+        self.n_newton_calls = 0
+        self.t_newton = 0.0
+        self.t_derivs = 0.0
+        self.t_hess = 0.0
+
+    def _res(self, Y: np.ndarray, Z: np.ndarray):
+        tr = self.tr
+        G, A, B = self.fres(Z, Y, self.R, self.P)
+        return G, A, B
+
+    def at(self, x: np.ndarray) -> None:
+        """Solve the intervals at ``x`` and the first derivatives (unless cached)."""
+        x = np.asarray(x, float).ravel()
+        key = x.tobytes()
+        if key == self.key:
+            return
+        t0 = time.perf_counter()
+        tr = self.tr
+        V, XN, Y = tr.split(x)
+        Z = self.Z.copy()
+        G, A, B = self._res(Y, Z)
+        steps = 0
+        while np.max(np.abs(G)) > NEWTON_TOL and steps < NEWTON_MAX_STEPS:
+            try:
+                Z = Z - np.linalg.solve(A, G[:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError as exc:
+                raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
+            G, A, B = self._res(Y, Z)
+            steps += 1
+        if not np.all(np.isfinite(Z)) or np.max(np.abs(G)) > 1e-8:
+            raise RuntimeError(
+                f"condensed interval: Newton did not converge (max |G| = {np.max(np.abs(G)):.1e})"
+            )
+        self.newton_steps += steps
+        self.n_newton_calls += 1
+        t1 = time.perf_counter()
+        self.t_newton += t1 - t0
+        lu_S = np.linalg.solve(A, B)  # G_Z^{-1} G_y
+        S = -lu_S
+        co, J, Jco, gJ = self.fout(Z, Y, self.R, self.P)
+        ny = tr.ny
+        J = J.ravel()
+        self.x, self.V, self.XN, self.Y, self.Z = x, V, XN, Y, Z
+        self.A, self.S = A, S
+        self.co, self.J = co, J
+        self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
+        self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
+        self.key = key
+        self.t_derivs += time.perf_counter() - t1
+
+    # ------------------------------------------------------------ to the stage variables
+    def _to_v(self, M: np.ndarray) -> np.ndarray:
+        """Columns over y (..., ny) to columns over v (..., nv): h = T dtau or constant."""
+        tr = self.tr
+        n0 = NX + NU + tr.nS
+        if tr.layout.free_time:
+            out = M[..., : tr.nv].copy()
+            out[..., -1] = M[..., -1] * tr.dtau.reshape((-1,) + (1,) * (M.ndim - 2))
+            return out
+        return M[..., :n0]
+
+    def f(self) -> float:
+        tr = self.tr
+        val = float(np.sum(self.J))
+        if tr.layout.free_time and tr.problem.cost.time > 0:
+            val += tr.problem.cost.time * float(self.V[-1, -1])
+        return val
+
+    def g(self) -> np.ndarray:
+        tr = self.tr
+        N = tr.layout.N
+        free = tr.layout.free_time
+        ns = tr.ns
+        xl = self.Z[:, NX * (ns - 1) : NX * ns]
+        Xn = np.vstack([self.V[1:, :NX], self.XN[None, :]])
+        cont = Xn - xl
+        parts = []
+        for k in range(N):
+            parts.append(cont[k])
+            if free and k < N - 1:
+                parts.append([self.V[k + 1, -1] - self.V[k, -1]])
+            parts.append(self.co[k])
+        if tr.quat_constraint:
+            parts.append([float(np.sum(self.x[QUAT] ** 2)) - 1.0])
+        return np.concatenate(parts)
+
+    def grad_f(self) -> np.ndarray:
+        tr = self.tr
+        gy = self.gJ_y + np.einsum("nzy,nz->ny", self.S, self.gJ_Z)
+        gv = self._to_v(gy)
+        out = np.r_[gv.ravel(), np.zeros(NX)]
+        if tr.layout.free_time and tr.problem.cost.time > 0:
+            out[(tr.layout.N - 1) * tr.nv + tr.nv - 1] += tr.problem.cost.time
+        return out
+
+    def jac_g_values(self) -> np.ndarray:
+        """Nonzeros in the order of :meth:`CondensedTranscription._build_patterns`."""
+        tr = self.tr
+        N = tr.layout.N
+        free = tr.layout.free_time
+        ns = tr.ns
+        dxl = self._to_v(self.S[:, NX * (ns - 1) : NX * ns, :])  # (N, 18, nv)
+        dco = self._to_v(self.Jco_y + self.Jco_Z @ self.S)  # (N, nco, nv)
+        vals = []
+        ones = np.ones(NX)
+        for k in range(N):
+            vals.append(ones)
+            vals.append(-dxl[k].ravel())
+            if free and k < N - 1:
+                vals.append(np.array([1.0, -1.0]))
+            vals.append(dco[k].ravel())
+        if tr.quat_constraint:
+            vals.append(2.0 * self.x[QUAT])
+        return np.concatenate(vals)[tr.jac_order]
+
+    def adjoint(self, sigma: float, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lam_co (N, nco), mu (N, nz))`` of the weights (sigma, lam_g)."""
+        tr = self.tr
+        N, ns, free = tr.layout.N, tr.ns, tr.layout.free_time
+        lam_c = np.empty((N, NX))
+        lam_co = np.empty((N, tr.nco))
+        for k in range(N):
+            r = tr.g_off[k]
+            t = 1 if (free and k < N - 1) else 0
+            lam_c[k] = lam_g[r : r + NX]
+            lam_co[k] = lam_g[r + NX + t : r + NX + t + tr.nco]
+        rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
+        rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
+        mu = -np.linalg.solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
+        return lam_co, mu
+
+    def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
+        tr = self.tr
+        t0 = time.perf_counter()
+        ny = tr.ny
+        lam_co, mu = self.adjoint(sigma, lam_g)
+        N = tr.layout.N
+        (H,) = self.fhes(self.Z, self.Y, self.R, self.P, lam_co, np.full(N, sigma), mu)
+        Hyy, HyZ, HZZ = H[:, :ny, :ny], H[:, :ny, ny:], H[:, ny:, ny:]
+        HS = HyZ @ self.S
+        S = self.S
+        Hr = Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ HZZ @ S
+        Hv = self._to_v(self._to_v(Hr).transpose(0, 2, 1)).transpose(0, 2, 1)
+        vals = Hv[:, tr.hes_iu, tr.hes_ju]
+        if tr.quat_constraint:
+            vals[0, tr.hes_quat] += 2.0 * lam_g[-1]
+        self.t_hess += time.perf_counter() - t0
+        return vals.ravel()[tr.hes_order]
+
+
+class _Cb(ca.Callback):
+    """One NLP function of the condensed form (IPOPT's oracle pieces) as a Callback."""
+
+    def __init__(self, name: str, ev: _Evaluator, kind: str):
+        ca.Callback.__init__(self)
+        self.ev, self.kind = ev, kind
+        tr = ev.tr
+        self.nx = tr.c_lbx.size
+        self.ng = tr.c_lbg.size
+        self.construct(name, {})
+
+    def get_n_in(self) -> int:
+        return 4 if self.kind == "hess" else 2
+
+    def get_n_out(self) -> int:
+        return 1 if self.kind == "hess" else 2
+
+    def get_name_in(self, i: int) -> str:
+        return ["x", "p", "lam_f", "lam_g"][i]
+
+    def get_name_out(self, i: int) -> str:
+        return {
+            "nlp": ["f", "g"], "grad_f": ["f", "grad_f_x"], "jac_g": ["g", "jac_g_x"],
+            "hess": ["triu_hess_gamma_x_x"],
+        }[self.kind][i]  # fmt: skip
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return [
+            ca.Sparsity.dense(self.nx, 1), ca.Sparsity(0, 1), ca.Sparsity.dense(1, 1),
+            ca.Sparsity.dense(self.ng, 1),
+        ][i]  # fmt: skip
+
+    def get_sparsity_out(self, i: int) -> ca.Sparsity:
+        tr = self.ev.tr
+        if self.kind == "nlp":
+            return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self.ng, 1)
+        if self.kind == "grad_f":
+            return ca.Sparsity.dense(1, 1) if i == 0 else ca.Sparsity.dense(self.nx, 1)
+        if self.kind == "jac_g":
+            return ca.Sparsity.dense(self.ng, 1) if i == 0 else tr.jac_sp
+        return tr.hes_sp
+
+    def has_reverse(self, nadj: int) -> bool:
+        return self.kind == "nlp"
+
+    def get_reverse(self, nadj: int, name: str, inames: list, onames: list, opts: dict):
+        """Adjoint of (f, g) from the gradient and Jacobian callbacks (CasADi builds
+        ``nlp_grad`` from it; the solve itself does not use it)."""
+        x = ca.MX.sym("x", self.nx)
+        p = ca.MX.sym("p", 0, 1)
+        of, og = ca.MX.sym("f", 1, 1), ca.MX.sym("g", self.ng, 1)
+        af, ag = ca.MX.sym("af", 1, nadj), ca.MX.sym("ag", self.ng, nadj)
+        grad = self.grad_cb(x, p)[1]
+        jac = self.jac_cb(x, p)[1]
+        ax = ca.mtimes(grad, af) + ca.mtimes(jac.T, ag)
+        return ca.Function(name, [x, p, of, og, af, ag], [ax, ca.MX(0, nadj)], inames, onames)
+
+    def eval(self, arg: list) -> list:
+        ev = self.ev
+        ev.at(np.asarray(arg[0]).ravel())
+        if self.kind == "nlp":
+            return [ev.f(), ev.g()]
+        if self.kind == "grad_f":
+            return [ev.f(), ev.grad_f()]
+        if self.kind == "jac_g":
+            return [ev.g(), ca.DM(ev.tr.jac_sp, ev.jac_g_values())]
+        sigma = float(arg[2])
+        lam = np.asarray(arg[3]).ravel()
+        return [ca.DM(ev.tr.hes_sp, ev.hess_values(sigma, lam))]
+
+
+def solve_condensed(
+    tr: CondensedTranscription,
+    w0: np.ndarray,
+    opts: dict[str, Any],
+    duals: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Run IPOPT on the condensed NLP from the lifted start ``w0`` (and lifted ``duals``).
+
+    Returns ``{"x", "w", "lam_g", "lam_x", "f", "stats", "t_make"}`` with ``w``,
+    ``lam_g``, ``lam_x`` in the lifted layout (see the module docstring).
+    """
+    x0, Z0 = tr.condense(w0)
+    ev = _Evaluator(tr, Z0)
+    t0 = time.perf_counter()
+    cbs = [_Cb(f"cond_{k}", ev, k) for k in ("nlp", "grad_f", "jac_g", "hess")]
+    cbs[0].grad_cb, cbs[0].jac_cb = cbs[1], cbs[2]
+    o = dict(opts)
+    o.update({"grad_f": cbs[1], "jac_g": cbs[2], "hess_lag": cbs[3], "calc_lam_p": False})
+    solver = ca.nlpsol("planner_condensed", "ipopt", cbs[0], o)
+    t_make = time.perf_counter() - t0
+    extra = {}
+    if duals:
+        lg, lx = tr.condense_duals(duals["lam_g0"], duals["lam_x0"])
+        extra = {"lam_g0": lg, "lam_x0": lx}
+    x0 = np.clip(x0, tr.c_lbx, tr.c_ubx)
+    sol = solver(x0=x0, lbx=tr.c_lbx, ubx=tr.c_ubx, lbg=tr.c_lbg, ubg=tr.c_ubg, **extra)
+    st = dict(solver.stats())
+    x = np.array(sol["x"]).ravel()
+    lam_g = np.array(sol["lam_g"]).ravel()
+    lam_x = np.array(sol["lam_x"]).ravel()
+    ev.at(x)
+    _, mu = ev.adjoint(1.0, lam_g)
+    lg_l, lx_l = tr.lift_duals(lam_g, lam_x, mu)
+    st.update({
+        "condensed_newton_steps": ev.newton_steps, "condensed_newton_calls": ev.n_newton_calls,
+        "condensed_t_newton": ev.t_newton, "condensed_t_derivs": ev.t_derivs,
+        "condensed_t_hess": ev.t_hess,
+    })  # fmt: skip
+    return {
+        "x": x, "w": tr.lift(x, ev.Z), "lam_g": lg_l, "lam_x": lx_l, "f": float(sol["f"]),
+        "stats": st, "t_make": t_make,
+    }  # fmt: skip
+
+
+__all__ = ["CondensedTranscription", "solve_condensed"]
