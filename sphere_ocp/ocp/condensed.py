@@ -326,6 +326,13 @@ class CondensedTranscription(Transcription):
         return np.concatenate(out), np.r_[V.ravel(), np.asarray(lam_x, float)[N * nb :]]
 
 
+def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) -> Transcription:
+    """The transcription ``problem.solver.transcription`` names (lifted or condensed)."""
+    if problem.solver.transcription == "condensed":
+        return CondensedTranscription(problem, robot)
+    return Transcription(problem, robot)
+
+
 class _Buffered:
     """A mapped Function evaluated on numpy arrays in place (CasADi's ``buffer``).
 
@@ -641,4 +648,4 @@ def solve_condensed(
     }  # fmt: skip
 
 
-__all__ = ["CondensedTranscription", "solve_condensed"]
+__all__ = ["CondensedTranscription", "make_transcription", "solve_condensed"]

@@ -30,6 +30,7 @@ SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
 GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight", "kinematic")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
 NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
+TRANSCRIPTIONS: tuple[str, ...] = ("lifted", "condensed")
 
 
 def _deprecated(old: str, new: str) -> None:
@@ -599,6 +600,11 @@ class SolverOptions:
     warm_start_fixed_time : bool
         With a free horizon, first solve the effort problem at the guessed horizon
         and start the free-time solve from it.
+    transcription : {"lifted", "condensed"}
+        The NLP of the collocation: every collocation state a variable (lifted,
+        :mod:`sphere_ocp.ocp.transcription`) or only the mesh states and torques,
+        the interval's inner states solved per interval (condensed,
+        :mod:`sphere_ocp.ocp.condensed`; IPOPT only). Same discretisation, same optimum.
     """
 
     linear_solver: str = "mumps"
@@ -607,8 +613,19 @@ class SolverOptions:
     tol: float = 1e-8
     compile: bool = True
     warm_start_fixed_time: bool = True
+    transcription: str = "lifted"
 
     def __post_init__(self) -> None:
+        if self.transcription not in TRANSCRIPTIONS:
+            raise ConfigError(
+                f"expected one of {', '.join(TRANSCRIPTIONS)}", key="solver.transcription"
+            )
+        if self.transcription == "condensed" and self.nlp_solver != "ipopt":
+            raise ConfigError(
+                "the condensed transcription is solved by IPOPT only; set solver.nlp_solver "
+                "to ipopt or solver.transcription to lifted",
+                key="solver.transcription",
+            )
         if self.nlp_solver not in NLP_SOLVERS:
             raise ConfigError(f"expected one of {', '.join(NLP_SOLVERS)}", key="solver.nlp_solver")
         if self.linear_solver not in LINEAR_SOLVERS:

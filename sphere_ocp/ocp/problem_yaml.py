@@ -61,6 +61,7 @@ _SECTION_KEYS = {
         "tol",
         "compile",
         "warm_start_fixed_time",
+        "transcription",
     ),  # fmt: skip
 }
 _MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")

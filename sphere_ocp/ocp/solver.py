@@ -14,6 +14,7 @@ import numpy as np
 from sphere_ocp.errors import SingularityError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
+from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription, solve_condensed
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
 from sphere_ocp.ocp.min_time import (
     FIXED_STAGE_OPTIONS,
@@ -146,16 +147,20 @@ def solve_transcription(
         w0 = tr.pack(guess.T, guess.X_of_t, U0)
     if options:
         opts.update(options)
-    t0 = time.perf_counter()
-    if pb.solver.nlp_solver == "fatrop":
-        solver = ca.nlpsol("planner", "fatrop", tr.nlp_p, fatrop_options(tr, verbose=verbose))
-        duals = {}
+    if isinstance(tr, CondensedTranscription):
+        sol = solve_condensed(tr, w0, opts, duals)
+        st, t_make, w = sol["stats"], sol["t_make"], sol["w"]
     else:
-        solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
-    t_make = time.perf_counter() - t0
-    sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
-    st = solver.stats()
-    w = np.array(sol["x"]).ravel()
+        t0 = time.perf_counter()
+        if pb.solver.nlp_solver == "fatrop":
+            solver = ca.nlpsol("planner", "fatrop", tr.nlp_p, fatrop_options(tr, verbose=verbose))
+            duals = {}
+        else:
+            solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
+        t_make = time.perf_counter() - t0
+        sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
+        st = solver.stats()
+        w = np.array(sol["x"]).ravel()
     parts = tr.unpack(w)
     F = tr.derivatives(parts)
     T = parts["T"]
@@ -257,7 +262,7 @@ def solve(
             name=problem.name + " (fixed-time warm start)",
         )
         first = solve_transcription(
-            Transcription(fixed, robot), guess, verbose=verbose, certificate=False,
+            make_transcription(fixed, robot), guess, verbose=verbose, certificate=False,
             options=FIXED_STAGE_OPTIONS,
         )  # fmt: skip
         build_extra = first.t_build_s + first.t_solve_s
@@ -271,7 +276,7 @@ def solve(
             )  # fmt: skip
         else:
             log.info("warm start at t_f = %.3f s: %s", fixed.horizon.duration, first.status)
-    tr = Transcription(problem, robot)
+    tr = make_transcription(problem, robot)
     warm = None
     warm_options = None
     if given and guess.source is not None:
