@@ -1,0 +1,164 @@
+"""The condensed transcription against the lifted one.
+
+Both discretise the same equations, so they have the same optimum: every expected
+value here comes from solving the lifted NLP, an independent computation (its
+derivatives are CasADi's AD of the whole collocation; the condensed ones are the
+implicit-function theorem's, checked against finite differences below).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from tests_paths import PROBLEMS
+
+from sphere_ocp.config import load_problem
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator
+from sphere_ocp.ocp.guess import make_guess
+from sphere_ocp.ocp.problem import SolverOptions
+from sphere_ocp.ocp.solver import solve
+
+RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only
+
+
+def _with(pb, transcription: str):
+    return pb.replace(solver=dataclasses.replace(pb.solver, transcription=transcription))
+
+
+def _both(pb):
+    return solve(_with(pb, "lifted"), verbose=False), solve(_with(pb, "condensed"), verbose=False)
+
+
+def _limited_circle(N: int):
+    """A suite circle with every row kind: tilt, power and speed limits and a work cost."""
+    pb = load_problem(PROBLEMS / "suite" / "circle_r05_v04.yaml").with_discretisation(N=N)
+    return pb.replace(
+        limits=dataclasses.replace(pb.limits, tilt_max_deg=40.0, power_max=2.0, speed_max=30.0),
+        cost=dataclasses.replace(pb.cost, work=0.05),
+    )
+
+
+def test_unknown_transcription_is_refused_naming_the_key():
+    with pytest.raises(ConfigError, match="lifted, condensed") as e:
+        SolverOptions(transcription="shooting")
+    assert "solver.transcription" in str(e.value)
+    with pytest.raises(ConfigError, match="IPOPT only"):
+        SolverOptions(transcription="condensed", nlp_solver="fatrop")
+
+
+def _fd_check(pb, seed: int) -> None:
+    tr = CondensedTranscription(pb)
+    g0 = make_guess(tr.robot, pb)
+    n = tr.layout.N
+    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
+    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    rng = np.random.default_rng(seed)
+    x0 = x0 + 1e-3 * rng.standard_normal(x0.size)  # away from any special point
+    lam = rng.standard_normal(tr.c_lbg.size)
+    sigma = 0.7
+    ev = _Evaluator(tr, Z0)
+
+    ev.at(x0)
+    Zstar = ev.Z.copy()
+
+    def at(x):
+        # The same Newton start each time: intervals that x does not move come out
+        # bit-identical, so the differences hold no Newton rounding noise.
+        ev.Z, ev.key = Zstar.copy(), None
+        ev.at(x)
+        return ev.f(), ev.g(), ev.grad_f()
+
+    Jd = np.zeros((tr.c_lbg.size, x0.size))
+    r, c = tr.jac_sp.get_triplet()
+    Jd[r, c] = ev.jac_g_values()
+    Hd = np.zeros((x0.size, x0.size))
+    r, c = tr.hes_sp.get_triplet()
+    Hd[r, c] = ev.hess_values(sigma, lam)
+    Hd = np.triu(Hd) + np.triu(Hd, 1).T
+    gf = ev.grad_f()
+    eps = 1e-5
+    for i in rng.choice(x0.size, size=12, replace=False):
+        e = np.zeros(x0.size)
+        e[i] = eps
+        fp, gp, dp = at(x0 + e)
+        fm, gm, dm = at(x0 - e)
+        Jp = np.zeros_like(Jd)
+        # the Lagrangian's gradient at x0 +- e: sigma grad f + J^T lam
+        at(x0 + e)
+        Jp[tr.jac_sp.get_triplet()] = ev.jac_g_values()
+        Lp = sigma * dp + Jp.T @ lam
+        at(x0 - e)
+        Jp[tr.jac_sp.get_triplet()] = ev.jac_g_values()
+        Lm = sigma * dm + Jp.T @ lam
+        # central differences: truncation O(eps^2), rounding O(1e-12 / eps)
+        scale_j = 1e-6 * max(1.0, np.max(np.abs(Jd)))
+        scale_h = 1e-5 * max(1.0, np.max(np.abs(Hd[:, i])))
+        np.testing.assert_allclose(Jd[:, i], (gp - gm) / (2 * eps), rtol=1e-5, atol=scale_j)
+        scale_f = 1e-5 * max(1.0, np.max(np.abs(gf)))
+        np.testing.assert_allclose(gf[i], (fp - fm) / (2 * eps), rtol=1e-5, atol=scale_f)
+        np.testing.assert_allclose(Hd[:, i], (Lp - Lm) / (2 * eps), rtol=1e-4, atol=scale_h)
+
+
+def test_jacobian_and_hessian_match_finite_differences_with_every_row_kind():
+    _fd_check(_limited_circle(3), seed=1)
+
+
+def test_jacobian_and_hessian_match_finite_differences_free_horizon():
+    pb = load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=3)
+    _fd_check(pb, seed=2)
+
+
+def _same(a, b) -> None:
+    assert a.success and b.success, (a.status, b.status)
+    np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
+    np.testing.assert_allclose(b.X, a.X, atol=1e-5)
+    np.testing.assert_allclose(b.U, a.U, atol=1e-4)
+    np.testing.assert_allclose(b.Xs, a.Xs, atol=1e-5)
+    assert a.certificate.passed and b.certificate.passed, (a.certificate, b.certificate)
+    assert b.w.size == a.w.size and b.lam_g.size == a.lam_g.size
+
+
+@pytest.mark.slow
+def test_s_curve_same_optimum_and_certificate():
+    _same(*_both(load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=30)))
+
+
+@pytest.mark.slow
+def test_s_curve_with_motor_same_optimum():
+    pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=30)
+    _same(*_both(pb))
+
+
+@pytest.mark.slow
+def test_circle_with_limits_and_work_same_optimum():
+    _same(*_both(_limited_circle(40)))
+
+
+@pytest.mark.slow
+def test_free_horizon_same_optimum():
+    pb = load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=20)
+    a, b = _both(pb)
+    assert a.success and b.success, (a.status, b.status)
+    np.testing.assert_allclose(b.final_time, a.final_time, rtol=1e-6)
+    np.testing.assert_allclose(b.objective, a.objective, rtol=1e-6)
+    assert b.certificate.passed, b.certificate
+
+
+@pytest.mark.slow
+def test_condensed_warm_start_from_a_lifted_result():
+    """The stored multipliers are the lifted NLP's: a condensed solve started from a
+    lifted optimum is already there."""
+    from sphere_ocp.ocp.condensed import make_transcription
+    from sphere_ocp.ocp.solver import solve_transcription
+
+    pb = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=30)
+    a = solve(_with(pb, "lifted"), verbose=False, certificate=False)
+    tr = make_transcription(_with(pb, "condensed"))
+    g = make_guess(tr.robot, pb)
+    b = solve_transcription(tr, g, verbose=False, certificate=False, warm=a)
+    assert b.success, b.status
+    assert b.iterations <= 3
+    np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
