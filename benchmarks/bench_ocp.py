@@ -9,10 +9,18 @@
    beside ours, with the ratio.
 4. fatrop (bundled with CasADi) on the same transcription, whose variables and
    constraints are ordered stage-wise (see :mod:`sphere_ocp.ocp.transcription`).
+5. The two transcriptions (``solver.transcription: lifted | condensed``, see
+   :mod:`sphere_ocp.ocp.condensed`) side by side at every N: build, solve,
+   iterations, time per iteration, the ratio lifted / condensed and the relative
+   difference of the objectives; then the exponent of the time per iteration in N
+   (least squares on log-log) for each.
+6. With ``--suite``: every problem of ``problems/suite/`` (paper robot) with both
+   transcriptions, and the median solve time of each.
 
 Figures are printed, nothing is asserted on time.
 
-    python benchmarks/bench_ocp.py [--Ns 50 100 200 400 800] [--no-fatrop] [--no-baseline]
+    python benchmarks/bench_ocp.py [--Ns 100 200 400 800 1600] [--no-fatrop] [--no-baseline]
+                                   [--suite] [--only-transcriptions]
 """
 
 from __future__ import annotations
@@ -29,11 +37,76 @@ import numpy as np
 
 from sphere_ocp.config import load_problem
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.condensed import make_transcription
 from sphere_ocp.ocp.guess import make_guess
+from sphere_ocp.ocp.problem_yaml import load_problem as load_suite_problem
 from sphere_ocp.ocp.solver import _status, ipopt_options, solve_transcription
 from sphere_ocp.ocp.transcription import Transcription
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
+SUITE = PROBLEM.parent / "suite"
+TRANSCRIPTIONS = ("lifted", "condensed")
+
+
+def exponent(Ns, per_iter) -> float:
+    """Slope of log(time per iteration) against log(N), least squares."""
+    return float(np.polyfit(np.log(Ns), np.log(per_iter), 1)[0])
+
+
+def compare(base, robot, guess, Ns) -> list[dict]:
+    """Section 5: both transcriptions at each N."""
+    print("\n[5] lifted against condensed (compiled, cached; build after a first warm-up)")
+    for t in TRANSCRIPTIONS:  # compile / load each transcription's code once
+        ours(base.with_discretisation(N=min(Ns)), robot, guess, t)
+    rows = []
+    for N in Ns:
+        pb = base.with_discretisation(N=N)
+        d = {t: ours(pb, robot, guess, t) for t in TRANSCRIPTIONS}
+        a, b = d["lifted"], d["condensed"]
+        for t in TRANSCRIPTIONS:
+            print(_row(f"N = {N:4d} {t}", d[t]), flush=True)
+        print(f"         ratio lifted/condensed: solve {a['solve'] / b['solve']:.2f}, per it "
+              f"{(a['solve'] / a['iters']) / (b['solve'] / b['iters']):.2f}, build "
+              f"{a['build'] / b['build']:.2f}; objective rel. diff "
+              f"{abs(b['obj'] / a['obj'] - 1):.1e}", flush=True)  # fmt: skip
+        rows.append({"N": N, **d})
+    print("\n   N | lifted: build  solve  it  ms/it | condensed: build  solve  it  ms/it | ratio")
+    for r in rows:
+        a, b = r["lifted"], r["condensed"]
+        print(f"{r['N']:4d} | {a['build']:13.2f} {a['solve']:6.2f} {a['iters']:3d} "
+              f"{1e3 * a['solve'] / a['iters']:6.0f} | {b['build']:16.2f} {b['solve']:6.2f} "
+              f"{b['iters']:3d} {1e3 * b['solve'] / b['iters']:6.0f} | "
+              f"{a['solve'] / b['solve']:5.2f}")  # fmt: skip
+    if len(rows) > 1:
+        ns = [r["N"] for r in rows]
+        for t in TRANSCRIPTIONS:
+            e = exponent(ns, [r[t]["solve"] / r[t]["iters"] for r in rows])
+            print(f"time per iteration ~ N^{e:.2f} ({t}, N = {ns[0]}..{ns[-1]})")
+    return rows
+
+
+def suite(robot) -> None:
+    """Section 6: the maneuver suite, both transcriptions, median solve time."""
+    from sphere_ocp.ocp.solver import solve
+
+    print("\n[6] maneuver suite (problems/suite, paper robot), both transcriptions")
+    times: dict[str, list[float]] = {t: [] for t in TRANSCRIPTIONS}
+    for path in sorted(SUITE.glob("*.yaml")):
+        pb = load_suite_problem(path)
+        line = f"{path.stem:<24}"
+        objs = {}
+        for t in TRANSCRIPTIONS:
+            p = pb.replace(solver=dataclasses.replace(pb.solver, transcription=t))
+            r = solve(p, verbose=False)
+            times[t].append(r.t_solve_s)
+            objs[t] = r.objective
+            cert = "cert ok" if r.certificate and r.certificate.passed else "cert FAILED"
+            line += f" | {t} {r.t_solve_s:6.2f} s {r.iterations:4d} it {cert}"
+        line += f" | obj rel. diff {abs(objs['condensed'] / objs['lifted'] - 1):.1e}"
+        print(line, flush=True)
+    med = {t: float(np.median(v)) for t, v in times.items()}
+    print(f"median solve: lifted {med['lifted']:.2f} s, condensed {med['condensed']:.2f} s, "
+          f"ratio {med['lifted'] / med['condensed']:.2f}")  # fmt: skip
 
 
 def _w0(tr: Transcription, guess) -> np.ndarray:
@@ -43,9 +116,12 @@ def _w0(tr: Transcription, guess) -> np.ndarray:
     return tr.pack(guess.T, guess.X_of_t, U0.reshape(n, 3))
 
 
-def ours(problem, robot, guess) -> dict:
+def ours(problem, robot, guess, transcription: str = "lifted") -> dict:
+    problem = problem.replace(
+        solver=dataclasses.replace(problem.solver, transcription=transcription)
+    )
     t0 = time.perf_counter()
-    tr = Transcription(problem, robot)
+    tr = make_transcription(problem, robot)
     res = solve_transcription(tr, guess, verbose=False, certificate=False)
     return {
         "build": res.t_build_s,
@@ -109,9 +185,12 @@ def _row(label, d) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--Ns", type=int, nargs="+", default=[50, 100, 200, 400, 800])
+    ap.add_argument("--Ns", type=int, nargs="+", default=[100, 200, 400, 800, 1600])
     ap.add_argument("--no-fatrop", action="store_true")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--suite", action="store_true", help="also the maneuver suite, both ways")
+    ap.add_argument("--only-transcriptions", action="store_true",
+                    help="only sections 5 (and 6 with --suite)")  # fmt: skip
     args = ap.parse_args(argv)
     robot = SphereRobot()
     base = load_problem(PROBLEM)
@@ -119,8 +198,14 @@ def main(argv: list[str] | None = None) -> None:
           f"{os.cpu_count()} cores")  # fmt: skip
 
     with tempfile.TemporaryDirectory() as cache:
-        os.environ["SPHERE_OCP_CACHE"] = cache
+        if not (args.only_transcriptions and "SPHERE_OCP_CACHE" in os.environ):
+            os.environ["SPHERE_OCP_CACHE"] = cache  # [1] measures a first compile
         guess = make_guess(robot, base)
+        if args.only_transcriptions:
+            compare(base, robot, guess, args.Ns)
+            if args.suite:
+                suite(robot)
+            return
         t0 = time.perf_counter()
         first = ours(base, robot, guess)
         print("\n[1] S-curve tracking, N = 100, Radau 3 (MUMPS)")
@@ -170,6 +255,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"{r['N']:4d}   {o['build']:9.2f}   {o['solve']:9.2f}   {o['iters']:5d}   | "
                   f"{sx.get('build', float('nan')):8.2f}   {sx.get('solve', float('nan')):8.2f} | "
                   f"{fr.get('solve', float('nan')):8.2f}")  # fmt: skip
+        compare(base, robot, guess, args.Ns)
+        if args.suite:
+            suite(robot)
 
 
 if __name__ == "__main__":

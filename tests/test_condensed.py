@@ -16,10 +16,10 @@ from tests_paths import PROBLEMS
 
 from sphere_ocp.config import load_problem
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator
+from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator, make_transcription
 from sphere_ocp.ocp.guess import make_guess
 from sphere_ocp.ocp.problem import SolverOptions
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.solver import solve, solve_transcription
 
 RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only
 
@@ -62,12 +62,12 @@ def _fd_check(pb, seed: int) -> None:
     ev = _Evaluator(tr, Z0)
 
     ev.at(x0)
-    Zstar = ev.Z.copy()
+    Zstar, Ainv = ev.Z.copy(), ev.Ainv_star.copy()
 
     def at(x):
-        # The same Newton start each time: intervals that x does not move come out
-        # bit-identical, so the differences hold no Newton rounding noise.
-        ev.Z, ev.key = Zstar.copy(), None
+        # The same Newton start each time: intervals that x does not move stay where
+        # they are, so the differences hold no Newton rounding noise.
+        ev.Z, ev.Ainv, ev.key = Zstar.copy(), Ainv.copy(), None
         ev.at(x)
         return ev.f(), ev.g(), ev.grad_f()
 
@@ -117,13 +117,19 @@ def _same(a, b) -> None:
     np.testing.assert_allclose(b.X, a.X, atol=1e-5)
     np.testing.assert_allclose(b.U, a.U, atol=1e-4)
     np.testing.assert_allclose(b.Xs, a.Xs, atol=1e-5)
-    assert a.certificate.passed and b.certificate.passed, (a.certificate, b.certificate)
+    # The same plan, so the same certificate (the coarse meshes here may fail it both ways).
+    assert b.certificate.passed == a.certificate.passed, (a.certificate, b.certificate)
+    for k, v in dataclasses.asdict(a.certificate).items():
+        if isinstance(v, float) and v > 1e-12:
+            assert 0.5 * v <= getattr(b.certificate, k) <= 2 * v, k
     assert b.w.size == a.w.size and b.lam_g.size == a.lam_g.size
 
 
 @pytest.mark.slow
 def test_s_curve_same_optimum_and_certificate():
-    _same(*_both(load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=30)))
+    a, b = _both(load_problem(PROBLEMS / "s_curve_tracking.yaml"))
+    _same(a, b)
+    assert b.certificate.passed, b.certificate
 
 
 @pytest.mark.slow
@@ -133,8 +139,26 @@ def test_s_curve_with_motor_same_optimum():
 
 
 @pytest.mark.slow
-def test_circle_with_limits_and_work_same_optimum():
-    _same(*_both(_limited_circle(40)))
+def test_suite_circle_same_optimum():
+    pb = load_problem(PROBLEMS / "suite" / "circle_r05_v04.yaml").with_discretisation(N=40)
+    _same(*_both(pb))
+
+
+@pytest.mark.slow
+def test_lifted_optimum_with_every_row_kind_is_the_condensed_optimum():
+    """With tilt, power and speed limits and a work cost the problem has several local
+    minima (from the default start the two NLPs may end in different ones), so the
+    check is that the lifted optimum solves the condensed NLP: started there (primal
+    and dual, converted), condensed IPOPT stops at once, at the same objective."""
+    pb = _limited_circle(40)
+    a = solve(_with(pb, "lifted"), verbose=False, certificate=False)
+    assert a.success, a.status
+    tr = make_transcription(_with(pb, "condensed"))
+    b = solve_transcription(tr, make_guess(tr.robot, pb), verbose=False, warm=a)
+    assert b.success, b.status
+    assert b.iterations <= 2
+    np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
+    np.testing.assert_allclose(b.lam_g, a.lam_g, atol=1e-4 * max(1.0, np.max(np.abs(a.lam_g))))
 
 
 @pytest.mark.slow
@@ -151,9 +175,6 @@ def test_free_horizon_same_optimum():
 def test_condensed_warm_start_from_a_lifted_result():
     """The stored multipliers are the lifted NLP's: a condensed solve started from a
     lifted optimum is already there."""
-    from sphere_ocp.ocp.condensed import make_transcription
-    from sphere_ocp.ocp.solver import solve_transcription
-
     pb = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=30)
     a = solve(_with(pb, "lifted"), verbose=False, certificate=False)
     tr = make_transcription(_with(pb, "condensed"))

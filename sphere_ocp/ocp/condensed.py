@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import casadi as ca
@@ -269,10 +270,10 @@ class CondensedTranscription(Transcription):
 
     def _xb_index(self) -> np.ndarray:
         """Entries of ``Xs_k`` (flattened, NX * ns) that the interior-bound rows are."""
-        idx = []
+        idx: list[np.ndarray] = []
         wr = np.arange(WHEEL_RATES.start, WHEEL_RATES.stop)
         for j in range(self.ns - 1):
-            idx.append([NX * j + Q2])
+            idx.append(np.array([NX * j + Q2]))
             if self.speed_rows:
                 idx.append(NX * j + wr)
         return np.concatenate(idx).astype(int) if idx else np.zeros(0, int)
@@ -346,7 +347,7 @@ class _Buffered:
         self.N = N
         self.out: list[np.ndarray] = [np.zeros(self.fm.nnz_out(i)) for i in range(f.n_out())]
         for i, o in enumerate(self.out):
-            self.buf.set_res(i, memoryview(o))
+            self.buf.set_res(i, memoryview(o))  # type: ignore[call-arg, arg-type]
         self.shape = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         self.pattern = [f.sparsity_out(i).get_triplet() for i in range(f.n_out())]
         self.dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
@@ -355,10 +356,12 @@ class _Buffered:
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
         self._args = [np.ascontiguousarray(a, dtype=float) for a in args]
         for i, a in enumerate(self._args):
-            self.buf.set_arg(i, memoryview(a))
+            self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         self.run()
         res = []
-        for o, (n1, n2), (r, c), d in zip(self.out, self.shape, self.pattern, self.dense):
+        for o, (n1, n2), (r, c), d in zip(
+            self.out, self.shape, self.pattern, self.dense, strict=True
+        ):
             v = o.reshape(self.N, -1)
             if d:
                 M = v.reshape(self.N, n2, n1).transpose(0, 2, 1)
@@ -383,13 +386,15 @@ class _Evaluator:
         self.fout = _Buffered(tr.fout_1, N)
         self.fhes = _Buffered(tr.fhes_1, N)
         self.newton_steps = 0
+        self.Ainv: np.ndarray | None = None
+        self._Ainv_star: np.ndarray | None = None
+        self._S: np.ndarray | None = None
         self.n_newton_calls = 0
         self.t_newton = 0.0
         self.t_derivs = 0.0
         self.t_hess = 0.0
 
     def _res(self, Y: np.ndarray, Z: np.ndarray):
-        tr = self.tr
         G, A, B = self.fres(Z, Y, self.R, self.P)
         return G, A, B
 
@@ -405,33 +410,61 @@ class _Evaluator:
         Z = self.Z.copy()
         G, A, B = self._res(Y, Z)
         steps = 0
-        while np.max(np.abs(G)) > NEWTON_TOL and steps < NEWTON_MAX_STEPS:
-            try:
-                Z = Z - np.linalg.solve(A, G[:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError as exc:
-                raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
+        err = np.max(np.abs(G))
+        # Newton's method, its matrix kept while it contracts fast (the previous
+        # point's inverse first: the NLP's points are close to each other).
+        Ainv = self.Ainv if self.Ainv is not None else self._inv(A)
+        while err > NEWTON_TOL and steps < NEWTON_MAX_STEPS:
+            on = np.max(np.abs(G), axis=1) > NEWTON_TOL  # converged intervals stay put
+            Z[on] -= np.einsum("nij,nj->ni", Ainv[on], G[on])
             G, A, B = self._res(Y, Z)
             steps += 1
-        if not np.all(np.isfinite(Z)) or np.max(np.abs(G)) > 1e-8:
-            raise RuntimeError(
-                f"condensed interval: Newton did not converge (max |G| = {np.max(np.abs(G)):.1e})"
-            )
+            new = np.max(np.abs(G))
+            if not new < 0.1 * err:
+                Ainv = Ainv.copy()
+                Ainv[on] = self._inv(A[on])
+            err = new
+        if not np.all(np.isfinite(Z)) or err > 1e-8:
+            raise RuntimeError(f"condensed interval: Newton did not converge (max |G| = {err:.1e})")
+        self.Ainv = Ainv
         self.newton_steps += steps
         self.n_newton_calls += 1
         t1 = time.perf_counter()
         self.t_newton += t1 - t0
-        lu_S = np.linalg.solve(A, B)  # G_Z^{-1} G_y
-        S = -lu_S
         co, J, Jco, gJ = self.fout(Z, Y, self.R, self.P)
         ny = tr.ny
         J = J.ravel()
         self.x, self.V, self.XN, self.Y, self.Z = x, V, XN, Y, Z
-        self.A, self.S = A, S
+        self.A, self.B, self._S, self._Ainv_star = A, B, None, None
         self.co, self.J = co, J
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
         self.key = key
         self.t_derivs += time.perf_counter() - t1
+
+    @staticmethod
+    def _inv(A: np.ndarray) -> np.ndarray:
+        try:
+            return np.linalg.inv(A)
+        except np.linalg.LinAlgError as exc:
+            raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
+
+    @property
+    def Ainv_star(self) -> np.ndarray:
+        """``G_Z^{-1}`` at the solution of the current point (computed when first asked)."""
+        if self._Ainv_star is None:
+            t0 = time.perf_counter()
+            self._Ainv_star = self._inv(self.A)
+            self.Ainv = self._Ainv_star
+            self.t_derivs += time.perf_counter() - t0
+        return self._Ainv_star
+
+    @property
+    def S(self) -> np.ndarray:
+        """``dZ/dy = -G_Z^{-1} G_y`` (N, nz, ny) at the current point."""
+        if self._S is None:
+            self._S = -(self.Ainv_star @ self.B)
+        return self._S
 
     # ------------------------------------------------------------ to the stage variables
     def _to_v(self, M: np.ndarray) -> np.ndarray:
@@ -511,7 +544,7 @@ class _Evaluator:
             lam_co[k] = lam_g[r + NX + t : r + NX + t + tr.nco]
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
-        mu = -np.linalg.solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
+        mu = -np.einsum("nji,nj->ni", self.Ainv_star, rhs)
         return lam_co, mu
 
     def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
@@ -539,6 +572,8 @@ class _Cb(ca.Callback):
     def __init__(self, name: str, ev: _Evaluator, kind: str):
         ca.Callback.__init__(self)
         self.ev, self.kind = ev, kind
+        self.grad_cb: ca.Function | None = None  # the nlp's adjoint uses these two
+        self.jac_cb: ca.Function | None = None
         tr = ev.tr
         self.nx = tr.c_lbx.size
         self.ng = tr.c_lbg.size
@@ -578,19 +613,22 @@ class _Cb(ca.Callback):
     def has_reverse(self, nadj: int) -> bool:
         return self.kind == "nlp"
 
-    def get_reverse(self, nadj: int, name: str, inames: list, onames: list, opts: dict):
+    def get_reverse(
+        self, nadj: int, name: str, inames: Sequence[str], onames: Sequence[str], opts: Mapping
+    ) -> ca.Function:
         """Adjoint of (f, g) from the gradient and Jacobian callbacks (CasADi builds
         ``nlp_grad`` from it; the solve itself does not use it)."""
         x = ca.MX.sym("x", self.nx)
         p = ca.MX.sym("p", 0, 1)
         of, og = ca.MX.sym("f", 1, 1), ca.MX.sym("g", self.ng, 1)
         af, ag = ca.MX.sym("af", 1, nadj), ca.MX.sym("ag", self.ng, nadj)
+        assert self.grad_cb is not None and self.jac_cb is not None
         grad = self.grad_cb(x, p)[1]
         jac = self.jac_cb(x, p)[1]
         ax = ca.mtimes(grad, af) + ca.mtimes(jac.T, ag)
         return ca.Function(name, [x, p, of, og, af, ag], [ax, ca.MX(0, nadj)], inames, onames)
 
-    def eval(self, arg: list) -> list:
+    def eval(self, arg: Sequence[ca.DM]) -> list:
         ev = self.ev
         ev.at(np.asarray(arg[0]).ravel())
         if self.kind == "nlp":
