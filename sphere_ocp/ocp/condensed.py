@@ -123,13 +123,15 @@ class CondensedTranscription(Transcription):
         co = ca.vertcat(*rows)
         yz = ca.vertcat(Y, Z)
         ins, names = [Z, Y, Rf, P], ["Z", "y", "ref", "p"]
+        # Matrices leave as the dense transpose ("_T"): its column-major storage is the
+        # row-major matrix, which numpy reads without a copy.
         fres = ca.Function(
-            "cond_res", ins, [geq, ca.jacobian(geq, Z), ca.jacobian(geq, Y)], names,
-            ["G", "G_Z", "G_y"],
+            "cond_res", ins, [geq, _T(ca.jacobian(geq, Z)), _T(ca.jacobian(geq, Y))], names,
+            ["G", "G_Z_T", "G_y_T"],
         )  # fmt: skip
         fout = ca.Function(
-            "cond_out", ins, [co, J, ca.jacobian(co, yz), ca.gradient(J, yz)], names,
-            ["co", "J", "jac_co", "grad_J"],
+            "cond_out", ins, [co, J, _T(ca.jacobian(co, yz)), ca.gradient(J, yz)], names,
+            ["co", "J", "jac_co_T", "grad_J"],
         )  # fmt: skip
         lam = ca.SX.sym("lam_co", co.size1())
         sig = ca.SX.sym("sigma")
@@ -137,8 +139,9 @@ class CondensedTranscription(Transcription):
         Lg = ca.dot(lam, co) + sig * J + ca.dot(mu, geq)
         H, _ = ca.hessian(Lg, yz)
         fhes = ca.Function(
-            "cond_hes", [*ins, lam, sig, mu], [H], [*names, "lam_co", "sigma", "mu"], ["H"]
-        )
+            "cond_hes", [*ins, lam, sig, mu], [_T(H)], [*names, "lam_co", "sigma", "mu"],
+            ["H_T"],
+        )  # fmt: skip
         return fres, fout, fhes
 
     # ------------------------------------------------------------------ bounds, patterns
@@ -327,6 +330,11 @@ class CondensedTranscription(Transcription):
         return np.concatenate(out), np.r_[V.ravel(), np.asarray(lam_x, float)[N * nb :]]
 
 
+def _T(M: ca.SX) -> ca.SX:
+    """The dense transpose of ``M`` (see :class:`_Buffered`)."""
+    return ca.densify(M.T)
+
+
 def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) -> Transcription:
     """The transcription ``problem.solver.transcription`` names (lifted or condensed)."""
     if problem.solver.transcription == "condensed":
@@ -338,7 +346,9 @@ class _Buffered:
     """A mapped Function evaluated on numpy arrays in place (CasADi's ``buffer``).
 
     Inputs are (N, n) arrays, one row an interval; each output comes back as a dense
-    (N, rows, cols) array (or (N, rows) for a column).
+    (N, rows, cols) array (or (N, rows) for a column); an output named ``*_T`` is the
+    dense transpose of a matrix, which comes back as that matrix (N, cols_T, rows_T),
+    a view of the output buffer (valid until the next call).
     """
 
     def __init__(self, f: ca.Function, N: int):
@@ -351,6 +361,7 @@ class _Buffered:
         self.shape = [(f.size1_out(i), f.size2_out(i)) for i in range(f.n_out())]
         self.pattern = [f.sparsity_out(i).get_triplet() for i in range(f.n_out())]
         self.dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
+        self.rowmajor = [f.name_out(i).endswith("_T") for i in range(f.n_out())]
         self._args: list[np.ndarray] = []
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
@@ -359,10 +370,13 @@ class _Buffered:
             self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         self.run()
         res = []
-        for o, (n1, n2), (r, c), d in zip(
-            self.out, self.shape, self.pattern, self.dense, strict=True
+        for o, (n1, n2), (r, c), d, t in zip(
+            self.out, self.shape, self.pattern, self.dense, self.rowmajor, strict=True
         ):
             v = o.reshape(self.N, -1)
+            if t:  # the dense transpose of the matrix: row-major, as numpy reads it
+                res.append(v.reshape(self.N, n2, n1))
+                continue
             if d:
                 M = v.reshape(self.N, n2, n1).transpose(0, 2, 1)
             else:
