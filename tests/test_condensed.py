@@ -62,7 +62,7 @@ def _fd_check(pb, seed: int) -> None:
     ev = _Evaluator(tr, Z0)
 
     ev.at(x0)
-    Zstar, Ainv = ev.Z.copy(), ev.Ainv_star.copy()
+    Zstar, Ainv = ev.Z.copy(), ev.Ainv.copy()
 
     def at(x):
         # The same Newton start each time: intervals that x does not move stay where

@@ -401,7 +401,6 @@ class _Evaluator:
         self.fhes = _Buffered(tr.fhes_1, N)
         self.newton_steps = 0
         self.Ainv: np.ndarray | None = None
-        self._Ainv_star: np.ndarray | None = None
         self._S: np.ndarray | None = None
         self.n_newton_calls = 0
         self.t_newton = 0.0
@@ -449,7 +448,7 @@ class _Evaluator:
         ny = tr.ny
         J = J.ravel()
         self.x, self.V, self.XN, self.Y, self.Z = x, V, XN, Y, Z
-        self.A, self.B, self._S, self._Ainv_star = A, B, None, None
+        self.A, self.B, self._S = A, B, None
         self.co, self.J = co, J
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
@@ -464,20 +463,16 @@ class _Evaluator:
             raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
 
     @property
-    def Ainv_star(self) -> np.ndarray:
-        """``G_Z^{-1}`` at the solution of the current point (computed when first asked)."""
-        if self._Ainv_star is None:
-            t0 = time.perf_counter()
-            self._Ainv_star = self._inv(self.A)
-            self.Ainv = self._Ainv_star
-            self.t_derivs += time.perf_counter() - t0
-        return self._Ainv_star
-
-    @property
     def S(self) -> np.ndarray:
-        """``dZ/dy = -G_Z^{-1} G_y`` (N, nz, ny) at the current point."""
+        """``dZ/dy = -G_Z^{-1} G_y`` (N, nz, ny) at the current point (when first asked).
+
+        Solved, not through an inverse: measured at N = 1600, a batched ``inv`` of the
+        72 x 72 matrices costs 2-4 times a ``solve`` with the 21 right-hand sides.
+        """
         if self._S is None:
-            self._S = -(self.Ainv_star @ self.B)
+            t0 = time.perf_counter()
+            self._S = -np.linalg.solve(self.A, self.B)
+            self.t_derivs += time.perf_counter() - t0
         return self._S
 
     # ------------------------------------------------------------ to the stage variables
@@ -558,7 +553,7 @@ class _Evaluator:
             lam_co[k] = lam_g[r + NX + t : r + NX + t + tr.nco]
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
-        mu = -np.einsum("nji,nj->ni", self.Ainv_star, rhs)
+        mu = -np.linalg.solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
         return lam_co, mu
 
     def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
