@@ -45,9 +45,16 @@ CERTIFICATE_THRESHOLDS: dict[str, float] = {
     "max_midpoint_residual": 1e-2,
     "quat_norm_error": 1e-4,
     "max_dev_shell_rad": 1e-3,
+    "min_clearance_m": 0.0,
 }
 """Every criterion that decides a certificate's ``passed``, with its threshold (why each
-value: :mod:`sphere_ocp.ocp.certificate`)."""
+value: :mod:`sphere_ocp.ocp.certificate`). Each is an upper bound, except those of
+:data:`CERTIFICATE_LOWER_BOUNDS`."""
+
+CERTIFICATE_LOWER_BOUNDS: tuple[str, ...] = ("min_clearance_m",)
+"""The criteria whose figure must be at least their threshold: ``min_clearance_m``,
+the re-simulated path's smallest distance to an obstacle's keep-out radius (its radius,
+R = l + r and its margin) [m], null (deciding nothing) without obstacles."""
 
 CERTIFICATE_CRITERIA: tuple[str, ...] = tuple(CERTIFICATE_THRESHOLDS)
 """The certificate's criteria, in order."""

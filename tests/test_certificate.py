@@ -254,7 +254,8 @@ def test_cli_names_the_failed_criterion_and_exits_1_with_its_files(plan, tmp_pat
     cert = s["certificate"]
     assert tuple(cert) == schema.CERTIFICATE_SUMMARY_KEYS and cert["passed"] is False
     assert cert["quat_norm_error"] == pytest.approx(DRIFT, abs=1e-6)
-    assert cert["thresholds"] == schema.CERTIFICATE_THRESHOLDS
+    # without obstacles the clearance decides nothing: null, with a null threshold
+    assert cert["thresholds"] == {**schema.CERTIFICATE_THRESHOLDS, "min_clearance_m": None}
     for name in (schema.SOLUTION_CSV, schema.SOLUTION_NPZ, schema.SOLVE_INFO_FILE, "report.html"):
         assert (out / name).is_file()
     page = (out / "report.html").read_text(encoding="utf-8")

@@ -140,6 +140,11 @@ def _certificate_text(cert) -> str:
     figures = []
     for k in CERTIFICATE_CRITERIA:
         v = cert.figure(k)
-        shown = f"n/a (|q5| > {CERTIFICATE_Q4_MAX_Q5_DEG:g} deg)" if v is None else f"{v:.2e}"
+        why = (
+            "no obstacles"
+            if k == "min_clearance_m"
+            else f"|q5| > {CERTIFICATE_Q4_MAX_Q5_DEG:g} deg"
+        )
+        shown = f"n/a ({why})" if v is None else f"{v:.2e}"
         figures.append(f"{k} {shown}")
     return f"{'passed' if cert.passed else 'NOT passed'}: {', '.join(figures)}"

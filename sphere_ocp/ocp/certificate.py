@@ -37,17 +37,26 @@ and why:
 * ``quat_norm_error <= 1e-4``: the quaternion's norm is an invariant of the exact
   motion, so its drift measures the discretisation error of the orientation
   directly; 1e-4 is a tenth of the angle thresholds.
+* ``min_clearance_m >= 0`` (only with obstacles; null otherwise): the plan is
+  re-simulated again on a 100 Hz grid that holds the mesh points, and the smallest
+  distance of the shell centre to a zone's centre minus its keep-out radius
+  ``radius + R + margin`` (R = l + r) is taken. Below zero the robot enters a zone's
+  margin between the plan's points or off the plan. The planner keeps a point
+  allowance on top of the keep-out radius at its state points, which covers the chord
+  between points and ``max_dev_xy_m`` (:mod:`sphere_ocp.ocp.obstacles`).
 """
 
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sphere_ocp.errors import SphereOcpError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.obstacles import clearances
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.schema import (
@@ -59,7 +68,13 @@ from sphere_ocp.schema import (
 from sphere_ocp.sim.forward import simulate_sf, state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
 
+if TYPE_CHECKING:
+    from sphere_ocp.ocp.problem import OcpProblem
+
 log = logging.getLogger(__name__)
+
+#: Rate of the re-simulation that measures the clearance to the obstacles [Hz].
+CLEARANCE_RATE_HZ = 100.0
 
 THRESHOLDS = CERTIFICATE_THRESHOLDS
 """Each criterion's threshold (re-exported from :mod:`sphere_ocp.schema`; why: above)."""
@@ -134,6 +149,48 @@ def midpoint_residual(result: OcpResult, robot: SphereRobot) -> float:
     return float(np.max(np.abs(dP - fx) / scale))
 
 
+def fine_resimulation(
+    result: OcpResult,
+    robot: SphereRobot,
+    *,
+    rate_hz: float = CLEARANCE_RATE_HZ,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Re-simulate the plan under its torques on a ``rate_hz`` grid holding the mesh
+    points: times (n,) [s] and states (n, 18)."""  # fmt: skip
+    T0, T1 = float(result.t[0]), float(result.t[-1])
+    grid = np.union1d(result.t, np.arange(T0, T1, 1.0 / rate_hz))
+    grid = grid[np.r_[True, np.diff(grid) > 1e-9]]
+    grid[-1] = T1
+    k = np.clip(np.searchsorted(result.t, grid[:-1], side="right") - 1, 0, len(result.U) - 1)
+    sim = simulate_sf(robot, result.X[0], grid, result.U[k], rtol=rtol, atol=atol)
+    return grid, sim.X
+
+
+def min_clearance(
+    result: OcpResult,
+    robot: SphereRobot,
+    problem: OcpProblem,
+    *,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+) -> float | None:
+    """``min_clearance_m``: smallest ``d - (radius + R + margin)`` over the zones of
+    ``problem`` along the 100 Hz re-simulation [m] (R = l + r of ``robot``); None
+    without obstacles; ``-inf`` if the re-simulation fails."""  # fmt: skip
+    if not problem.obstacles:
+        return None
+    R = robot.params.l + robot.params.r
+    rho = np.array([ob.keep_out(R, problem.obstacle_margin) for ob in problem.obstacles])
+    try:
+        _, X = fine_resimulation(result, robot, rtol=rtol, atol=atol)
+    except (SphereOcpError, RuntimeError) as exc:
+        log.warning("certificate: the 100 Hz re-simulation failed: %s", exc)
+        return float("-inf")
+    return float(np.min(clearances(X[:, XY], problem.obstacle_centres(), rho)))
+
+
 def certify(
     result: OcpResult,
     robot: SphereRobot,
@@ -141,6 +198,7 @@ def certify(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     thresholds: dict[str, float] | None = None,
+    problem: OcpProblem | None = None,
 ) -> Certificate:
     """Certificate of ``result`` (see the module docstring).
 
@@ -148,7 +206,8 @@ def certify(
     ``passed = False`` and the reason in ``error``. ``max_dev_q4_rad`` is None where
     the plan (its mesh and collocation points) has |q5| past
     :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG`. ``thresholds`` replaces
-    :data:`THRESHOLDS` (every criterion needed).
+    :data:`THRESHOLDS` (every criterion needed). ``problem``, if given, supplies the
+    obstacles of ``min_clearance_m`` (None without it or without obstacles).
     """
     th = dict(THRESHOLDS if thresholds is None else thresholds)
     plan_quats = np.concatenate([result.X[:, QUAT], result.Xs.reshape(-1, N_STATE)[:, QUAT]])
@@ -168,6 +227,9 @@ def certify(
         **dev,
         "max_midpoint_residual": res,
         "quat_norm_error": qn,
+        "min_clearance_m": (
+            None if problem is None else min_clearance(result, robot, problem, rtol=rtol, atol=atol)
+        ),  # fmt: skip
     }
     if not q4_defined(plan_quats):
         figures["max_dev_q4_rad"] = None

@@ -12,7 +12,9 @@ import numpy as np
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.problem import OcpProblem, Reference
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.routes import route, timed_route
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
+from sphere_ocp.sim.paths import TablePath
 from sphere_ocp.state import (
     N_STATE,
     PLATFORM,
@@ -173,13 +175,43 @@ def kinematic_from_reference(robot: SphereRobot, problem: OcpProblem) -> Traject
     return kinematic(robot, T, t, ref.evaluate(t)[:, :2], _spin_reference(problem, t))
 
 
+def around_obstacles(
+    robot: SphereRobot, problem: OcpProblem, choice: int = 0, *, inverse: bool = False
+) -> Trajectory:
+    """The kinematic guess along the route around the zones and through the via-points
+    (:func:`sphere_ocp.ocp.routes.route`, its ``choice``-th side word): the polyline
+    rounded, then timed from rest to rest over the guess's horizon; spin as at the start.
+
+    Raises
+    ------
+    sphere_ocp.ocp.obstacles.NoPathError
+        When no path leads around the zones.
+    """
+    T = float(problem.horizon.initial)
+    t = _samples(T)
+    pos = timed_route(problem, t, choice)[0]
+    if inverse:
+        Tr = round(T * 100) / 100
+        run = run_inverse(
+            robot, TablePath(tuple(t), tuple(pos[:, 0]), tuple(pos[:, 1])).symbolic, Tr,
+            tilt_limit_deg=inverse_domain_deg(problem), compile=problem.solver.compile,
+        )  # fmt: skip
+        if run.success:
+            return Trajectory(T, _interpolator(run.t, run.X), _interpolator(run.t, run.tau))
+        log.info("guess: the inverse dynamics stopped (%s); a kinematic guess instead", run.error)
+    return kinematic(robot, T, t, pos, np.full(len(t), _boundary(problem.initial, "w2z", 0.0)))
+
+
 def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """Along the reference's path if there is one (:func:`kinematic_from_reference`);
-    else from the initial position and velocity to the final ones on a cubic (the
-    smoothstep between rest states), or on at the initial velocity without a final
-    position."""
+    without one, around the obstacles and through the via-points if there are any
+    (:func:`around_obstacles`); else from the initial position and velocity to the final
+    ones on a cubic (the smoothstep between rest states), or on at the initial velocity
+    without a final position."""
     if problem.reference is not None:
         return kinematic_from_reference(robot, problem)
+    if problem.obstacles or problem.via:
+        return around_obstacles(robot, problem)
     T = float(problem.horizon.initial)
     ini, fin = problem.initial, problem.final
     p0 = np.array([_boundary(ini, n, 0.0) for n in ("x", "y")])
@@ -302,8 +334,16 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
 
 
 def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
-    """The guess the problem asks for."""
+    """The guess the problem asks for.
+
+    Raises
+    ------
+    sphere_ocp.ocp.obstacles.NoPathError
+        With obstacles, when no path leads from the start to the goal around them.
+    """
     g = problem.guess
+    if problem.obstacles:
+        route(problem)  # a walled-in goal fails here, before any solve
     if g.kind == "file":
         if g.file is None:
             raise ValueError("a guess of kind 'file' needs its file")

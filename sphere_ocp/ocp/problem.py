@@ -20,6 +20,13 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.motor import DcMotor, GearedMotor
 from sphere_ocp.model.params import DriveParams, RobotParams
+from sphere_ocp.ocp.obstacles import (
+    DEFAULT_MARGIN_M,
+    POINT_ALLOWANCE_M,
+    Obstacle,
+    ViaPoint,
+    mesh_with_times,
+)
 from sphere_ocp.sim.paper import initial_wheel_rates
 from sphere_ocp.sim.paths import Path, TablePath, clamp_time
 from sphere_ocp.sim.reference import SCurve
@@ -648,6 +655,13 @@ class OcpProblem:
         ``rotor_dynamics`` the rotors are part of the model (see :func:`model_of`).
     heading : Heading or None
         The heading term of the cost; None takes the default (:attr:`heading_term`).
+    obstacles : tuple of Obstacle
+        Circular keep-out zones (:mod:`sphere_ocp.ocp.obstacles`).
+    obstacle_margin : float
+        The margin [m] of a zone that gives none.
+    via : tuple of ViaPoint
+        Points to pass within a tolerance of; a timed one puts a mesh point at its
+        time (the mesh, if not given, is made uniform between those times).
     """
 
     name: str = "problem"
@@ -663,8 +677,12 @@ class OcpProblem:
     solver: SolverOptions = field(default_factory=SolverOptions)
     motor: MotorSpec | None = None
     heading: Heading | None = None
+    obstacles: tuple[Obstacle, ...] = ()
+    obstacle_margin: float = DEFAULT_MARGIN_M
+    via: tuple[ViaPoint, ...] = ()
 
     def __post_init__(self) -> None:
+        self._check_obstacles_and_via()
         ref, hd = self.reference, self.heading_term
         if ref is not None and ref.kind == "table" and ref.heading and hd is not None:
             if ref.heading_column != hd.column:
@@ -693,6 +711,9 @@ class OcpProblem:
             raise ConfigError("a tracking cost needs a fixed horizon", key="horizon")
         if self.cost.time > 0 and not self.horizon.free:
             raise ConfigError("a time cost needs a free horizon (min and max)", key="cost.time")
+        if self.solver.nlp_solver == "fatrop" and self.via:
+            raise ConfigError("fatrop takes no via-points (their rows couple the stages)",
+                              key="solver.nlp_solver")  # fmt: skip
         if self.solver.nlp_solver == "fatrop" and self.horizon.free:
             raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
         if self.guess.kind in ("reference", "kinematic") and self.reference is None:
@@ -704,6 +725,65 @@ class OcpProblem:
             names = [c.name for c in cons]
             if len(set(names)) != len(names):
                 raise ConfigError("a state is constrained twice", key=where)
+
+    def _check_obstacles_and_via(self) -> None:
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "via", tuple(self.via))
+        m = number(self.obstacle_margin, "obstacle_margin", nonnegative=True)
+        object.__setattr__(self, "obstacle_margin", m)
+        for i, ob in enumerate(self.obstacles):
+            if not isinstance(ob, Obstacle):
+                raise ConfigError(f"expected an Obstacle, got {ob!r}", key=f"obstacles[{i}]")
+        for i, v in enumerate(self.via):
+            if not isinstance(v, ViaPoint):
+                raise ConfigError(f"expected a ViaPoint, got {v!r}", key=f"via[{i}]")
+        radii = self.keep_out_radii(allowance=True)
+        for where, cons in (("initial", self.initial), ("final", self.final)):
+            xy = [_fixed_value(cons, n) for n in ("x", "y")]
+            if xy[0] is None or xy[1] is None:
+                continue
+            for i, ob in enumerate(self.obstacles):
+                d = float(np.hypot(xy[0] - ob.x, xy[1] - ob.y))
+                if d < radii[i]:
+                    what = "start" if where == "initial" else "target"
+                    raise ConfigError(
+                        f"the {what} ({xy[0]:g}, {xy[1]:g}) m is inside obstacles[{i}]: "
+                        f"{d:.4g} m from its centre, within its keep-out radius "
+                        f"radius + R + margin (+ {POINT_ALLOWANCE_M:g} m allowance) = "
+                        f"{radii[i]:.4g} m", key=f"{where}.x",
+                    )  # fmt: skip
+        timed = [v for v in self.via if v.time is not None]
+        if timed and self.horizon.free:
+            raise ConfigError("a via-point's time needs a fixed horizon (or leave out its "
+                              "time)", key="via.time")  # fmt: skip
+        if timed:
+            T = self.horizon.initial
+            for i, v in enumerate(self.via):
+                if v.time is not None and not 0.0 < v.time < T:
+                    raise ConfigError(f"expected a time inside (0, {T:g}) s, got {v.time:g}",
+                                      key=f"via[{i}].time")  # fmt: skip
+            disc = self.discretisation
+            fr = [float(v.time) / T for v in timed if v.time is not None]
+            if disc.mesh is None:
+                mesh = mesh_with_times(disc.N, fr)
+                object.__setattr__(self, "discretisation", dataclasses.replace(disc, mesh=mesh))
+            else:
+                f = np.asarray(disc.mesh)
+                for i, v in enumerate(self.via):
+                    if v.time is not None and np.min(np.abs(f * T - v.time)) > 1e-9 * T:
+                        raise ConfigError(f"the mesh has no point at the via-point's time "
+                                          f"{v.time:g} s", key=f"via[{i}].time")  # fmt: skip
+
+    def keep_out_radii(self, allowance: bool = False) -> np.ndarray:
+        """Each zone's keep-out radius ``radius + R + margin`` [m], (n_obstacles,); with
+        ``allowance``, plus the planner's point allowance (:mod:`sphere_ocp.ocp.obstacles`)."""
+        R = self.robot.l + self.robot.r
+        extra = POINT_ALLOWANCE_M if allowance else 0.0
+        return np.array([ob.keep_out(R, self.obstacle_margin) + extra for ob in self.obstacles])
+
+    def obstacle_centres(self) -> np.ndarray:
+        """The zones' centres [m], (n_obstacles, 2)."""
+        return np.array([(ob.x, ob.y) for ob in self.obstacles], dtype=float).reshape(-1, 2)
 
     @property
     def heading_term(self) -> Heading | None:
@@ -744,6 +824,14 @@ class OcpProblem:
         if "N" in changes and self.discretisation.mesh is not None and "mesh" not in changes:
             disc = dataclasses.replace(disc, mesh=None)
         return self.replace(discretisation=disc)
+
+
+def _fixed_value(cons: tuple[StateConstraint, ...], name: str) -> float | None:
+    """The value a boundary constraint fixes ``name`` to, None if it does not fix it."""
+    for c in cons:
+        if c.name == name and c.lower == c.upper:
+            return float(c.lower)
+    return None
 
 
 def model_of(problem: OcpProblem, robot: SphereRobot | None = None) -> SphereRobot:

@@ -5,7 +5,9 @@ Every error is a :class:`~sphere_ocp.errors.ConfigError` naming the file, the
 ``name``, ``robot`` (a file, or the parameters inline), ``horizon``,
 ``discretisation``, ``reference``, ``cost``, ``limits``, ``initial``, ``final``,
 ``guess``, ``solver``, ``motor`` (a catalog entry, or the numbers inline) and
-``heading`` (model-spec, "Heading").
+``heading`` (model-spec, "Heading"), ``obstacles`` (a list of ``x``, ``y``,
+``radius`` and an optional ``margin``), ``obstacle_margin`` (the default margin) and
+``via`` (a list of ``x``, ``y``, ``tolerance`` and an optional ``time``).
 Relative paths are relative to the problem file's folder.
 """
 
@@ -23,6 +25,7 @@ from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
+from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem import (
     CostWeights,
     Discretisation,
@@ -46,6 +49,8 @@ from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, rel
 _PROBLEM_KEYS = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
     "initial", "final", "guess", "solver", "motor", "heading",
+    "obstacles", "obstacle_margin",
+    "via",
 )  # fmt: skip
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
@@ -86,6 +91,37 @@ _BOUNDARY_PRESETS = {
 }
 
 T = TypeVar("T")
+
+_OBSTACLE_KEYS = ("x", "y", "radius", "margin")
+_VIA_KEYS = ("x", "y", "tolerance", "time")
+
+
+def _read_list(
+    data: Mapping[str, Any],
+    name: str,
+    file: str,
+    keys: tuple[str, ...],
+    required: tuple[str, ...],
+    cls: Callable[..., T],
+) -> tuple[T, ...]:
+    """A list of mappings (``obstacles``, ``via``), each one built by ``cls``."""
+    items = data.get(name)
+    if items is None:
+        return ()
+    if not isinstance(items, list):
+        raise ConfigError(f"expected a list, got {type(items).__name__}", file=file, key=name)
+    out = []
+    for i, item in enumerate(items):
+        where = f"{name}[{i}]"
+        if not isinstance(item, Mapping):
+            raise ConfigError(f"expected a mapping of {', '.join(keys)}, got {item!r}",
+                              file=file, key=where)  # fmt: skip
+        check_keys(item, keys, required, file=file, prefix=where)
+        try:
+            out.append(cls(**{k: item[k] for k in keys if k in item}))
+        except ConfigError as exc:
+            raise relocate(exc, file, where) from None
+    return tuple(out)
 
 
 def _number(sec: Mapping[str, Any], key: str, file: str) -> float:
@@ -428,12 +464,18 @@ def problem_from_mapping(
     motor = _read_motor(data.get("motor"), fname, base)
     initial = _read_boundary(data.get("initial"), "initial", fname, robot, reference)
     final = _read_boundary(data.get("final"), "final", fname, robot, reference)
+    obstacles = _read_list(data, "obstacles", fname, _OBSTACLE_KEYS, ("x", "y", "radius"),
+                           Obstacle)  # fmt: skip
+    via = _read_list(data, "via", fname, _VIA_KEYS, ("x", "y"), ViaPoint)
+    extra: dict[str, Any] = {}
+    if "obstacle_margin" in data:
+        extra["obstacle_margin"] = data["obstacle_margin"]
     try:
         return OcpProblem(
             name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
             discretisation=disc, limits=limits, cost=cost, reference=reference,
             initial=initial, final=final, guess=guess, solver=solver, motor=motor,
-            heading=heading,
+            heading=heading, obstacles=obstacles, via=via, **extra,
         )  # fmt: skip
     except ConfigError as exc:
         raise ConfigError(exc.reason, file=exc.file or fname, key=exc.key) from None

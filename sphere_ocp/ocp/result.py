@@ -14,6 +14,7 @@ from numpy.polynomial import polynomial as npoly
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.schema import (
     CERTIFICATE_CRITERIA,
+    CERTIFICATE_LOWER_BOUNDS,
     CERTIFICATE_SUMMARY_KEYS,
     CERTIFICATE_THRESHOLDS,
 )
@@ -29,6 +30,10 @@ def _sci(x: float) -> str:
         if abs(float(text) - x) <= 1e-3 * abs(x):
             return text
     return f"{x:.2e}"
+
+
+def _nan_if_none(v: float | None) -> float:
+    return math.nan if v is None else v
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,10 @@ class Certificate:
         Largest rotation angle between the plan's and the re-simulation's shell
         orientations at the mesh points, ``2 atan2(|vec(q1^-1 q2)|, |w(q1^-1 q2)|)``
         [rad]; defined for every orientation.
+    min_clearance_m : float or None
+        Smallest distance of the re-simulated shell centre (at 100 Hz) to an
+        obstacle's keep-out radius ``radius + R + margin`` [m]; it must be >= its
+        threshold (0). None (deciding nothing) without obstacles.
     thresholds : mapping of str to float
         Each criterion's threshold (default
         :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`).
@@ -76,6 +85,7 @@ class Certificate:
     max_midpoint_residual: float
     quat_norm_error: float
     max_dev_shell_rad: float
+    min_clearance_m: float | None = None
     thresholds: Mapping[str, float] = field(default_factory=lambda: dict(CERTIFICATE_THRESHOLDS))
     resim_X: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
     error: str = ""
@@ -107,7 +117,10 @@ class Certificate:
         out = []
         for k, thr in self.applied_thresholds().items():
             v = self.figure(k)
-            if v is not None and thr is not None and not (math.isfinite(v) and v <= thr):
+            if v is None or thr is None:
+                continue
+            within = v >= thr if k in CERTIFICATE_LOWER_BOUNDS else v <= thr
+            if not (math.isfinite(v) and within):
                 out.append(k)
         return tuple(out)
 
@@ -120,7 +133,8 @@ class Certificate:
         """One line per failed criterion, e.g. ``"quat_norm_error 2.3e-04 > 1e-04"``,
         then ``"re-simulation failed: ..."`` if it did."""
         lines = [
-            f"{k} {_sci(self.figure(k) or math.nan)} > {_sci(float(self.thresholds[k]))}"
+            f"{k} {_sci(_nan_if_none(self.figure(k)))} "
+            f"{'<' if k in CERTIFICATE_LOWER_BOUNDS else '>'} {_sci(float(self.thresholds[k]))}"
             for k in self.failed
         ]
         if self.error:

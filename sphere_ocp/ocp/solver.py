@@ -183,7 +183,7 @@ def solve_transcription(
         result.iterations, result.objective, result.t_solve_s,
     )  # fmt: skip
     if certificate:
-        result = result.with_certificate(certify(result, tr.robot))
+        result = result.with_certificate(certify(result, tr.robot, problem=pb))
     return result
 
 

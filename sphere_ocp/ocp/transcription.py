@@ -47,8 +47,17 @@ Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
             s - tau_j q_{6+j}' at dyn pts (3 * nd)  only with a work cost
             (tau +- c w) / b at [X_k, Xs_k] (6 (1 + ns)) only with a motor: for each
                                  point, (tau + c w)/b (3) then (tau - c w)/b (3),
-                                 in [-1, 1]; w = (q7', q8', q9') ]
-    g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed)]
+                                 in [-1, 1]; w = (q7', q8', q9')
+            d_o^2 / rho_o^2 at [X_k, Xs_k] (n_o (1 + ns)) only with obstacles: for each
+                                 point, one row per zone o, >= 1; d_o the distance
+                                 of (x, y) to its centre, rho_o = radius + margin +
+                                 allowance (constants) + l + r (from p_robot) ]
+    g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed),
+         |(x, y)_k - p_v|^2 (one per via-point v, <= tol_v^2 [m^2]; k its mesh point)]
+
+Obstacles and via-points are constants of the code (the zones' centres and radii are
+part of :meth:`Transcription.structure`, the key of the compiled Functions); the
+robot's ``R = l + r`` stays a parameter. See :mod:`sphere_ocp.ocp.obstacles`.
 
 Parameter ``p`` of the NLP (28), the numbers the compiled per-interval Function
 takes as inputs, so that one compiled library serves every robot, drive and motor::
@@ -79,10 +88,12 @@ import numpy as np
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV, state_rates, state_rates_p
-from sphere_ocp.model.params import N_DRIVE, N_PARAMS
+from sphere_ocp.model.params import N_DRIVE, N_PARAMS, PARAM_NAMES
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.collocation import Scheme, make_scheme
+from sphere_ocp.ocp.obstacles import POINT_ALLOWANCE_M
 from sphere_ocp.ocp.problem import OcpProblem, model_of
+from sphere_ocp.ocp.routes import via_mesh_indices
 from sphere_ocp.schema import CERTIFICATE_Q4_MAX_Q5_DEG
 from sphere_ocp.state import (
     INDEX,
@@ -102,6 +113,7 @@ log = logging.getLogger(__name__)
 
 NX = N_STATE
 NU = 3
+_P_R, _P_L = PARAM_NAMES.index("r"), PARAM_NAMES.index("l")
 _Q3 = index("q3")
 #: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
 Q2_BOUND = 1.4
@@ -320,7 +332,17 @@ class Transcription:
             self.scheme.name, self.scheme.degree if self.scheme.name == "radau" else 0,
             lim.tilt_max_deg is not None, lim.power_max is not None, pb.motor is not None,
             cw.tracking > 0, cw.effort > 0, cw.work > 0, cw.copper_loss > 0,
-            self.heading_kind,
+            self.heading_kind, self.obstacle_constants(),
+        )  # fmt: skip
+
+    def obstacle_constants(self) -> tuple[tuple[float, float, float], ...]:
+        """``(x_o, y_o, radius + margin + allowance)`` of each zone [m], constants of
+        the per-interval code (``R = l + r`` is added from ``p_robot``)."""
+        pb = self.problem
+        return tuple(
+            (ob.x, ob.y, ob.radius + (pb.obstacle_margin if ob.margin is None else ob.margin)
+             + POINT_ALLOWANCE_M)
+            for ob in pb.obstacles
         )  # fmt: skip
 
     @property
@@ -384,6 +406,13 @@ class Transcription:
             for Xp in path_states:
                 w = Xp[WHEEL_RATES]
                 gin_rows += [(U + c * w) / b, (U - c * w) / b]
+        zones = self.obstacle_constants()
+        if zones:
+            R = P[_P_R] + P[_P_L]
+            for Xp in path_states:
+                xy = Xp[XY]
+                for cx, cy, rho0 in zones:
+                    gin_rows.append(((xy[0] - cx) ** 2 + (xy[1] - cy) ** 2) / (rho0 + R) ** 2)
         gin = ca.vertcat(*gin_rows) if gin_rows else ca.SX(0, 1)
         cw = pb.cost
         L = []
@@ -455,6 +484,11 @@ class Transcription:
             g = [ca.vec(G)]
         if self.quat_constraint:
             g.append(ca.sumsqr(w[QUAT]) - 1)  # X_0 leads w
+        self.via_indices = via_mesh_indices(self.problem, self.fractions)
+        for v, k in zip(self.problem.via, self.via_indices, strict=True):
+            o = k * nb  # X_k leads W_k; X_N follows the last block
+            ix, iy = o + INDEX["x"], o + INDEX["y"]
+            g.append((w[ix] - v.x) ** 2 + (w[iy] - v.y) ** 2)
         f = ca.sum2(J)
         if lay.free_time and self.problem.cost.time > 0:
             f = f + self.problem.cost.time * T
@@ -527,6 +561,9 @@ class Transcription:
         if pb.motor is not None:
             glo.append(np.full(6 * npath, -1.0))
             ghi.append(np.full(6 * npath, 1.0))
+        if pb.obstacles:
+            glo.append(np.ones(len(pb.obstacles) * npath))
+            ghi.append(np.full(len(pb.obstacles) * npath, np.inf))
         lbg = np.tile(np.concatenate(glo), N)
         ubg = np.tile(np.concatenate(ghi), N)
         if lay.free_time and N > 1:
@@ -539,6 +576,9 @@ class Transcription:
             ubg = np.r_[np.tile(hi_k, N - 1), ubg[(N - 1) * ns :]]
         if self.quat_constraint:
             lbg, ubg = np.r_[lbg, 0.0], np.r_[ubg, 0.0]
+        nv = len(pb.via)
+        tol2 = [v.tolerance**2 for v in pb.via]
+        lbg, ubg = np.r_[lbg, np.full(nv, -np.inf)], np.r_[ubg, tol2]
         self.lbx, self.ubx, self.lbg, self.ubg = lbx, ubx, lbg, ubg
 
     def _fixed_duration(self) -> float:

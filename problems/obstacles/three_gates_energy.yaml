@@ -1,0 +1,31 @@
+# From rest at the origin to rest at (4.0, 0.0) m in 10 s with the least positive
+# work, around three zones in a slalom.
+# Run: sphere-ocp solve problems/obstacles/three_gates_energy.yaml --out out/three_gates_energy
+name: three_gates_energy
+robot: ../robot_paper.yaml
+horizon:
+  duration: 10.0                 # [s]
+cost:
+  work: 1.0                      # J = int sum max(tau_j q_(6+j)', 0) dt [J]
+  effort: 0.001                  # + a small effort term that makes the optimum unique
+discretisation:
+  scheme: radau
+  N: 60
+  degree: 3
+limits:
+  tau_max: 0.5                   # [N m]
+  speed_max: 30.0                # wheel speed [rad/s]
+  tilt_max_deg: 30.0             # platform tilt from the vertical [deg]
+obstacle_margin: 0.01            # [m] clearance of the shell from every zone
+obstacles:                       # keep-out radius: radius + R + margin, R = l + r
+  - {x: 1.2, y: -0.45, radius: 0.25}
+  - {x: 2.1, y: 0.5, radius: 0.25}
+  - {x: 3.0, y: -0.4, radius: 0.25}
+initial:
+  preset: zero                   # at rest at the origin, all angles 0
+final:
+  preset: rest
+  x: 4.0
+  y: 0.0
+guess:
+  kind: straight                 # the shortest route around the zones (visibility graph)

@@ -1,0 +1,30 @@
+# From rest at the origin to rest at (4.0, 1.0) m in 10 s with the least positive
+# work, around two staggered zones.
+# Run: sphere-ocp solve problems/obstacles/two_zones_energy.yaml --out out/two_zones_energy
+name: two_zones_energy
+robot: ../robot_paper.yaml
+horizon:
+  duration: 10.0                 # [s]
+cost:
+  work: 1.0                      # J = int sum max(tau_j q_(6+j)', 0) dt [J]
+  effort: 0.001                  # + a small effort term that makes the optimum unique
+discretisation:
+  scheme: radau
+  N: 60
+  degree: 3
+limits:
+  tau_max: 0.5                   # [N m]
+  speed_max: 30.0                # wheel speed [rad/s]
+  tilt_max_deg: 30.0             # platform tilt from the vertical [deg]
+obstacle_margin: 0.01            # [m] clearance of the shell from every zone
+obstacles:                       # keep-out radius: radius + R + margin, R = l + r
+  - {x: 1.3, y: 0.2, radius: 0.3}
+  - {x: 2.7, y: 0.9, radius: 0.3}
+initial:
+  preset: zero                   # at rest at the origin, all angles 0
+final:
+  preset: rest
+  x: 4.0
+  y: 1.0
+guess:
+  kind: straight                 # the shortest route around the zones (visibility graph)

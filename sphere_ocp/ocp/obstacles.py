@@ -1,0 +1,394 @@
+"""Keep-out zones and via-points of a plan: geometry, a path around the zones, checks.
+
+Obstacles
+---------
+A zone is a circle ``(x_o, y_o, r_o)`` with a ``margin`` [m]. The shell keeps out of
+it when the distance from its centre to the zone's centre is at least the
+*keep-out radius* ``rho = r_o + R + margin``, with ``R = l + r`` the shell radius
+(model-spec). The planner imposes it at every state point (mesh and interior
+collocation points) as ``d^2 / (rho + eps)^2 >= 1``, a row per zone and point of the
+per-interval Function (:mod:`sphere_ocp.ocp.transcription`), with the *point
+allowance* ``eps`` = :data:`POINT_ALLOWANCE_M`. The certificate
+(:mod:`sphere_ocp.ocp.certificate`) re-simulates the plan at 100 Hz and reports
+``min_clearance_m = min_t min_o (d_o(t) - rho_o)``; it fails below zero.
+
+Why ``eps`` = 3 mm (and why the default margin is :data:`DEFAULT_MARGIN_M`):
+between two state points ``h`` apart the plan is not constrained, and the
+re-simulation may differ from it. Two effects bound how far the path may dip into
+a circle of radius ``rho`` between points where it is outside:
+
+* the chord: a path at speed ``v`` whose ends touch the circle cuts it by the
+  sagitta ``(v h)^2 / (8 rho)``, and a curved path with normal acceleration ``a``
+  leaves its chord by ``a h^2 / 8``. The largest gap between the state points of
+  radau-3 is 0.64 of an interval; with N = 60 on 10 s, h = 0.11 s; at v = 0.5 m/s,
+  a = 0.5 m/s^2, rho = 0.3 m it is 1.2 mm + 0.8 mm = 2.0 mm;
+* the re-simulation: the certificate accepts ``max_dev_xy_m`` up to 1e-3 m.
+
+Their sum, 3 mm, is ``eps``: a certified plan's re-simulated path then keeps the
+keep-out radius, margin included. The margin itself (default 0.01 m, per zone
+``margin`` or the problem's ``obstacle_margin``) is the clearance a user asks for on
+top of contact, a few times the allowance so that position errors of the real robot
+(the certificate's tolerance and the chord again, on a coarser mesh) stay out of
+contact; ``min_clearance_m`` is measured against it.
+
+The guess around the zones
+--------------------------
+:func:`shortest_paths` builds a visibility graph: each zone, inflated to
+``rho + eps`` plus :data:`GUESS_CLEARANCE_M`, is circumscribed by a regular polygon
+of :data:`POLYGON_SIDES` sides whose vertices are the graph's nodes, with the start
+and the goal; two nodes are joined when the segment between them misses every
+inflated circle. The polygon vertices approximate the circles' tangent points.
+Dijkstra's search runs on (node, side word): for each zone a ray is cast from its
+centre, perpendicular to the start-goal line, and each edge that crosses the ray
+flips the zone's bit, so that the word says on which side of each zone the path
+passed (its homotopy class, for paths that wind round no zone). The shortest path
+of each word is one guess; the shortest of all is the default. A goal that no
+edge reaches (walled in) raises :class:`NoPathError`. The polyline is then rounded by
+a Gaussian over 0.1 m of arclength, pushed back out of the zones where the rounding
+cut into them (:func:`sphere_ocp.ocp.routes.guess_path`), and timed rest to rest
+(:func:`timed_polyline`) for the kinematic guess
+(:func:`sphere_ocp.ocp.guess.around_obstacles`): the corners of the polygon route
+would otherwise ask for spikes of acceleration that the zero torques of that guess do
+not give (measured on ``one_zone_energy``: an effort solve from the corner route took
+146 iterations, 69 from the rounded one, 4 without the zone).
+
+Via-points
+----------
+A via-point ``(x, y)`` with a tolerance ``tol`` is passed when the shell centre is
+within ``tol`` of it: the NLP row ``(x - x_v)^2 + (y - y_v)^2 <= tol^2`` [m^2] on one
+mesh point (unscaled: divided by ``tol^2``, its gradient far from the point would be
+in the thousands). The guess's route passes through the via-points in their order,
+each leg rounded with its ends held.
+
+* At a given ``time`` (fixed horizon), the mesh gets a point at that time
+  (:func:`mesh_with_times`, when the problem gives no mesh), and the guess's timing
+  law is warped to reach the point then (:func:`sphere_ocp.ocp.routes.timed_route`).
+* At a free time, the planner chooses the mesh point before the solve: the one
+  nearest the time at which the guess reaches the via-point
+  (:func:`sphere_ocp.ocp.routes.via_mesh_indices`). Its *fraction* of the horizon is
+  then fixed, so with a free horizon its time scales with ``t_f``; with a fixed
+  horizon the time is that of the guess, a choice documented here rather than an
+  optimum over the time.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from sphere_ocp.errors import ConfigError, SphereOcpError
+from sphere_ocp.values import number
+
+#: Default clearance between the shell and a zone [m] (see the module docstring).
+DEFAULT_MARGIN_M = 0.01
+#: What the planner adds to a keep-out radius at its state points [m]: the chord
+#: between points and the certificate's ``max_dev_xy_m`` (module docstring).
+POINT_ALLOWANCE_M = 3e-3
+#: Extra clearance of the guess's path around a zone [m].
+GUESS_CLEARANCE_M = 0.03
+#: Sides of the polygon that circumscribes each inflated zone in the visibility graph.
+POLYGON_SIDES = 16
+
+
+class NoPathError(SphereOcpError):
+    """No path leads from the start to the goal around the zones (e.g. a walled-in goal)."""
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A circular keep-out zone.
+
+    Parameters
+    ----------
+    x, y : float
+        Centre [m].
+    radius : float
+        Radius of the zone [m] (> 0).
+    margin : float or None
+        Clearance between the shell and the zone [m] (>= 0); None: the problem's
+        default (``obstacle_margin``, else :data:`DEFAULT_MARGIN_M`).
+    """
+
+    x: float
+    y: float
+    radius: float
+    margin: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x", number(self.x, "x"))
+        object.__setattr__(self, "y", number(self.y, "y"))
+        object.__setattr__(self, "radius", number(self.radius, "radius", positive=True))
+        if self.margin is not None:
+            object.__setattr__(self, "margin", number(self.margin, "margin", nonnegative=True))
+
+    def keep_out(self, R: float, default_margin: float = DEFAULT_MARGIN_M) -> float:
+        """The keep-out radius ``radius + R + margin`` [m] for a shell of radius ``R``."""
+        m = default_margin if self.margin is None else float(self.margin)
+        return self.radius + R + m
+
+
+@dataclass(frozen=True)
+class ViaPoint:
+    """A point the shell centre passes within ``tolerance`` of.
+
+    Parameters
+    ----------
+    x, y : float
+        The point [m].
+    tolerance : float
+        Largest distance [m] (> 0).
+    time : float or None
+        When [s] (a fixed horizon's mesh gets a point then); None: a free time (the
+        planner picks the mesh point, see the module docstring).
+    """
+
+    x: float
+    y: float
+    tolerance: float = 0.01
+    time: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x", number(self.x, "x"))
+        object.__setattr__(self, "y", number(self.y, "y"))
+        object.__setattr__(self, "tolerance", number(self.tolerance, "tolerance", positive=True))
+        if self.time is not None:
+            object.__setattr__(self, "time", number(self.time, "time", nonnegative=True))
+
+
+# ----------------------------------------------------------------------- geometry
+def clearances(xy: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """``d_o - rho_o`` for points ``xy`` (n, 2), zones ``centres`` (m, 2) and keep-out
+    radii ``radii`` (m,): (n, m) [m]."""
+    xy = np.atleast_2d(np.asarray(xy, dtype=float))
+    d = np.linalg.norm(xy[:, None, :] - np.asarray(centres)[None, :, :], axis=2)
+    return d - np.asarray(radii)[None, :]
+
+
+def segment_hits_circle(a: np.ndarray, b: np.ndarray, c: np.ndarray, rho: float) -> bool:
+    """Whether the segment ``a``-``b`` comes closer than ``rho`` to ``c`` (strictly)."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    s = 0.0 if L2 == 0 else float(np.clip((c - a) @ ab / L2, 0.0, 1.0))
+    return float(np.linalg.norm(a + s * ab - c)) < rho * (1.0 - 1e-9)
+
+
+def _crosses_ray(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> bool:
+    """Whether segment ``a``-``b`` crosses the ray from ``c`` in direction ``d``."""
+    e = b - a
+    den = e[0] * d[1] - e[1] * d[0]
+    if abs(den) < 1e-15:
+        return False
+    w = c - a
+    s = (w[0] * d[1] - w[1] * d[0]) / den  # along the segment
+    u = (w[0] * e[1] - w[1] * e[0]) / den  # along the ray
+    return 0.0 <= s < 1.0 and u > 0.0
+
+
+@dataclass(frozen=True)
+class PathGuess:
+    """One path of :func:`shortest_paths`: a polyline (n, 2) [m], its length [m] and
+    its side word (bit i set: passed zone i on the side its ray points to)."""
+
+    points: np.ndarray
+    length: float
+    word: int
+
+
+def shortest_paths(
+    start: Sequence[float] | np.ndarray,
+    goal: Sequence[float] | np.ndarray,
+    centres: np.ndarray,
+    radii: np.ndarray,
+    *,
+    clearance: float = GUESS_CLEARANCE_M,
+    sides: int = POLYGON_SIDES,
+) -> list[PathGuess]:
+    """The shortest path of each side word around circular zones, shortest first.
+
+    Parameters
+    ----------
+    start, goal : (2,)
+        Ends [m], outside every zone.
+    centres : (m, 2)
+        Zone centres [m].
+    radii : (m,)
+        Radii to keep out of [m] (the keep-out radius and allowance); the paths keep
+        ``clearance`` more.
+
+    Raises
+    ------
+    NoPathError
+        When no path leads from ``start`` to ``goal``.
+    """
+    p0, p1 = np.asarray(start, float), np.asarray(goal, float)
+    C = np.asarray(centres, float).reshape(-1, 2)
+    rin = np.asarray(radii, float).reshape(-1) + clearance
+    m = len(C)
+    if m == 0:
+        return [PathGuess(np.vstack([p0, p1]), float(np.linalg.norm(p1 - p0)), 0)]
+    rout = rin / math.cos(math.pi / sides) * (1.0 + 1e-6)
+    ang = 2 * math.pi * (np.arange(sides) + 0.5) / sides
+    ring = np.column_stack([np.cos(ang), np.sin(ang)])
+    nodes = [p0, p1]
+    for i in range(m):
+        for v in ring:
+            q = C[i] + rout[i] * v
+            if np.all(np.linalg.norm(C - q, axis=1) >= rin * (1 - 1e-9)):
+                nodes.append(q)
+    P = np.array(nodes)
+    n = len(P)
+    u = p1 - p0
+    nu = float(np.linalg.norm(u))
+    ray = np.array([-u[1], u[0]]) / nu if nu > 0 else np.array([0.0, 1.0])
+    adj: list[list[tuple[int, float, int]]] = [[] for _ in range(n)]
+    for a in range(n):
+        for b in range(a + 1, n):
+            if any(segment_hits_circle(P[a], P[b], C[i], rin[i]) for i in range(m)):
+                continue
+            L = float(np.linalg.norm(P[b] - P[a]))
+            flip = 0
+            for i in range(m):
+                if _crosses_ray(P[a], P[b], C[i], ray):
+                    flip |= 1 << i
+            adj[a].append((b, L, flip))
+            adj[b].append((a, L, flip))
+    best: dict[tuple[int, int], float] = {(0, 0): 0.0}
+    prev: dict[tuple[int, int], tuple[int, int]] = {}
+    heap = [(0.0, 0, 0)]
+    done: set[tuple[int, int]] = set()
+    while heap:
+        dist, a, word = heapq.heappop(heap)
+        if (a, word) in done:
+            continue
+        done.add((a, word))
+        if a == 1:
+            continue
+        for b, L, flip in adj[a]:
+            key = (b, word ^ flip)
+            nd = dist + L
+            if nd < best.get(key, math.inf) - 1e-12:
+                best[key] = nd
+                prev[key] = (a, word)
+                heapq.heappush(heap, (nd, b, word ^ flip))
+    out = []
+    for (node, word), dist in best.items():
+        if node != 1:
+            continue
+        chain = [(1, word)]
+        while chain[-1] != (0, 0):
+            chain.append(prev[chain[-1]])
+        pts = np.array([P[k] for k, _ in reversed(chain)])
+        out.append(PathGuess(pts, dist, word))
+    if not out:
+        raise NoPathError(
+            f"no path leads from ({p0[0]:g}, {p0[1]:g}) to ({p1[0]:g}, {p1[1]:g}) m around "
+            "the obstacles (each kept out at its radius + R + margin): the goal or the start "
+            "is walled in"
+        )
+    return sorted(out, key=lambda g: g.length)
+
+
+def _gauss(path: np.ndarray, width: float, ds: float) -> np.ndarray:
+    """Gaussian smoothing of evenly spaced points (n, 2) over ``width`` [m] of arclength,
+    the ends held (an odd reflection about each end keeps them and their tangent)."""
+    k = int(math.ceil(3 * width / ds))
+    if k < 1 or len(path) < 3:
+        return path
+    k = min(k, len(path) - 2)
+    head = 2 * path[0] - path[k:0:-1]
+    tail = 2 * path[-1] - path[-2 : -k - 2 : -1]
+    ext = np.vstack([head, path, tail])
+    x = np.arange(-k, k + 1) * ds
+    w = np.exp(-0.5 * (x / width) ** 2)
+    w /= w.sum()
+    out = np.column_stack([np.convolve(ext[:, i], w, mode="valid") for i in range(2)])
+    out[0], out[-1] = path[0], path[-1]
+    return out
+
+
+def smooth_polyline(
+    points: np.ndarray,
+    n: int = 400,
+    width: float = 0.1,
+    centres: np.ndarray | None = None,
+    radii: np.ndarray | None = None,
+) -> np.ndarray:
+    """``n`` points (n, 2) along a polyline, evenly spaced in arclength, rounded by a
+    Gaussian of ``width`` [m]; points the rounding moved inside a circle
+    (``centres``, ``radii``) are pushed back out to it, and rounded again lightly."""  # fmt: skip
+    pts = np.asarray(points, float)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    if s[-1] == 0:
+        return np.repeat(pts[:1], n, axis=0)
+    sq = np.linspace(0.0, s[-1], n)
+    ds = float(sq[1] - sq[0])
+    out = np.column_stack([np.interp(sq, s, pts[:, i]) for i in range(2)])
+    out = _gauss(out, min(width, 0.2 * s[-1]), ds)
+    if centres is not None and radii is not None and len(radii):
+        for c, r in zip(np.asarray(centres).reshape(-1, 2), np.asarray(radii), strict=True):
+            d = out - c
+            dn = np.linalg.norm(d, axis=1)
+            inside = dn < r
+            out[inside] = c + d[inside] / np.maximum(dn[inside, None], 1e-12) * r
+        out = _gauss(out, 0.25 * width, ds)
+    return out
+
+
+def arclength_law(u: np.ndarray, ramp: float = 0.5) -> np.ndarray:
+    """Fraction of the length covered at fractions ``u`` of the horizon, rest to rest:
+    the speed rises on the first ``ramp`` of the horizon (a smoothstep
+    ``3 x^2 - 2 x^3``), holds, and falls on the last ``ramp`` (``0 < ramp <= 0.5``).
+    ``ramp = 0.5`` is a bell; a short ramp keeps the peak speed, and so the kinetic
+    energy a minimum-work plan pays for, near its least (``L / T``)."""
+    u = np.clip(np.asarray(u, float), 0.0, 1.0)
+    grid = np.linspace(0.0, 1.0, 4001)
+    x = np.clip(np.minimum(grid, 1.0 - grid) / ramp, 0.0, 1.0)
+    v = 3 * x**2 - 2 * x**3
+    S = np.r_[0.0, np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(grid))]
+    return np.interp(u, grid, S / S[-1])
+
+
+def timed_polyline(points: np.ndarray, T: float, t: np.ndarray, ramp: float = 0.5) -> np.ndarray:
+    """Positions (len(t), 2) along a polyline, from rest at ``t = 0`` to rest at ``T``,
+    the arclength following :func:`arclength_law`."""
+    pts = np.asarray(points, float)
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    sq = s[-1] * arclength_law(np.asarray(t, float) / T, ramp)
+    return np.column_stack([np.interp(sq, s, pts[:, i]) for i in range(2)])
+
+
+# ----------------------------------------------------------------------- via-points
+def mesh_with_times(N: int, fractions: Sequence[float]) -> tuple[float, ...]:
+    """N + 1 mesh fractions of the horizon, uniform between the given ``fractions``
+    (each in (0, 1), which become mesh points), the intervals shared in proportion to
+    the lengths.
+
+    Raises
+    ------
+    ConfigError
+        When N is too small for the fractions (key ``discretisation.N``).
+    """
+    fs = sorted({float(f) for f in fractions if 0.0 < f < 1.0})
+    knots = [0.0, *fs, 1.0]
+    gaps = np.diff(knots)
+    if N < len(gaps):
+        raise ConfigError(
+            f"expected N >= {len(gaps)} for {len(fs)} timed via-points", key="discretisation.N"
+        )
+    counts = np.maximum(1, np.floor(gaps * N).astype(int))
+    while counts.sum() < N:
+        counts[int(np.argmax(gaps / counts))] += 1
+    while counts.sum() > N:
+        i = int(np.argmin(np.where(counts > 1, gaps / counts, np.inf)))
+        counts[i] -= 1
+    mesh = [0.0]
+    for a, b, c in zip(knots[:-1], knots[1:], counts, strict=True):
+        mesh += list(np.linspace(a, b, c + 1)[1:])
+    mesh[-1] = 1.0
+    return tuple(float(v) for v in mesh)

@@ -1,0 +1,255 @@
+"""Obstacles (keep-out zones) and via-points: the problem file, the geometry and the
+guess, the rows of the NLP, the certificate's clearance, and plans around zones.
+
+Expected values are derived independently: distances by hand, shortest paths from
+tangent geometry, the clearance of a plan from a separate re-simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sphere_ocp import cli, schema
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.ocp.obstacles import (
+    DEFAULT_MARGIN_M,
+    POINT_ALLOWANCE_M,
+    NoPathError,
+    Obstacle,
+    arclength_law,
+    clearances,
+    mesh_with_times,
+    shortest_paths,
+)
+from sphere_ocp.ocp.problem_yaml import problem_from_mapping
+from sphere_ocp.ocp.result import Certificate
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = ROOT / "problems" / "obstacles"
+ONE = SUITE / "one_zone_energy.yaml"
+R_PAPER = 0.25 + 0.06  # l + r of the paper's robot [m]
+
+
+def _data(**changes) -> dict:
+    data = yaml.safe_load(ONE.read_text())
+    data["robot"] = str(ROOT / "problems" / "robot_paper.yaml")
+    data.update(changes)
+    return data
+
+
+def _problem(**changes):
+    return problem_from_mapping(_data(**changes), file=str(ONE))
+
+
+# ----------------------------------------------------------------------- the file
+def test_obstacles_are_read_with_their_margins():
+    p = _problem(obstacles=[{"x": 1.0, "y": 2.0, "radius": 0.2},
+                            {"x": -1.0, "y": 0.5, "radius": 0.1, "margin": 0.05}],
+                 obstacle_margin=0.02)  # fmt: skip
+    assert p.obstacles[0] == Obstacle(1.0, 2.0, 0.2)
+    # keep-out radius = radius + (l + r) + margin
+    np.testing.assert_allclose(p.keep_out_radii(), [0.2 + R_PAPER + 0.02, 0.1 + R_PAPER + 0.05])
+    assert _problem(obstacles=[{"x": 9, "y": 9, "radius": 1}]).obstacle_margin == DEFAULT_MARGIN_M
+
+
+@pytest.mark.parametrize(
+    ("changes", "key"),
+    [
+        ({"obstacles": [{"x": 1, "y": 0, "radius": 0}]}, "obstacles[0].radius"),
+        ({"obstacles": [{"x": 5, "y": 5, "radius": 1}, {"x": 1, "y": 0}]}, "obstacles[1].radius"),
+        ({"obstacles": [{"x": "a", "y": 0, "radius": 1}]}, "obstacles[0].x"),
+        ({"obstacles": [{"x": 1, "y": 0, "radius": 1, "margin": -0.1}]}, "obstacles[0].margin"),
+        ({"obstacles": [{"x": 1, "y": 0, "radius": 1, "rad": 1}]}, "obstacles[0].rad"),
+        ({"obstacles": {"x": 1}}, "obstacles"),
+        ({"obstacles": [3]}, "obstacles[0]"),
+        ({"obstacle_margin": -1}, "obstacle_margin"),
+        # the start (0, 0) within 0.4 + R + margin of a zone at (0.5, 0)
+        ({"obstacles": [{"x": 0.5, "y": 0.0, "radius": 0.4}]}, "initial.x"),
+        ({"obstacles": [{"x": 3.0, "y": 0.7, "radius": 0.4}]}, "final.x"),
+        ({"via": [{"x": 1, "y": 0, "time": 8.5}]}, "via[0].time"),
+        ({"via": [{"x": 1, "y": 0, "tolerance": 0}]}, "via[0].tolerance"),
+        ({"via": [{"y": 0}]}, "via[0].x"),
+    ],
+)
+def test_bad_obstacles_and_via_points_name_their_key(changes, key):
+    with pytest.raises(ConfigError) as exc:
+        _problem(**changes)
+    assert exc.value.key == key and exc.value.file == str(ONE)
+
+
+def test_a_start_inside_a_zone_names_the_zone():
+    with pytest.raises(ConfigError, match=r"inside obstacles\[1\]"):
+        _problem(obstacles=[{"x": 5, "y": 5, "radius": 0.1}, {"x": 0, "y": 0.6, "radius": 0.3}])
+    # just outside its keep-out radius and allowance: accepted
+    d = 0.3 + R_PAPER + DEFAULT_MARGIN_M + POINT_ALLOWANCE_M + 1e-6
+    _problem(obstacles=[{"x": 0, "y": d, "radius": 0.3}])
+
+
+def test_cli_refuses_a_start_inside_a_zone_before_solving(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(_data(obstacles=[{"x": 0.2, "y": 0.0, "radius": 0.2}])))
+    assert cli.main(["solve", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    assert not (tmp_path / "o" / schema.SOLUTION_CSV).exists()
+
+
+def test_cli_walled_in_target_exits_1_with_a_clear_message(tmp_path, capsys):
+    ring = [{"x": 3.0 + 0.9 * math.cos(a), "y": 0.9 * math.sin(a), "radius": 0.12}
+            for a in np.linspace(0, 2 * math.pi, 9)[:-1]]  # fmt: skip
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(_data(obstacles=ring)))
+    assert cli.main(["solve", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 1
+    assert "walled in" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------- geometry
+def test_shortest_path_around_one_circle_is_the_tangent_path():
+    """From (-a, 0) to (a, 0) round a circle of radius rho at the origin: two tangents of
+    length sqrt(a^2 - rho^2) and the arc between the tangent points."""
+    a, rho, clr = 2.0, 0.5, 0.0
+    paths = shortest_paths((-a, 0.0), (a, 0.0), np.zeros((1, 2)), np.array([rho]),
+                           clearance=clr, sides=256)  # fmt: skip
+    t = math.sqrt(a * a - rho * rho)
+    arc = rho * (math.pi - 2 * math.acos(rho / a))
+    exact = 2 * t + arc
+    assert len(paths) == 2  # above and below: two side words
+    for g in paths:
+        assert exact <= g.length <= exact * (1 + 1e-3)  # the polygon is outside the circle
+        assert np.all(clearances(g.points, np.zeros((1, 2)), [rho]) >= -1e-12)
+    assert paths[0].word != paths[1].word
+
+
+def test_no_path_out_of_a_ring():
+    ang = np.linspace(0, 2 * math.pi, 7)[:-1]
+    C = np.column_stack([np.cos(ang), np.sin(ang)])
+    with pytest.raises(NoPathError, match="walled in"):
+        shortest_paths((0.0, 0.0), (3.0, 0.0), C, np.full(6, 0.6))
+
+
+def test_the_default_guess_keeps_out_of_every_zone():
+    from sphere_ocp.ocp.guess import make_guess
+    from sphere_ocp.ocp.problem import model_of
+
+    for f in sorted(SUITE.glob("*.yaml")):
+        p = problem_from_mapping(yaml.safe_load(f.read_text()), file=str(f))
+        g = make_guess(model_of(p), p)
+        xy = g.X_of_t(np.linspace(0.0, g.T, 2001))[:, :2]
+        assert np.min(clearances(xy, p.obstacle_centres(), p.keep_out_radii(True))) > 0, f.name
+
+
+def test_arclength_law_is_rest_to_rest_and_monotone():
+    u = np.linspace(0, 1, 1001)
+    for ramp in (0.1, 0.5):
+        s = arclength_law(u, ramp)
+        assert s[0] == 0 and abs(s[-1] - 1) < 1e-12 and np.all(np.diff(s) >= 0)
+        v = np.gradient(s, u)
+        assert v[0] < 1e-3 and v[-1] < 1e-3
+    # the smoothstep ramps average half the peak: peak (1 - ramp) = mean speed = 1
+    for ramp in (0.1, 0.25):
+        peak = np.max(np.gradient(arclength_law(u, ramp), u))
+        assert abs(peak - 1 / (1 - ramp)) < 1e-3
+
+
+def test_mesh_with_times_puts_points_there():
+    m = mesh_with_times(20, [0.33, 0.8])
+    assert len(m) == 21 and m[0] == 0 and m[-1] == 1 and np.all(np.diff(m) > 0)
+    assert min(abs(np.array(m) - 0.33)) < 1e-12 and min(abs(np.array(m) - 0.8)) < 1e-12
+    p = _problem(via=[{"x": 1.5, "y": 0.6, "tolerance": 0.02, "time": 3.0}])
+    f = p.discretisation.fractions()
+    assert np.min(np.abs(f * 8.0 - 3.0)) < 1e-12 and len(f) == 61
+
+
+# ----------------------------------------------------------------------- the NLP rows
+def test_obstacle_rows_are_the_distance_ratio_at_every_state_point():
+    """The rows of the interval Function are d^2 / (radius + margin + allowance + R)^2,
+    at X_k and every interior point, evaluated here at random states."""
+    from sphere_ocp.ocp.transcription import NX, Transcription
+
+    p = _problem(obstacles=[{"x": 1.5, "y": 0.1, "radius": 0.3},
+                            {"x": 2.0, "y": -2.0, "radius": 0.2, "margin": 0.05}])  # fmt: skip
+    p = p.replace(solver=p.solver.__class__(compile=False)).with_discretisation(N=4)
+    tr = Transcription(p)
+    plain = Transcription(p.replace(obstacles=()))
+    f = tr._interval_function()
+    rng = np.random.default_rng(3)
+    ns, nd = tr.scheme.ns, tr.scheme.nd
+    args = [rng.normal(size=NX), rng.normal(size=3), rng.normal(size=NX * ns),
+            rng.normal(size=6 * nd), rng.normal(size=3 * nd), 0.1, np.zeros(3 * nd)]  # fmt: skip
+    gin = np.array(f(*args, tr.p_values[:18], [1.0, 0.0], [0.0, 1.0, 0.0],
+                     tr.p_values[23:])[1]).ravel()  # fmt: skip
+    n0 = plain.n_in_stage
+    rows = gin[n0:].reshape(1 + ns, 2)
+    pts = np.vstack([args[0][None, :2], np.asarray(args[2]).reshape(ns, NX)[:, :2]])
+    rho = np.array([0.3 + DEFAULT_MARGIN_M, 0.2 + 0.05]) + POINT_ALLOWANCE_M + R_PAPER
+    C = np.array([[1.5, 0.1], [2.0, -2.0]])
+    expect = np.sum((pts[:, None, :] - C[None]) ** 2, axis=2) / rho**2
+    np.testing.assert_allclose(rows, expect, rtol=1e-12)
+    assert tr.structure() != plain.structure()  # the zones key the compiled code
+
+
+def test_certificate_clearance_is_a_lower_bound_criterion():
+    figures = {k: 0.5 * v for k, v in schema.CERTIFICATE_THRESHOLDS.items()}
+    assert Certificate(**{**figures, "min_clearance_m": 1e-4}).passed
+    cert = Certificate(**{**figures, "min_clearance_m": -2e-3})
+    assert cert.failed == ("min_clearance_m",)
+    assert cert.failure_messages() == ("min_clearance_m -2e-03 < 0e+00",)
+    none = Certificate(**{**figures, "min_clearance_m": None})
+    assert none.passed and none.summary()["thresholds"]["min_clearance_m"] is None
+
+
+# ----------------------------------------------------------------------- plans (slow)
+@pytest.mark.slow
+def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
+    """The plan of one_zone_energy (N = 60): an independent 200 Hz re-simulation of its
+    torques keeps the shell centre outside radius + R + margin."""
+    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.sim.forward import simulate_sf
+
+    p = _problem()
+    r = solve(p, verbose=False)
+    assert r.success and r.certificate is not None and r.certificate.passed
+    t = np.union1d(r.t, np.linspace(0.0, r.t[-1], 1601))
+    k = np.clip(np.searchsorted(r.t, t[:-1], side="right") - 1, 0, len(r.U) - 1)
+    X = simulate_sf(paper_robot, r.X[0], t, r.U[k]).X
+    d = np.hypot(X[:, 0] - 1.5, X[:, 1] - 0.1) - (0.3 + R_PAPER + DEFAULT_MARGIN_M)
+    assert np.min(d) >= 0.0
+    assert abs(np.min(d) - r.certificate.min_clearance_m) < 1e-4  # 100 Hz against 200 Hz
+    # the straight line would pass through the zone: the plan went round it
+    assert np.max(np.abs(X[:, 1])) > 0.3
+
+
+@pytest.mark.slow
+def test_via_points_are_passed_within_their_tolerance(paper_robot):
+    """A timed and a free via-point: the re-simulated plan passes within each tolerance
+    (at the timed one's time)."""
+    from sphere_ocp.ocp.certificate import fine_resimulation
+    from sphere_ocp.ocp.solver import solve
+
+    via = [{"x": 1.0, "y": -0.6, "tolerance": 0.02, "time": 3.0},
+           {"x": 2.2, "y": 0.5, "tolerance": 0.03}]  # fmt: skip
+    p = _problem(via=via)
+    r = solve(p, verbose=False)
+    assert r.success and r.certificate is not None and r.certificate.passed
+    t, X = fine_resimulation(r, paper_robot)
+    i = int(np.argmin(np.abs(t - 3.0)))
+    assert abs(t[i] - 3.0) < 1e-12
+    assert math.hypot(X[i, 0] - 1.0, X[i, 1] + 0.6) <= 0.02 + 1e-3
+    assert np.min(np.hypot(X[:, 0] - 2.2, X[:, 1] - 0.5)) <= 0.03 + 1e-3
+
+
+@pytest.mark.slow
+def test_example_runs_coarse(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "avoid.png"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "avoid_obstacles.py"), "--N", "20",
+         "--out", str(out)], capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 0
