@@ -211,7 +211,7 @@ def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     if problem.reference is not None:
         return kinematic_from_reference(robot, problem)
     if problem.obstacles or problem.via:
-        return around_obstacles(robot, problem)
+        return around_obstacles(robot, problem, problem.guess.route)
     T = float(problem.horizon.initial)
     ini, fin = problem.initial, problem.final
     p0 = np.array([_boundary(ini, n, 0.0) for n in ("x", "y")])

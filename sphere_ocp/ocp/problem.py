@@ -576,14 +576,23 @@ class Guess:
     platform upright and zero torque; ``file``: an earlier ``solution.npz``;
     ``straight``: along the reference's path if there is one, else the straight line
     between the boundary positions (or on at the initial velocity without a final
-    position)."""
+    position). Among obstacles, ``straight`` follows the route around them
+    (:func:`sphere_ocp.ocp.guess.around_obstacles`); ``route`` picks the route: 0 the
+    shortest, k the (k+1)-th shortest side word (which side of each zone it passes)."""
 
     kind: str = "reference"
     file: str | None = None
+    route: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in GUESS_KINDS:
             raise ConfigError(f"expected one of {', '.join(GUESS_KINDS)}", key="guess.kind")
+        if (
+            isinstance(self.route, bool)
+            or not isinstance(self.route, (int, np.integer))
+            or (self.route < 0)
+        ):
+            raise ConfigError(f"expected an integer >= 0, got {self.route!r}", key="guess.route")
         if self.kind == "file" and not self.file:
             raise ConfigError("guess kind 'file' needs a file", key="guess.file")
 

@@ -57,7 +57,7 @@ _SECTION_KEYS = {
     "discretisation": ("scheme", "N", "degree", "mesh"),
     "cost": ("tracking", "effort", "work", "time", "copper_loss"),
     "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
-    "guess": ("kind", "file"),
+    "guess": ("kind", "file", "route"),
     "heading": ("kind", "weight", "value"),
     "solver": (
         "nlp_solver",

@@ -1,0 +1,99 @@
+"""The obstacle suite: every layout of ``problems/obstacles/`` in minimum energy and in
+minimum time, from its default guess and from the other routes around the zones.
+
+For each case it prints the status, the iterations (both stages of a free horizon),
+the objective, ``min_clearance_m`` and the certificate of the default guess
+(``guess.route: 0``, the shortest route of the visibility graph), then the objectives
+from the next routes (``guess.route: 1, 2, ...``: other side words, i.e. passing other
+sides of the zones) and their spread, ``(worst - best) / best`` over the certified
+plans, and how far the default is from the best found.
+
+Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_obstacles.py [--kind energy|time]
+[--routes 4] [--N 60]``. It prints figures and never fails on them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import logging
+import time
+from pathlib import Path
+
+from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.routes import route_count
+from sphere_ocp.ocp.solver import solve
+
+SUITE = Path(__file__).resolve().parents[1] / "problems" / "obstacles"
+
+
+def _row(problem, route: int):
+    p = problem.replace(guess=dataclasses.replace(problem.guess, route=route))
+    t0 = time.perf_counter()
+    r = solve(p, verbose=False)
+    cert = r.certificate
+    return {
+        "route": route,
+        "status": r.status,
+        "iterations": r.iterations,
+        "stages": r.stage_iterations,
+        "objective": r.objective,
+        "tf": r.final_time,
+        "clearance": None if cert is None else cert.min_clearance_m,
+        "certified": bool(r.success and cert is not None and cert.passed),
+        "wall": time.perf_counter() - t0,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--kind", choices=("energy", "time", "all"), default="all")
+    ap.add_argument("--routes", type=int, default=4, help="routes per case (default 4)")
+    ap.add_argument("--N", type=int, default=None, help="mesh intervals (default: the file's)")
+    ap.add_argument("--only", default="", help="run only the cases whose name contains this")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    kinds = ("energy", "time") if args.kind == "all" else (args.kind,)
+    files = [f for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml")) if args.only in f.name]
+    print(
+        f"{'case':22s} {'zones':>5s} {'routes':>6s} {'status':18s} {'iter':>9s} "
+        f"{'objective':>12s} {'t_f':>6s} {'clear_mm':>8s} {'cert':>5s} | other routes: "
+        "objective (iterations, certified); spread; default vs best"
+    )
+    summary = []
+    for f in files:
+        p = load_problem(f)
+        if args.N is not None:
+            p = p.with_discretisation(N=args.N)
+        n_routes = route_count(p)
+        rows = [_row(p, k) for k in range(min(args.routes, n_routes))]
+        d = rows[0]
+        it = d["iterations"]
+        its = f"{it}" if not d["stages"] else "{fixed_time}+{free_horizon}".format(**d["stages"])
+        clear = "n/a" if d["clearance"] is None else f"{1e3 * d['clearance']:.2f}"
+        others = ", ".join(
+            f"{r['objective']:.6g} ({r['iterations']}, {'y' if r['certified'] else 'n'})"
+            for r in rows[1:]
+        )
+        good = [r["objective"] for r in rows if r["certified"]]
+        spread = (max(good) - min(good)) / abs(min(good)) if len(good) > 1 else 0.0
+        gap = (d["objective"] - min(good)) / abs(min(good)) if good and d["certified"] else None
+        gap_s = "n/a" if gap is None else f"{100 * gap:.2f} %"
+        print(
+            f"{p.name:22s} {len(p.obstacles):5d} {n_routes:6d} {d['status']:18s} {its:>9s} "
+            f"{d['objective']:12.6g} {d['tf']:6.3f} {clear:>8s} "
+            f"{'yes' if d['certified'] else 'NO':>5s}"
+            f" | {others}; spread {100 * spread:.2f} %; default vs best {gap_s}",
+            flush=True,
+        )
+        summary.append((p.name, d["certified"] and it <= 60, d["certified"]))
+    ok = sum(1 for _, a, _ in summary if a)
+    cert = sum(1 for _, _, c in summary if c)
+    print(
+        f"{cert}/{len(summary)} cases certified from the default guess; "
+        f"{ok}/{len(summary)} within 60 iterations"
+    )
+
+
+if __name__ == "__main__":
+    main()
