@@ -201,6 +201,61 @@ def test_certificate_clearance_is_a_lower_bound_criterion():
     assert none.passed and none.summary()["thresholds"]["min_clearance_m"] is None
 
 
+# ----------------------------------------------------------------------- pictures
+def test_marks_are_read_from_a_problem_mapping_and_drawn():
+    from matplotlib.patches import Circle
+
+    from sphere_ocp.plots.annotations import draw_on_plan, from_problem_mapping, ground_circles
+    from sphere_ocp.plots.figures import new_figure
+
+    data = {
+        "obstacle_margin": 0.02,
+        "obstacles": [{"x": 1, "y": 2, "radius": 0.3}, {"x": 0, "y": 0, "radius": 0.1,
+                                                        "margin": 0}, {"x": "?"}],
+        "via": [{"x": 1.0, "y": 0.5, "tolerance": 0.05, "time": 2.0}, {"x": 2, "y": 1}],
+        "reference": {"kind": "waypoints", "points": [[0, 0], {"x": 1, "y": 1}, [2, 0, 3.0]]},
+    }  # fmt: skip
+    ann = from_problem_mapping(data, R=R_PAPER)
+    assert [(z.radius, z.margin) for z in ann.zones] == [(0.3, 0.02), (0.1, 0.0)]  # "?" skipped
+    assert ann.via[0].time == 2.0 and ann.via[1].tolerance == 0.01 and ann.via[1].time is None
+    assert ann.waypoints == ((0.0, 0.0), (1.0, 1.0), (2.0, 0.0))
+    fig = new_figure()
+    ax = fig.subplots()
+    draw_on_plan(ax, ann)
+    radii = sorted(round(c.get_radius(), 6) for c in ax.patches if isinstance(c, Circle))
+    # zone 1: 0.3, its margin 0.32 and keep-out 0.3 + R + 0.02; zone 2 (no margin): 0.1 and
+    # 0.1 + R; the via-points' tolerance circles 0.05 and 0.01
+    expect = [0.01, 0.05, 0.1, 0.3, 0.32, round(0.1 + R_PAPER, 6), round(0.32 + R_PAPER, 6)]
+    assert radii == sorted(expect)
+    assert len(ground_circles(ann)) == 2 + 1 + 2  # zone edges, one margin, the via-points
+    # no problem, or one without marks: nothing to draw, and no failure
+    assert not from_problem_mapping(None) and not from_problem_mapping({"reference": {}})
+
+
+def test_solve_figure_and_animation_frame_show_the_zones(tmp_path):
+    """The path figure of a result and a frame of its animation, from its problem.yaml."""
+    from sphere_ocp.plots.animate import RobotScene, trajectory_from_columns
+    from sphere_ocp.plots.annotations import from_problem_mapping
+
+    t = np.linspace(0.0, 2.0, 41)
+    cols = {"t": t, "x": 0.5 * t, "y": 0.0 * t}
+    for name in ("q1", "q2", "q3", "q4", "q5", "q6", "q7", "q8", "q9"):
+        cols[name] = 0.0 * t
+    traj = trajectory_from_columns(cols)
+    from sphere_ocp import RobotParams
+
+    ann = from_problem_mapping({"obstacles": [{"x": 0.6, "y": 0.2, "radius": 0.1}]}, R=R_PAPER)
+    sc = RobotScene(traj, RobotParams.paper(), annotations=ann)
+    try:
+        assert len(sc.ground_lines) == 2  # the zone's edge and its margin
+        sc.update(1.0)
+        xs = np.asarray(sc.ground_lines[0].get_data_3d()[0], dtype=float)
+        assert np.nanmax(xs) == pytest.approx(0.7, abs=1e-3)  # the edge in the window
+        sc.fig.savefig(tmp_path / "frame.png")
+    finally:
+        sc.close()
+
+
 # ----------------------------------------------------------------------- plans (slow)
 @pytest.mark.slow
 def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):

@@ -22,6 +22,7 @@ from sphere_ocp.plots.animate import (
     render_animation,
     trajectory_from_columns,
 )
+from sphere_ocp.plots.annotations import from_problem_mapping
 from sphere_ocp.results import (
     CSV_NAMES,
     TAU_LIMIT_KEYS,
@@ -104,6 +105,8 @@ def animate_result(
     res = load_result(result_dir)
     params = robot_for_result(res, robot_file)
     traj = load_trajectory(res)
+    marks = from_problem_mapping(res.problem, params.R)
     return render_animation(
-        traj, params, out_path, fps=fps, speed=speed, dpi=dpi, figsize=figsize, progress=progress
-    )
+        traj, params, out_path, fps=fps, speed=speed, dpi=dpi, figsize=figsize, progress=progress,
+        annotations=marks,
+    )  # fmt: skip

@@ -33,9 +33,10 @@ import numpy as np
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.outputs.animate import load_trajectory
+from sphere_ocp.outputs.animate import load_trajectory, robot_for_result
 from sphere_ocp.outputs.staging import write_text_atomic
 from sphere_ocp.plots.animate import WHEEL_COLOURS
+from sphere_ocp.plots.annotations import draw_on_plan, from_problem_mapping
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.results import ResultFiles, load_result, reference_path, torque_limits
 from sphere_ocp.state import WHEELS
@@ -392,6 +393,14 @@ def _series(cols: Mapping[str, np.ndarray], names: tuple[str, ...]) -> np.ndarra
     return None
 
 
+def _shell_radius(res: ResultFiles) -> float | None:
+    """``R = l + r`` of the result's robot [m], None if it cannot be read."""
+    try:
+        return float(robot_for_result(res).R)
+    except (ConfigError, OSError, ValueError):
+        return None
+
+
 def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0) -> Path:
     """Write the multi-panel summary: path, torques, wheel speeds, platform angles, power.
 
@@ -413,6 +422,7 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
     if traj.reference is not None:
         ax.plot(traj.reference[:, 0], traj.reference[:, 1], "--", label="reference")
     ax.plot(traj.x[:1], traj.y[:1], "go", ms=4, label="start")
+    draw_on_plan(ax, from_problem_mapping(res.problem, _shell_radius(res)))
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Path of the shell centre")
     ax.axis("equal")
     ax.legend(fontsize=7)

@@ -31,6 +31,7 @@ from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.params import RobotParams
 from sphere_ocp.plots import scene
+from sphere_ocp.plots.annotations import Annotations, ground_circles
 from sphere_ocp.state import WHEELS as WHEELS  # re-exported, the wheel list's owner is state
 
 log = logging.getLogger(__name__)
@@ -252,6 +253,8 @@ class RobotScene:
     window : float, optional
         Half-width of the 3-D view around the shell centre [m] (default ``1.2 R``).
         The view follows the robot; the ground trace is cut to the window.
+    annotations : Annotations, optional
+        Keep-out zones (edge and margin) and via-points, drawn on the ground.
     """
 
     def __init__(
@@ -262,9 +265,11 @@ class RobotScene:
         figsize: tuple[float, float] = (6.4, 7.2),
         dpi: float = 100.0,
         window: float | None = None,
+        annotations: Annotations | None = None,
     ):
         self.traj = traj
         self.params = params
+        self.annotations = Annotations() if annotations is None else annotations
         self.window = 1.2 * params.R if window is None else float(window)
         # A figure of its own with an Agg canvas: no pyplot, no backend to select.
         self.fig = Figure(figsize=figsize, dpi=dpi)
@@ -321,6 +326,9 @@ class RobotScene:
         self._ref_xy = tr.reference
         if self._ref_xy is None:
             self.trace_ref.set_visible(False)
+        # Keep-out zones (edge and margin) and via-points on the ground, clipped likewise.
+        self._ground = ground_circles(self.annotations)
+        self.ground_lines = [line(color=c, lw=1.0, ls=ls) for _, c, ls in self._ground]
         self.time_text = ax.text2D(0.02, 0.95, "", transform=ax.transAxes, fontsize=8)
 
     def _build_strip(self) -> None:
@@ -384,6 +392,8 @@ class RobotScene:
         if self._ref_xy is not None:
             self._set(self.trace_ref, self._clip_xy(self._ref_xy, cx, cy))
         self._set(self.contact, [cx, cy, 0.0])
+        for ln, (pts, _, _) in zip(self.ground_lines, self._ground, strict=True):
+            self._set(ln, self._clip_xy(pts[:, :2], cx, cy))
         for ln, pts in zip(
             self.meridians, scene.shell_meridians(p, prm, len(self.meridians)), strict=True
         ):
@@ -474,6 +484,7 @@ def render_animation(
     figsize: tuple[float, float] = (6.4, 7.2),
     progress: ProgressCallback | None = None,
     max_frames: int | None = None,
+    annotations: Annotations | None = None,
 ) -> AnimationInfo:
     """Render ``traj`` to a GIF (Pillow) or an MP4 (ffmpeg) at ``out_path``.
 
@@ -493,6 +504,9 @@ def render_animation(
         Called as ``progress(k, n)`` after each frame.
     max_frames : int, optional
         Stop after this many frames (for previews).
+    annotations : Annotations, optional
+        Keep-out zones and via-points drawn on the ground
+        (:mod:`sphere_ocp.plots.annotations`).
 
     Returns
     -------
@@ -511,7 +525,7 @@ def render_animation(
     path.parent.mkdir(parents=True, exist_ok=True)
     n = len(times)
     t_start = time.perf_counter()
-    sc = RobotScene(traj, params, figsize=figsize, dpi=dpi)
+    sc = RobotScene(traj, params, figsize=figsize, dpi=dpi, annotations=annotations)
     try:
         with writer.saving(sc.fig, str(path), dpi=dpi):
             for k, t in enumerate(times):
@@ -536,9 +550,10 @@ def render_frame(
     *,
     dpi: float = 100.0,
     figsize: tuple[float, float] = (6.4, 7.2),
+    annotations: Annotations | None = None,
 ) -> Path:
     """Save the single frame at time ``t`` [s] as a PNG (for previews and reports)."""
-    sc = RobotScene(traj, params, figsize=figsize, dpi=dpi)
+    sc = RobotScene(traj, params, figsize=figsize, dpi=dpi, annotations=annotations)
     try:
         sc.update(float(t))
         sc.fig.savefig(out_path, dpi=dpi)

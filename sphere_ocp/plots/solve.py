@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sphere_ocp.plots.annotations import draw_on_plan, from_problem
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.state import PLATFORM, WHEEL_RATES, WHEELS, XY
 
@@ -31,6 +32,7 @@ def solve_figures(samples: dict, problem, result, out_dir: str | Path) -> dict[s
     ax[0].plot(mesh_xy[:, 0], mesh_xy[:, 1], ".", ms=3, label="mesh points")
     if "ref" in samples:
         ax[0].plot(samples["ref"][:, 0], samples["ref"][:, 1], "--", label="reference")
+    draw_on_plan(ax[0], from_problem(problem))
     ax[0].set(xlabel="x [m]", ylabel="y [m]", title="Path of the shell centre")
     ax[0].axis("equal")
     ax[1].plot(t, xy[:, 0], label="x")
