@@ -284,16 +284,17 @@ def test_via_points_are_passed_within_their_tolerance(paper_robot):
     from sphere_ocp.ocp.certificate import fine_resimulation
     from sphere_ocp.ocp.solver import solve
 
-    via = [{"x": 1.0, "y": -0.6, "tolerance": 0.02, "time": 3.0},
-           {"x": 2.2, "y": 0.5, "tolerance": 0.03}]  # fmt: skip
+    via = [{"x": 0.9, "y": -0.45, "tolerance": 0.02, "time": 3.0},
+           {"x": 2.3, "y": -0.2, "tolerance": 0.03}]  # fmt: skip
     p = _problem(via=via)
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     t, X = fine_resimulation(r, paper_robot)
     i = int(np.argmin(np.abs(t - 3.0)))
     assert abs(t[i] - 3.0) < 1e-12
-    assert math.hypot(X[i, 0] - 1.0, X[i, 1] + 0.6) <= 0.02 + 1e-3
-    assert np.min(np.hypot(X[:, 0] - 2.2, X[:, 1] - 0.5)) <= 0.03 + 1e-3
+    # within the tolerance, plus the certificate's 1 mm between plan and re-simulation
+    assert math.hypot(X[i, 0] - 0.9, X[i, 1] + 0.45) <= 0.02 + 1e-3
+    assert np.min(np.hypot(X[:, 0] - 2.3, X[:, 1] + 0.2)) <= 0.03 + 1e-3
 
 
 @pytest.mark.slow
