@@ -201,6 +201,18 @@ def test_certificate_clearance_is_a_lower_bound_criterion():
     assert none.passed and none.summary()["thresholds"]["min_clearance_m"] is None
 
 
+def test_report_verdict_of_the_clearance_is_a_lower_bound():
+    from sphere_ocp.outputs.report import criterion_verdicts
+
+    def verdict(value, limit=0.0):
+        cert = {"min_clearance_m": value, "thresholds": {"min_clearance_m": limit}}
+        return criterion_verdicts(cert)["min_clearance_m"]
+
+    assert verdict(2e-3) == "pass" and verdict(0.0) == "pass"
+    assert verdict(-1e-3) == "FAILED" and verdict(None) == "FAILED"  # null: -inf in JSON
+    assert verdict(None, None) == "not applied"  # no obstacles
+
+
 # ----------------------------------------------------------------------- pictures
 def test_marks_are_read_from_a_problem_mapping_and_drawn():
     from matplotlib.patches import Circle

@@ -81,6 +81,7 @@ _CERT_LABELS = {
     "max_midpoint_residual": "max midpoint residual",
     "quat_norm_error": "max | |quat| - 1 |",
     "max_dev_shell_rad": "max rotation between planned and re-simulated shell [rad]",
+    "min_clearance_m": "min clearance to the obstacles' keep-out radii, at 100 Hz [m] (>= 0)",
 }
 """Labels of the certificate's figures (any other key is shown by its name)."""
 _CERT_KEYS = tuple((k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_CRITERIA)
@@ -237,9 +238,11 @@ def criterion_verdicts(
 
     The thresholds are the entry's own ``thresholds`` (a result written before it had
     them: ``thresholds``, from ``solve_info.json``). A null threshold means the
-    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit); a null
-    figure under a threshold means it could not be measured (a failed re-simulation
-    writes inf, which JSON stores as null), which fails.
+    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit,
+    ``min_clearance_m`` without obstacles); ``min_clearance_m`` passes at or above its
+    threshold, every other criterion at or below; a null figure under a threshold
+    means it could not be measured (a failed re-simulation writes inf, which JSON
+    stores as null), which fails.
     """
     thr = _cert_thresholds(cert, thresholds)
     keys = [k for k in schema.CERTIFICATE_CRITERIA if k in cert]
@@ -251,7 +254,11 @@ def criterion_verdicts(
             out[k] = "not applied"
         elif not isinstance(limit, (int, float)) or isinstance(limit, bool):
             out[k] = ""
-        elif isinstance(value, (int, float)) and math.isfinite(value) and value <= limit:
+        elif (
+            isinstance(value, (int, float))
+            and math.isfinite(value)
+            and (value >= limit if k in schema.CERTIFICATE_LOWER_BOUNDS else value <= limit)
+        ):
             out[k] = "pass"
         else:
             out[k] = "FAILED"
