@@ -71,9 +71,10 @@ def test_obstacles_are_read_with_their_margins():
         # the start (0, 0) within 0.4 + R + margin of a zone at (0.5, 0)
         ({"obstacles": [{"x": 0.5, "y": 0.0, "radius": 0.4}]}, "initial.x"),
         ({"obstacles": [{"x": 3.0, "y": 0.7, "radius": 0.4}]}, "final.x"),
-        ({"via": [{"x": 1, "y": 0, "time": 8.5}]}, "via[0].time"),
-        ({"via": [{"x": 1, "y": 0, "tolerance": 0}]}, "via[0].tolerance"),
+        ({"via": [{"x": 1, "y": -0.8, "time": 8.5}]}, "via[0].time"),
+        ({"via": [{"x": 1, "y": -0.8, "tolerance": 0}]}, "via[0].tolerance"),
         ({"via": [{"y": 0}]}, "via[0].x"),
+        ({"via": [{"x": 1.5, "y": 0.3}]}, "via[0]"),  # inside the file's zone
     ],
 )
 def test_bad_obstacles_and_via_points_name_their_key(changes, key):

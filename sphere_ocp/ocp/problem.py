@@ -761,6 +761,14 @@ class OcpProblem:
                         f"radius + R + margin (+ {POINT_ALLOWANCE_M:g} m allowance) = "
                         f"{radii[i]:.4g} m", key=f"{where}.x",
                     )  # fmt: skip
+        for j, v in enumerate(self.via):
+            for i, ob in enumerate(self.obstacles):
+                d = float(np.hypot(v.x - ob.x, v.y - ob.y))
+                if d + v.tolerance < radii[i]:
+                    raise ConfigError(
+                        f"the via-point ({v.x:g}, {v.y:g}) m and its tolerance lie inside "
+                        f"obstacles[{i}]'s keep-out radius {radii[i]:.4g} m", key=f"via[{j}]",
+                    )  # fmt: skip
         timed = [v for v in self.via if v.time is not None]
         if timed and self.horizon.free:
             raise ConfigError("a via-point's time needs a fixed horizon (or leave out its "
