@@ -272,7 +272,7 @@ def test_solve_figure_and_animation_frame_show_the_zones(tmp_path):
 # ----------------------------------------------------------------------- plans (slow)
 @pytest.mark.slow
 def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
-    """The plan of one_zone_energy (N = 60): an independent 200 Hz re-simulation of its
+    """The plan of one_zone_energy (N = 60): an independent 150 Hz re-simulation of its
     torques keeps the shell centre outside radius + R + margin."""
     from sphere_ocp.ocp.solver import solve
     from sphere_ocp.sim.forward import simulate_sf
@@ -280,12 +280,15 @@ def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
     p = _problem()
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
-    t = np.union1d(r.t, np.linspace(0.0, r.t[-1], 1601))
-    k = np.clip(np.searchsorted(r.t, t[:-1], side="right") - 1, 0, len(r.U) - 1)
+    sub = 20  # steps per mesh interval (8 s / 60 / 20: 150 Hz), each on its own torques
+    steps = [np.linspace(a, b, sub + 1)[:-1] for a, b in zip(r.t[:-1], r.t[1:], strict=True)]
+    t = np.r_[np.concatenate(steps), r.t[-1]]
+    k = np.repeat(np.arange(len(r.U)), sub)
     X = simulate_sf(paper_robot, r.X[0], t, r.U[k]).X
+    np.testing.assert_allclose(X[::sub], r.X, atol=1e-3)  # the plan at its mesh points
     d = np.hypot(X[:, 0] - 1.5, X[:, 1] - 0.1) - (0.3 + R_PAPER + DEFAULT_MARGIN_M)
     assert np.min(d) >= 0.0
-    assert abs(np.min(d) - r.certificate.min_clearance_m) < 1e-4  # 100 Hz against 200 Hz
+    assert abs(np.min(d) - r.certificate.min_clearance_m) < 1e-4  # 100 Hz against 150 Hz
     # the straight line would pass through the zone: the plan went round it
     assert np.max(np.abs(X[:, 1])) > 0.3
 

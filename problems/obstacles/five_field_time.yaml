@@ -11,7 +11,7 @@ cost:
   effort: 0.0001
 discretisation:
   scheme: radau
-  N: 60
+  N: 80                          # the longer routes: at 60 the shell turns 1.6e-3 rad off
   degree: 3
 limits:
   tau_max: 0.5                   # [N m]

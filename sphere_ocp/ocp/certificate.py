@@ -49,6 +49,7 @@ and why:
 from __future__ import annotations
 
 import logging
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -157,13 +158,14 @@ def fine_resimulation(
     rtol: float = 1e-10,
     atol: float = 1e-12,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Re-simulate the plan under its torques on a ``rate_hz`` grid holding the mesh
-    points: times (n,) [s] and states (n, 18)."""  # fmt: skip
-    T0, T1 = float(result.t[0]), float(result.t[-1])
-    grid = np.union1d(result.t, np.arange(T0, T1, 1.0 / rate_hz))
-    grid = grid[np.r_[True, np.diff(grid) > 1e-9]]
-    grid[-1] = T1
-    k = np.clip(np.searchsorted(result.t, grid[:-1], side="right") - 1, 0, len(result.U) - 1)
+    """Re-simulate the plan under its torques on a grid of at least ``rate_hz`` that
+    holds the mesh points exactly (each mesh interval cut into equal steps, so that
+    each step takes its own interval's torques): times (n,) [s] and states (n, 18)."""
+    t = np.asarray(result.t, dtype=float)
+    steps = [np.linspace(a, b, max(1, math.ceil((b - a) * rate_hz - 1e-9)) + 1)[:-1]
+             for a, b in zip(t[:-1], t[1:], strict=True)]  # fmt: skip
+    k = np.concatenate([np.full(len(s), i) for i, s in enumerate(steps)])
+    grid = np.r_[np.concatenate(steps), t[-1]]
     sim = simulate_sf(robot, result.X[0], grid, result.U[k], rtol=rtol, atol=atol)
     return grid, sim.X
 
