@@ -182,6 +182,11 @@ def around_obstacles(
     (:func:`sphere_ocp.ocp.routes.route`, its ``choice``-th side word): the polyline
     rounded, then timed from rest to rest over the guess's horizon; spin as at the start.
 
+    With ``inverse``, the under-actuated inverse dynamics along that timed route
+    instead (the kinematic guess where it leaves its domain). It is not the default:
+    measured on ``one_zone_energy``, 153 iterations from it against 90 from the
+    kinematic guess, to a different local optimum (3.204 J against 3.156 J).
+
     Raises
     ------
     sphere_ocp.ocp.obstacles.NoPathError
