@@ -184,8 +184,9 @@ def around_obstacles(
 
     With ``inverse``, the under-actuated inverse dynamics along that timed route
     instead (the kinematic guess where it leaves its domain). It is not the default:
-    measured on ``one_zone_energy``, 153 iterations from it against 90 from the
-    kinematic guess, to a different local optimum (3.204 J against 3.156 J).
+    measured on ``one_zone_energy`` along the unrounded route, 153 iterations from it
+    against 90 from the kinematic guess, to another local optimum (3.204 J against
+    3.156 J); along the rounded route 113 against 186, neither within 60.
 
     Raises
     ------
