@@ -159,7 +159,7 @@ def test_mesh_with_times_puts_points_there():
     m = mesh_with_times(20, [0.33, 0.8])
     assert len(m) == 21 and m[0] == 0 and m[-1] == 1 and np.all(np.diff(m) > 0)
     assert min(abs(np.array(m) - 0.33)) < 1e-12 and min(abs(np.array(m) - 0.8)) < 1e-12
-    p = _problem(via=[{"x": 1.5, "y": 0.6, "tolerance": 0.02, "time": 3.0}])
+    p = _problem(via=[{"x": 1.5, "y": -0.8, "tolerance": 0.02, "time": 3.0}])
     f = p.discretisation.fractions()
     assert np.min(np.abs(f * 8.0 - 3.0)) < 1e-12 and len(f) == 61
 
