@@ -28,6 +28,7 @@ from sphere_ocp.ocp.obstacles import (
 )
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.ocp.result import Certificate
+from sphere_ocp.state import XY
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "problems" / "obstacles"
@@ -285,12 +286,13 @@ def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
     t = np.r_[np.concatenate(steps), r.t[-1]]
     k = np.repeat(np.arange(len(r.U)), sub)
     X = simulate_sf(paper_robot, r.X[0], t, r.U[k]).X
-    np.testing.assert_allclose(X[::sub], r.X, atol=1e-3)  # the plan at its mesh points
-    d = np.hypot(X[:, 0] - 1.5, X[:, 1] - 0.1) - (0.3 + R_PAPER + DEFAULT_MARGIN_M)
+    np.testing.assert_allclose(X[::sub, XY], r.X[:, XY], atol=1e-3)  # the plan at its mesh points
+    xy = X[:, XY]
+    d = np.hypot(xy[:, 0] - 1.5, xy[:, 1] - 0.1) - (0.3 + R_PAPER + DEFAULT_MARGIN_M)
     assert np.min(d) >= 0.0
     assert abs(np.min(d) - r.certificate.min_clearance_m) < 1e-4  # 100 Hz against 150 Hz
     # the straight line would pass through the zone: the plan went round it
-    assert np.max(np.abs(X[:, 1])) > 0.3
+    assert np.max(np.abs(xy[:, 1])) > 0.3
 
 
 @pytest.mark.slow
@@ -309,8 +311,9 @@ def test_via_points_are_passed_within_their_tolerance(paper_robot):
     i = int(np.argmin(np.abs(t - 3.0)))
     assert abs(t[i] - 3.0) < 1e-12
     # within the tolerance, plus the certificate's 1 mm between plan and re-simulation
-    assert math.hypot(X[i, 0] - 0.9, X[i, 1] + 0.45) <= 0.02 + 1e-3
-    assert np.min(np.hypot(X[:, 0] - 2.3, X[:, 1] + 0.2)) <= 0.03 + 1e-3
+    xy = X[:, XY]
+    assert math.hypot(xy[i, 0] - 0.9, xy[i, 1] + 0.45) <= 0.02 + 1e-3
+    assert np.min(np.hypot(xy[:, 0] - 2.3, xy[:, 1] + 0.2)) <= 0.03 + 1e-3
 
 
 @pytest.mark.slow
