@@ -25,11 +25,15 @@ a circle of radius ``rho`` between points where it is outside:
 * the re-simulation: the certificate accepts ``max_dev_xy_m`` up to 1e-3 m.
 
 Their sum, 3 mm, is ``eps``: a certified plan's re-simulated path then keeps the
-keep-out radius, margin included. The margin itself (default 0.01 m, per zone
-``margin`` or the problem's ``obstacle_margin``) is the clearance a user asks for on
-top of contact, a few times the allowance so that position errors of the real robot
-(the certificate's tolerance and the chord again, on a coarser mesh) stay out of
-contact; ``min_clearance_m`` is measured against it.
+keep-out radius, margin included. Measured on the obstacle suite
+(``benchmarks/bench_obstacles.py``, 8 cases): ``min_clearance_m`` from 2.58 to 2.99 mm,
+so the chord and the re-simulation took at most 0.42 mm of the allowance.
+
+The margin itself (default 0.01 m, per zone ``margin`` or the problem's
+``obstacle_margin``) is the clearance a user asks for on top of contact, a few times
+the allowance so that position errors of the real robot (the certificate's tolerance
+and the chord again, on a coarser mesh) stay out of contact; ``min_clearance_m`` is
+measured against it.
 
 The guess around the zones
 --------------------------
