@@ -33,9 +33,10 @@ import numpy as np
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.outputs.animate import load_trajectory
+from sphere_ocp.outputs.animate import load_trajectory, robot_for_result
 from sphere_ocp.outputs.staging import write_text_atomic
 from sphere_ocp.plots.animate import WHEEL_COLOURS
+from sphere_ocp.plots.annotations import draw_on_plan, from_problem_mapping
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.results import ResultFiles, load_result, reference_path, torque_limits
 from sphere_ocp.state import WHEELS
@@ -80,6 +81,7 @@ _CERT_LABELS = {
     "max_midpoint_residual": "max midpoint residual",
     "quat_norm_error": "max | |quat| - 1 |",
     "max_dev_shell_rad": "max rotation between planned and re-simulated shell [rad]",
+    "min_clearance_m": "min clearance to the obstacles' keep-out radii, at 100 Hz [m] (>= 0)",
 }
 """Labels of the certificate's figures (any other key is shown by its name)."""
 _CERT_KEYS = tuple((k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_CRITERIA)
@@ -236,9 +238,11 @@ def criterion_verdicts(
 
     The thresholds are the entry's own ``thresholds`` (a result written before it had
     them: ``thresholds``, from ``solve_info.json``). A null threshold means the
-    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit); a null
-    figure under a threshold means it could not be measured (a failed re-simulation
-    writes inf, which JSON stores as null), which fails.
+    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit,
+    ``min_clearance_m`` without obstacles); ``min_clearance_m`` passes at or above its
+    threshold, every other criterion at or below; a null figure under a threshold
+    means it could not be measured (a failed re-simulation writes inf, which JSON
+    stores as null), which fails.
     """
     thr = _cert_thresholds(cert, thresholds)
     keys = [k for k in schema.CERTIFICATE_CRITERIA if k in cert]
@@ -250,7 +254,11 @@ def criterion_verdicts(
             out[k] = "not applied"
         elif not isinstance(limit, (int, float)) or isinstance(limit, bool):
             out[k] = ""
-        elif isinstance(value, (int, float)) and math.isfinite(value) and value <= limit:
+        elif (
+            isinstance(value, (int, float))
+            and math.isfinite(value)
+            and (value >= limit if k in schema.CERTIFICATE_LOWER_BOUNDS else value <= limit)
+        ):
             out[k] = "pass"
         else:
             out[k] = "FAILED"
@@ -392,6 +400,14 @@ def _series(cols: Mapping[str, np.ndarray], names: tuple[str, ...]) -> np.ndarra
     return None
 
 
+def _shell_radius(res: ResultFiles) -> float | None:
+    """``R = l + r`` of the result's robot [m], None if it cannot be read."""
+    try:
+        return float(robot_for_result(res).R)
+    except (ConfigError, OSError, ValueError):
+        return None
+
+
 def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0) -> Path:
     """Write the multi-panel summary: path, torques, wheel speeds, platform angles, power.
 
@@ -413,6 +429,7 @@ def summary_figure(res: ResultFiles, out_path: str | Path, *, dpi: float = 90.0)
     if traj.reference is not None:
         ax.plot(traj.reference[:, 0], traj.reference[:, 1], "--", label="reference")
     ax.plot(traj.x[:1], traj.y[:1], "go", ms=4, label="start")
+    draw_on_plan(ax, from_problem_mapping(res.problem, _shell_radius(res)))
     ax.set(xlabel="x [m]", ylabel="y [m]", title="Path of the shell centre")
     ax.axis("equal")
     ax.legend(fontsize=7)
