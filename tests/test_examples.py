@@ -22,11 +22,13 @@ CASES = {
     "sizing_question": (["--N", "40", "--speeds", "0.3,0.5"], "answer: "),
     "c_export": (["--N", "30"], "C replay of"),
 }
+#: Examples run by a test of their own feature (tests/test_obstacles.py).
+TESTED_ELSEWHERE = {"avoid_obstacles"}
 
 
 def test_every_example_is_tested():
     """A script added to ``examples/`` gets its coarse arguments in CASES (or its own test)."""
-    assert set(CASES) <= {p.stem for p in EXAMPLES.glob("*.py")}
+    assert {p.stem for p in EXAMPLES.glob("*.py")} == set(CASES) | TESTED_ELSEWHERE
 
 
 @pytest.mark.parametrize("name", sorted(CASES))

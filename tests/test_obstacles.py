@@ -328,3 +328,16 @@ def test_example_runs_coarse(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert out.stat().st_size > 0
+
+
+def test_a_waypoint_problem_marks_its_points_from_the_loaded_problem_and_its_file():
+    """The marks of a loaded ``waypoints`` problem are the points its file lists."""
+    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.plots.annotations import from_problem, from_problem_mapping
+
+    path = ROOT / "problems" / "suite" / "waypoints.yaml"
+    listed = yaml.safe_load(path.read_text())["reference"]["points"]
+    expected = tuple((float(p["x"]), float(p["y"])) for p in listed)
+    assert len(expected) == 6
+    assert from_problem(load_problem(path)).waypoints == expected
+    assert from_problem_mapping(yaml.safe_load(path.read_text())).waypoints == expected

@@ -128,9 +128,9 @@ def from_problem(problem: Any) -> Annotations:
     vias = tuple(Via(v.x, v.y, v.tolerance, v.time) for v in getattr(problem, "via", ()))
     waypoints: tuple[tuple[float, float], ...] = ()
     ref = getattr(problem, "reference", None)
-    pts = getattr(ref, "points", None) if ref is not None else None
-    if pts:
-        waypoints = tuple(p for p in (_point(q) for q in pts) if p is not None)
+    path = getattr(ref, "path", None)
+    if path is not None and getattr(path, "kind", None) == "waypoints":
+        waypoints = tuple(zip(map(float, path.x), map(float, path.y), strict=True))
     robot = getattr(problem, "robot", None)
     R = None if robot is None else float(robot.l + robot.r)
     return Annotations(zones, vias, waypoints, R)
