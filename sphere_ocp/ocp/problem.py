@@ -281,12 +281,20 @@ class Discretisation:
         Degree of the Radau collocation polynomial, 1..5 (ignored by the others).
     mesh : tuple of float or None
         N + 1 strictly increasing fractions of the horizon from 0 to 1; None is uniform.
+    tolerance : float or None
+        Refine the mesh until the error estimate of every interval is at most this
+        (:mod:`sphere_ocp.ocp.mesh`; m and rad); None (the default) solves on the mesh
+        as given.
+    max_rounds : int
+        Largest number of refinements (re-solves) after the first solve, 1..20.
     """
 
     scheme: str = "radau"
     N: int = 100
     degree: int = 3
     mesh: tuple[float, ...] | None = None
+    tolerance: float | None = None
+    max_rounds: int = 5
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -312,6 +320,18 @@ class Discretisation:
             if abs(m[0]) > 1e-12 or abs(m[-1] - 1) > 1e-12 or not np.all(np.diff(m) > 0):
                 raise ConfigError("expected increasing fractions from 0 to 1", key="mesh")
             object.__setattr__(self, "mesh", tuple(float(v) for v in m))
+        if self.tolerance is not None:
+            tol = optional_positive(self.tolerance, "tolerance")
+            if tol is None or not tol < 1.0:
+                raise ConfigError(
+                    f"expected a number in (0, 1) [m, rad], got {self.tolerance!r}",
+                    key="tolerance",
+                )
+            object.__setattr__(self, "tolerance", tol)
+        mr = self.max_rounds
+        if isinstance(mr, bool) or not isinstance(mr, (int, np.integer)) or not 1 <= mr <= 20:
+            raise ConfigError(f"expected an integer in 1..20, got {mr!r}", key="max_rounds")
+        object.__setattr__(self, "max_rounds", int(mr))
 
     def fractions(self) -> np.ndarray:
         """The mesh as fractions of the horizon, (N + 1,)."""

@@ -49,7 +49,7 @@ _PROBLEM_KEYS = (
 )  # fmt: skip
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
-    "discretisation": ("scheme", "N", "degree", "mesh"),
+    "discretisation": ("scheme", "N", "degree", "mesh", "tolerance", "max_rounds"),
     "cost": ("tracking", "effort", "work", "time", "copper_loss"),
     "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
     "guess": ("kind", "file"),
@@ -494,6 +494,8 @@ def problem_from_mapping(
         N=d.get("N", 100),
         degree=d.get("degree", 3),
         mesh=None if mesh is None else tuple(mesh),
+        tolerance=d.get("tolerance"),
+        max_rounds=d.get("max_rounds", 5),
     )
     limits = build("limits", Limits, **secs["limits"])
     cost = build("cost", CostWeights, **secs["cost"])

@@ -164,6 +164,10 @@ class OcpResult:
         Iterations of each stage of a staged solve (``{"fixed_time": n1,
         "free_horizon": n2}`` for a free horizon started from a fixed-time plan;
         their sum is ``iterations``); empty for a single solve.
+    mesh_refinement : dict
+        What a refined solve reports (:mod:`sphere_ocp.ocp.mesh`): ``mesh_rounds``,
+        ``final_N``, ``max_error_estimate``, ``mesh`` [s], ``tolerance``, ``history``;
+        empty without ``discretisation.tolerance``.
     """
 
     success: bool
@@ -185,6 +189,7 @@ class OcpResult:
     stats: dict = field(default_factory=dict)
     certificate: Certificate | None = None
     stage_iterations: dict = field(default_factory=dict)
+    mesh_refinement: dict = field(default_factory=dict)
 
     @property
     def final_time(self) -> float:

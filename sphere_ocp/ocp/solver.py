@@ -213,6 +213,10 @@ def solve(
     free-horizon solve starts from it, stretched to the horizon at which its peak
     torque meets the bound (:mod:`sphere_ocp.ocp.min_time`).
 
+    With ``discretisation.tolerance``, the mesh is refined until the error estimate
+    meets it (:func:`sphere_ocp.ocp.mesh.solve_refined`, which calls this function
+    once per mesh).
+
     Parameters
     ----------
     problem : OcpProblem
@@ -238,6 +242,12 @@ def solve(
         each: ``{"fixed_time": n1, "free_horizon": n2}``; ``stats["warm_start_s"]``
         the first stage's build and solve time [s].
     """
+    if problem.discretisation.tolerance is not None:
+        from sphere_ocp.ocp.mesh import solve_refined  # refines by calling this solve
+
+        return solve_refined(
+            problem, robot, solve, verbose=verbose, certificate=certificate, guess=guess
+        )
     robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess

@@ -1,0 +1,349 @@
+"""Mesh refinement driven by an a-posteriori error estimate (``discretisation.tolerance``).
+
+The estimate (Patterson and Rao)
+--------------------------------
+On interval ``k`` the plan is the collocation polynomial ``P`` of degree ``d`` under
+the constant torque ``tau_k``; its defect ``eps(s) = P'(s) - f(P(s), tau_k)`` vanishes
+at the ``nd`` collocation points only. Patterson and Rao (GPOPS-II, ACM TOMS 41(1),
+2014, section 4.1; Patterson, Hager and Rao, OCAM 36, 2015, eq. 20) integrate the
+dynamics once more with a quadrature one degree higher: at the ``nd + 1``
+Legendre-Gauss-Radau points ``s_j`` of the interval,
+
+    X_hat(s_j) = X_k + h sum_l A'[j, l] f(P(s_l), tau_k)     (A': Radau IIA, nd + 1 points)
+
+so ``X_hat(s_j) - P(s_j) = -h sum_l A'[j, l] eps(s_l)``, the defect integrated, and the
+local error of interval ``k`` is the largest ``|X_hat - P|`` over the points and the
+configuration's components::
+
+    e_k = max_{j, i in C} |X_hat_i(s_j) - P_i(s_j)|     [m, rad]
+
+``C`` is the configuration the certificate's re-simulation compares (x, y, the
+platform angles q1..q3, the quaternion); their paper divides by ``1 + max |x_i|``, a
+relative error. Kept absolute here, so the tolerance is in m and rad, the units of the
+certificate's deviations. The speeds enter through the configuration they move, and
+pointwise through the defect criterion below (which covers all 18 components).
+The wheel angles are left out: nothing depends on them.
+
+All intervals are evaluated in one mapped call of the dynamics. With ``nd``
+collocation points ``eps = O(h^nd)`` on a smooth plan, so ``e_k = O(h^(nd + 1))``
+(Radau degree 3: halving ``h`` divides ``e_k`` by 16); measured on
+``problems/s_curve_tracking.yaml``, N = 25 -> 200: ratios 11, 15, 16.
+
+The certificate also bounds the relative defect halfway between collocation points
+(``max_midpoint_residual``, :mod:`sphere_ocp.ocp.certificate`), a pointwise criterion
+where the estimate integrates. So an interval is also refined where its own relative
+defect (at the same points and the certificate's midpoints, on the certificate's
+scale) exceeds :data:`RESIDUAL_SHARE` of that threshold.
+
+Refinement (ph)
+---------------
+An interval over either bound (``ratio = max(e_k / tol, r_k / r_max) > 1``) is refined:
+
+* p, when the error is spread (at least :data:`P_SPREAD` of the intervals are over)
+  and the Radau degree is below 5: the degree of the whole mesh is raised by
+  Patterson and Rao's ``P = ceil(log(ratio_max) / log(nd))`` (to at most 5). The
+  transcription maps one interval Function of one degree, so the degree is raised
+  everywhere, not per interval.
+* h otherwise: each interval over is split into ``ceil(ratio^(1 / (nd + 1)))`` equal
+  parts (2 to :data:`MAX_SPLIT`), which brings it under if ``e_k`` scales as
+  ``h^(nd + 1)``; the others stay.
+
+Measured (``benchmarks/bench_mesh.py``): on the smooth S-curve p reaches the
+accuracy on fewer collocation points than h; where a torque limit binds, h puts them
+where the plan bends.
+
+Each round solves again from the previous plan's collocation polynomial sampled on the
+new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with IPOPT's
+barrier started low (:data:`REFINE_OPTIONS`); duals are not carried over (their rows
+change with the mesh).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.certificate import certify
+from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.guess import Trajectory, from_result
+from sphere_ocp.ocp.problem import OcpProblem, model_of
+from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.schema import CERTIFICATE_THRESHOLDS
+from sphere_ocp.sim.forward import state_derivative
+from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
+
+log = logging.getLogger(__name__)
+
+#: An interval is refined where its relative defect exceeds this share of the
+#: certificate's ``max_midpoint_residual`` threshold (a margin for the points between).
+RESIDUAL_SHARE = 0.5
+#: Raise the degree (p) when at least this share of the intervals is over.
+P_SPREAD = 0.5
+#: The highest Radau degree p refinement goes to (the problem file's limit).
+MAX_DEGREE = 5
+#: The most parts one interval is split into in one round.
+MAX_SPLIT = 4
+#: The most intervals a refined mesh may have.
+MAX_INTERVALS = 4000
+#: IPOPT options of a round started from the previous round's plan (a primal start
+#: close to the optimum): a barrier of 1e-4 instead of 0.1.
+REFINE_OPTIONS: dict[str, Any] = {"ipopt.mu_init": 1e-4}
+#: The configuration components of the estimate: x, y, q1..q3, the quaternion.
+_IDX = np.arange(N_STATE)
+CONFIGURATION = np.r_[_IDX[XY], _IDX[PLATFORM], _IDX[QUAT]]
+
+
+@dataclasses.dataclass(frozen=True)
+class ErrorEstimate:
+    """The error estimate of a plan, per interval (see the module docstring).
+
+    Attributes
+    ----------
+    error : (N,) array
+        ``e_k``, the local error of each interval [m, rad].
+    residual : (N,) array
+        The largest relative defect ``|eps_i| / max(max_t |f_i|, 1e-3)`` on each
+        interval (the certificate's scale, all 18 components), dimensionless.
+    order : int
+        The order of ``e_k`` in ``h`` on a smooth plan (``nd + 1``).
+    nd : int
+        Collocation points per interval.
+    """
+
+    error: np.ndarray
+    residual: np.ndarray
+    order: int
+    nd: int
+
+    @property
+    def max_error(self) -> float:
+        """The largest ``e_k``."""
+        return float(np.max(self.error)) if self.error.size else 0.0
+
+
+def error_estimate(result: OcpResult, robot: SphereRobot) -> ErrorEstimate:
+    """The per-interval error estimate of ``result`` (see the module docstring).
+
+    Parameters
+    ----------
+    result : OcpResult
+    robot : SphereRobot
+        The model the plan was solved for (:func:`~sphere_ocp.ocp.problem.model_of`).
+
+    Returns
+    -------
+    ErrorEstimate
+    """
+    sc = make_scheme(result.scheme, result.degree)
+    hi = make_scheme("radau", sc.nd + 1)  # the higher-degree quadrature
+    N = result.N
+    h = np.diff(result.t)
+    s = np.r_[hi.c_dyn, sc.midpoints()]  # P&R's points, then the certificate's
+    m = hi.nd
+    # Each interval's own polynomial, also at its right end s = 1 (where the next
+    # interval's would be sampled): P = X_k + h sum_l I_l(s) F_kl, P' = sum_l L_l(s) F_kl
+    Ib = np.array([npoly.polyval(s, c) for c in sc.integrated_basis()])  # (nd, ns)
+    Lb = np.array([npoly.polyval(s, c) for c in sc.basis()])
+    P = result.X[:-1, None, :] + h[:, None, None] * np.einsum("ls,kli->ksi", Ib, result.F)
+    dP = np.einsum("ls,kli->ksi", Lb, result.F)
+    n = N * len(s)
+    U = np.repeat(result.U, len(s), axis=0)
+    fx = np.array(state_derivative(robot).map(n)(P.reshape(n, N_STATE).T, U.T)).T
+    eps = dP - fx.reshape(N, len(s), N_STATE)
+    # X_hat(s_j) - P(s_j) = -h sum_l A'[j, l] eps(s_l)
+    diff = h[:, None, None] * np.einsum("jl,kli->kji", hi.A, eps[:, :m, CONFIGURATION])
+    error = np.max(np.abs(diff), axis=(1, 2))
+    fscale = np.maximum(np.max(np.abs(fx), axis=0), 1e-3)
+    residual = np.max(np.abs(eps) / fscale, axis=(1, 2))
+    return ErrorEstimate(error=error, residual=residual, order=sc.nd + 1, nd=sc.nd)
+
+
+def _ratio(est: ErrorEstimate, tolerance: float, residual_max: float) -> np.ndarray:
+    """``max(e_k / tol, r_k / r_max)`` per interval (non-finite: infinite)."""
+    r = np.maximum(est.error / tolerance, est.residual / residual_max)
+    return np.where(np.isfinite(r), r, np.inf)
+
+
+def refined_fractions(
+    fractions: np.ndarray, est: ErrorEstimate, tolerance: float, residual_max: float
+) -> np.ndarray | None:
+    """The h-refined mesh (fractions of the horizon), or None if every interval is within.
+
+    Interval ``k`` over ``tolerance`` (or over ``residual_max`` in its relative defect)
+    is split into ``ceil(ratio_k^(1 / order))`` equal parts, 2 to :data:`MAX_SPLIT`.
+    """
+    ratio = _ratio(est, tolerance, residual_max)
+    over = ratio > 1.0
+    if not np.any(over):
+        return None
+    parts = np.ceil(np.minimum(ratio, 1e300) ** (1.0 / est.order))
+    parts = np.where(over, np.clip(parts, 2, MAX_SPLIT), 1).astype(int)
+    pieces = [
+        np.linspace(a, b, n + 1)[:-1]
+        for a, b, n in zip(fractions[:-1], fractions[1:], parts, strict=True)
+    ]
+    return np.r_[np.concatenate(pieces), 1.0]
+
+
+def next_mesh(
+    fractions: np.ndarray,
+    scheme: str,
+    degree: int,
+    est: ErrorEstimate,
+    tolerance: float,
+    residual_max: float,
+    *,
+    strategy: str = "ph",
+) -> tuple[np.ndarray, int] | None:
+    """The next mesh and Radau degree, or None if every interval is within.
+
+    ``strategy`` ``"ph"`` raises the degree where the error is spread (module
+    docstring), ``"h"`` only splits intervals.
+    """
+    if strategy not in ("ph", "h"):
+        raise ValueError(f"unknown refinement strategy {strategy!r}; expected 'ph' or 'h'")
+    ratio = _ratio(est, tolerance, residual_max)
+    over = ratio > 1.0
+    if not np.any(over):
+        return None
+    spread = np.mean(over) >= P_SPREAD
+    if strategy == "ph" and scheme == "radau" and degree < MAX_DEGREE and spread:
+        worst = float(np.minimum(np.max(ratio), 1e300))
+        raise_by = max(1, math.ceil(math.log(worst) / math.log(max(est.nd, 2))))
+        return fractions, min(MAX_DEGREE, degree + raise_by)
+    fr = refined_fractions(fractions, est, tolerance, residual_max)
+    return None if fr is None else (fr, degree)
+
+
+def refinement_summary(
+    rounds: int, est: ErrorEstimate | None, result: OcpResult, tolerance: float
+) -> dict[str, Any]:
+    """What a refined solve reports (``OcpResult.mesh_refinement``): the summary's
+    ``mesh_rounds``, ``final_N``, ``max_error_estimate`` and ``mesh`` (the mesh
+    times [s]), and the ``tolerance``."""
+    return {
+        "mesh_rounds": int(rounds),
+        "final_N": int(result.N),
+        "max_error_estimate": None if est is None else est.max_error,
+        "mesh": [float(v) for v in result.t],
+        "tolerance": float(tolerance),
+    }
+
+
+def solve_refined(
+    problem: OcpProblem,
+    robot: SphereRobot | None,
+    solve_one: Callable[..., OcpResult],
+    *,
+    verbose: bool = True,
+    certificate: bool = True,
+    guess: Trajectory | None = None,
+    strategy: str = "ph",
+) -> OcpResult:
+    """Solve ``problem`` and refine its mesh until the estimate meets its tolerance.
+
+    ``problem.discretisation.tolerance`` is the tolerance, ``max_rounds`` the most
+    re-solves. The first mesh is the problem's, or, when ``guess`` comes from a plan of
+    the same fixed horizon and scheme (a sweep's neighbour), that plan's mesh and
+    degree, so that its primal and dual solution start the solve as they are.
+
+    Parameters
+    ----------
+    problem : OcpProblem
+        With ``discretisation.tolerance`` set.
+    robot : SphereRobot, optional
+    solve_one : callable
+        The one-mesh solve, :func:`sphere_ocp.ocp.solver.solve` (same arguments).
+    verbose, certificate, guess
+        As for :func:`sphere_ocp.ocp.solver.solve`.
+    strategy : {"ph", "h"}
+        Raise the degree where the error is spread, or split intervals only.
+
+    Returns
+    -------
+    OcpResult
+        The last round's plan (certified if asked); ``iterations``, ``t_build_s`` and
+        ``t_solve_s`` summed over the rounds; ``stage_iterations`` with the later
+        rounds' iterations as ``"refinement"``; ``mesh_refinement``
+        (:func:`refinement_summary`, each round's ``N``, ``degree``, estimate and
+        iterations in ``history``).
+    """
+    from sphere_ocp.ocp.solver import solve_transcription
+    from sphere_ocp.ocp.transcription import Transcription
+
+    disc = problem.discretisation
+    tol = disc.tolerance
+    if tol is None:
+        raise ValueError("solve_refined needs discretisation.tolerance")
+    model = model_of(problem, robot)
+    r_max = RESIDUAL_SHARE * CERTIFICATE_THRESHOLDS["max_midpoint_residual"]
+    base = problem.replace(discretisation=dataclasses.replace(disc, tolerance=None))
+    src = None if guess is None else guess.source
+    if (
+        src is not None and guess is not None and not problem.horizon.free
+        and src.scheme == disc.scheme and abs(src.final_time - guess.T) < 1e-12
+    ):  # fmt: skip
+        fr = src.t / src.final_time
+        deg = src.degree if src.scheme == "radau" else disc.degree
+        base = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=deg)
+    t0 = time.perf_counter()
+    result = solve_one(base, model, verbose=verbose, certificate=False, guess=guess)
+    first_stages = dict(result.stage_iterations)
+    first_iterations = result.iterations
+    history: list[dict[str, Any]] = []
+    degree = base.discretisation.degree
+    est: ErrorEstimate | None = None
+    totals = [result.t_build_s, result.t_solve_s]
+    while True:
+        est = error_estimate(result, model) if np.all(np.isfinite(result.w)) else None
+        history.append({
+            "N": result.N, "degree": degree, "iterations": result.iterations,
+            "status": result.status,
+            "max_error_estimate": None if est is None else est.max_error,
+            "max_residual": None if est is None else float(np.max(est.residual)),
+        })  # fmt: skip
+        log.info(
+            "mesh round %d: N = %d, degree %d, %s, largest estimate %.3g (tolerance %.3g)",
+            len(history), result.N, degree, result.status,
+            np.nan if est is None else est.max_error, tol,
+        )  # fmt: skip
+        if est is None or not result.success or len(history) > disc.max_rounds:
+            break
+        step = next_mesh(result.t / result.final_time, disc.scheme, degree, est, tol, r_max,
+                         strategy=strategy)  # fmt: skip
+        if step is None or len(step[0]) - 1 > MAX_INTERVALS:
+            break
+        fr, degree = step
+        pb = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=degree)
+        result = solve_transcription(
+            Transcription(pb, model), from_result(result), verbose=verbose,
+            certificate=False, options=REFINE_OPTIONS,
+        )  # fmt: skip
+        totals[0] += result.t_build_s
+        totals[1] += result.t_solve_s
+    rounds = len(history)
+    later = sum(h["iterations"] for h in history[1:])
+    stages = {**first_stages, "refinement": later} if rounds > 1 else first_stages
+    info = refinement_summary(rounds, est, result, tol)
+    info["degree"] = degree
+    info["history"] = history
+    info["wall_s"] = time.perf_counter() - t0
+    result = dataclasses.replace(
+        result,
+        iterations=first_iterations + later,
+        stage_iterations=stages,
+        t_build_s=totals[0],
+        t_solve_s=totals[1],
+        mesh_refinement=info,
+    )
+    if certificate:
+        result = result.with_certificate(certify(result, model))
+    return result
