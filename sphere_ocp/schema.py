@@ -95,11 +95,23 @@ SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     "certificate",
     "stage_iterations",
     *ENERGY_SUMMARY_KEYS,
+    "mesh_rounds",
+    "final_N",
+    "max_error_estimate",
+    "mesh",
 )
 """The keys of a solve's ``summary.json``, in order. ``iterations`` is the total of
 every stage; ``stage_iterations`` gives each stage's of a staged solve (a free horizon:
-``{"fixed_time": n1, "free_horizon": n2}``), ``{}`` for a single solve; then the
-energy per wheel (:data:`ENERGY_SUMMARY_KEYS`)."""
+``{"fixed_time": n1, "free_horizon": n2}``; after mesh refinement also
+``"refinement"``, the later rounds' together), ``{}`` for a single solve; then the
+energy per wheel (:data:`ENERGY_SUMMARY_KEYS`); then the mesh refinement
+(:data:`MESH_SUMMARY_KEYS`)."""
+
+MESH_SUMMARY_KEYS: tuple[str, ...] = ("mesh_rounds", "final_N", "max_error_estimate", "mesh")
+"""The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``,
+:mod:`sphere_ocp.ocp.mesh`): the number of solves on successive meshes, the final number
+of intervals, the largest error estimate of the final mesh [m, rad] and its mesh times
+[s]; all null when the mesh is not refined."""
 
 PAPER_SUMMARY_KEYS: tuple[str, ...] = (*COMMON_SUMMARY_KEYS, "energy_residual_J")
 """The interface keys of a paper run's ``summary.json`` (it adds context after them)."""

@@ -18,7 +18,7 @@ from sphere_ocp.cli.common import (
 from sphere_ocp.errors import ConfigError
 
 #: The options that change the problem file's discretisation.
-_DISCRETISATION = ("N", "degree", "scheme")
+_DISCRETISATION = ("N", "degree", "scheme", "tolerance")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -30,6 +30,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--N", type=int, help="number of mesh intervals")
     p.add_argument("--degree", type=int, help="Radau polynomial degree (1..5)")
     p.add_argument("--scheme", choices=("radau", "trapezoidal", "hermite-simpson"))
+    p.add_argument(
+        "--tolerance", type=float,
+        help="refine the mesh until its error estimate is at most this [m, rad] "
+        "(discretisation.tolerance)",
+    )  # fmt: skip
     p.add_argument("--linear-solver", choices=("mumps", "spral"), help="IPOPT's linear solver")
     p.add_argument(
         "--nlp-solver", choices=("ipopt", "fatrop"), help="NLP solver (fatrop: fixed horizon)"
@@ -121,12 +126,19 @@ def run(args: argparse.Namespace) -> int:
         f"{result.objective:.6g}, t_f = {result.final_time:.4g} s (build {result.t_build_s:.2f} s, "
         f"solve {result.t_solve_s:.2f} s); certificate {_certificate_text(cert)}"
     )
+    mr = result.mesh_refinement
+    if mr:
+        print(
+            f"mesh refined in {mr['mesh_rounds']} rounds: N = {mr['final_N']}, degree "
+            f"{result.degree}, largest error estimate {mr['max_error_estimate']:.2e} "
+            f"(tolerance {mr['tolerance']:.2e})"
+        )
     print(f"wrote {len(paths)} files to {args.out}")
     if cert is not None and not cert.passed:
         for line in cert.failure_messages():
             print(f"sphere-ocp: certificate NOT passed: {line}", file=sys.stderr)
-        print("sphere-ocp: failed: the plan did not certify; refine the mesh (--N) and see "
-              f"{args.out}/summary.json", file=sys.stderr)  # fmt: skip
+        print("sphere-ocp: failed: the plan did not certify; refine the mesh (--N, or "
+              f"--tolerance) and see {args.out}/summary.json", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
     return EXIT_OK
 

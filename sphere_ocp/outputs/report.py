@@ -67,9 +67,10 @@ _SIZING_COLUMNS = (
 )
 
 # The solver's table: a solve summary's scalar keys in the schema's order, then the
-# per-wheel peaks; the certificate has a section of its own.
+# per-wheel peaks; the certificate has a section of its own, the mesh is on torques.png.
+_APART = (*schema.WHEEL_PEAK_KEYS, "certificate", "mesh")
 _SOLVER_KEYS: tuple[str, ...] = (
-    *(k for k in schema.SOLVE_SUMMARY_KEYS if k not in (*schema.WHEEL_PEAK_KEYS, "certificate")),
+    *(k for k in schema.SOLVE_SUMMARY_KEYS if k not in _APART),
     *schema.WHEEL_PEAK_KEYS,
 )
 

@@ -71,6 +71,7 @@ def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
         "certificate": certificate,
         "stage_iterations": {k: int(v) for k, v in result.stage_iterations.items()},
         **wheel_energy(result, problem.motor),
+        **{k: result.mesh_refinement.get(k) for k in schema.MESH_SUMMARY_KEYS},
     }
     return {k: values[k] for k in schema.SOLVE_SUMMARY_KEYS}
 
@@ -96,6 +97,7 @@ def solve_info(result: OcpResult, problem: OcpProblem, extra: dict | None = None
             for k in ("tracking", "effort", "work", "time", "copper_loss")
         },
         "mesh": "uniform" if d.mesh is None else "user",
+        "mesh_refinement": result.mesh_refinement or None,
         "linear_solver": problem.solver.linear_solver,
         "ipopt_stats": result.stats,
         "certificate_thresholds": schema.CERTIFICATE_THRESHOLDS,
@@ -174,6 +176,8 @@ def problem_mapping(
     disc: dict[str, Any] = {"scheme": d.scheme, "N": d.N, "degree": d.degree}
     if d.mesh is not None:
         disc["mesh"] = list(d.mesh)
+    if d.tolerance is not None:
+        disc.update(tolerance=d.tolerance, max_rounds=d.max_rounds)
     data["discretisation"] = disc
     data["solver"] = dataclasses.asdict(problem.solver)
     used: set[str] = set()

@@ -16,6 +16,14 @@ def _limit_lines(ax, value, label):
         ax.axhline(-value, color="k", ls="--", lw=0.8)
 
 
+def _mesh_rug(ax, result) -> None:
+    """The mesh as ticks along the bottom of ``ax`` (its intervals on the time axis)."""
+    refined = bool(getattr(result, "mesh_refinement", None))
+    label = f"mesh ({result.N} intervals{', refined' if refined else ''})"
+    ax.vlines(result.t, 0.0, 0.06, transform=ax.get_xaxis_transform(), colors="0.3",
+              lw=0.7, label=label)  # fmt: skip
+
+
 def solve_figures(samples: dict, problem, result, out_dir: str | Path) -> dict[str, Path]:
     """Write ``path.png``, ``torques.png``, ``wheel_speeds.png``, ``platform.png`` and
     ``power.png``; ``samples`` is :func:`sphere_ocp.ocp.sampling.sampled`."""
@@ -49,6 +57,7 @@ def solve_figures(samples: dict, problem, result, out_dir: str | Path) -> dict[s
     for i, j in enumerate(WHEELS):
         ax.step(result.t[:-1], result.U[:, i], where="post", label=f"tau{j}")
     _limit_lines(ax, lim.tau_max, "limit")
+    _mesh_rug(ax, result)
     ax.set(xlabel="t [s]", ylabel="[N m]", title="Wheel torques (constant per interval)")
     ax.legend()
     ax.grid(True)
