@@ -1,0 +1,193 @@
+"""Mesh refinement: the estimate's order, the refined plan against its re-simulation,
+the refinement rule, bad input and the summary's keys.
+
+The refined plans are checked by the certificate (a CVODES re-simulation under the
+plan's torques and the defect between collocation points), not by the estimate that
+drove the refinement. Cases: ``problems/suite/lane_change.yaml`` (the estimate was
+developed on the S-curve).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from sphere_ocp import schema
+from sphere_ocp.cli import main
+from sphere_ocp.errors import ConfigError
+from sphere_ocp.ocp import model_of, solve
+from sphere_ocp.ocp.guess import from_result
+from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh
+from sphere_ocp.ocp.problem import CostWeights
+from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.outputs.solve import solve_summary
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+LANE = PROBLEMS / "suite" / "lane_change.yaml"
+TOL = 1e-5
+DEVIATIONS = ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad")
+
+
+# ------------------------------------------------------------------ the rule (no solve)
+def _est(ratio, nd=3) -> ErrorEstimate:
+    r = np.asarray(ratio, dtype=float)
+    return ErrorEstimate(error=r * 1e-6, residual=np.zeros_like(r), order=nd + 1, nd=nd)
+
+
+def test_within_tolerance_gives_no_new_mesh():
+    fr = np.linspace(0, 1, 5)
+    assert next_mesh(fr, "radau", 3, _est([0.5, 0.9, 1.0, 0.1]), 1e-6, 5e-3) is None
+
+
+def test_h_splits_only_the_intervals_over_by_the_order():
+    fr = np.linspace(0, 1, 6)
+    # ratio 10, order 4: ceil(10^(1/4)) = 2 parts; ratio 1e6: 32 parts, clipped; 2 of
+    # 5 intervals over: not spread, so h
+    new, deg = next_mesh(fr, "radau", 3, _est([0.5, 10.0, 0.2, 1e6, 0.3]), 1e-6, 5e-3)
+    assert deg == 3
+    split = 0.6 + 0.2 * np.arange(1, MAX_SPLIT) / MAX_SPLIT
+    np.testing.assert_allclose(new, np.r_[0, 0.2, 0.3, 0.4, 0.6, split, 0.8, 1.0])
+
+
+def test_the_defect_alone_also_refines():
+    fr = np.linspace(0, 1, 3)
+    est = ErrorEstimate(error=np.zeros(2), residual=np.array([1e-2, 1e-4]), order=4, nd=3)
+    new, _ = next_mesh(fr, "radau", 3, est, 1e-6, 5e-3, strategy="h")
+    np.testing.assert_allclose(new, [0, 0.25, 0.5, 1.0])  # 2 = ceil((1e-2 / 5e-3)^(1/4))
+
+
+def test_p_where_the_error_is_spread_and_h_otherwise():
+    fr = np.linspace(0, 1, 5)
+    spread = _est([20.0, 30.0, 50.0, 0.5])  # 3 of 4 over
+    new, deg = next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3)
+    # Patterson and Rao: raise by ceil(log(50) / log(3)) = 4, at most to degree 5
+    assert deg == 5 and np.array_equal(new, fr)
+    new, deg = next_mesh(fr, "radau", 3, _est([2.0, 2.0, 2.0, 0.5]), 1e-6, 5e-3)
+    assert deg == 3 + math.ceil(math.log(2.0) / math.log(3)) and np.array_equal(new, fr)
+    assert next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3, strategy="h")[1] == 3
+    assert next_mesh(fr, "radau", 5, spread, 1e-6, 5e-3)[1] == 5  # highest degree: h
+    assert next_mesh(fr, "trapezoidal", 3, spread, 1e-6, 5e-3)[0].size > fr.size
+    with pytest.raises(ValueError, match="strategy"):
+        next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3, strategy="p")
+
+
+# ------------------------------------------------------------------ bad input
+def _write(tmp_path: Path, disc: dict) -> Path:
+    data = yaml.safe_load((PROBLEMS / "s_curve_tracking.yaml").read_text())
+    data["robot"] = str(PROBLEMS / "robot_paper.yaml")
+    data["discretisation"] = {**data["discretisation"], **disc}
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("disc", "key"),
+    [
+        ({"tolerance": -1e-6}, "discretisation.tolerance"),
+        ({"tolerance": 0}, "discretisation.tolerance"),
+        ({"tolerance": "small"}, "discretisation.tolerance"),
+        ({"tolerance": 1.5}, "discretisation.tolerance"),
+        ({"tolerance": float("nan")}, "discretisation.tolerance"),
+        ({"tolerance": 1e-5, "max_rounds": 0}, "discretisation.max_rounds"),
+        ({"tolerance": 1e-5, "max_rounds": 2.5}, "discretisation.max_rounds"),
+        ({"tolerance": 1e-5, "max_rounds": True}, "discretisation.max_rounds"),
+        ({"tolerance": 1e-5, "max_rounds": 21}, "discretisation.max_rounds"),
+        ({"tolerence": 1e-5}, "discretisation.tolerence"),
+    ],
+)
+def test_bad_tolerance_names_file_and_key(tmp_path, disc, key):
+    path = _write(tmp_path, disc)
+    with pytest.raises(ConfigError) as err:
+        load_problem(path)
+    assert err.value.key == key
+    assert str(path) in str(err.value)
+
+
+def test_tolerance_is_read_and_off_by_default(tmp_path):
+    assert load_problem(PROBLEMS / "s_curve_tracking.yaml").discretisation.tolerance is None
+    d = load_problem(_write(tmp_path, {"tolerance": 1e-5, "max_rounds": 3})).discretisation
+    assert (d.tolerance, d.max_rounds) == (1e-5, 3)
+
+
+def test_cli_bad_tolerance_exits_2(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--out", str(out),
+               "--tolerance", "-1"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "--tolerance" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------ solves
+@pytest.fixture(scope="module")
+def lane():
+    return load_problem(LANE)
+
+
+@pytest.fixture(scope="module")
+def coarse(lane):
+    """The lane change on a uniform 0.4 s mesh (no refinement)."""
+    return solve(lane.with_discretisation(N=20), verbose=False)
+
+
+@pytest.fixture(scope="module")
+def refined(lane):
+    return solve(lane.with_discretisation(N=20, tolerance=TOL), verbose=False)
+
+
+@pytest.mark.slow
+def test_estimate_decreases_at_order_nd_plus_one(lane, coarse):
+    # Radau degree 3: the defect is O(h^3) (P' interpolates f at 3 points); integrated
+    # over the interval, the local error is O(h^4): halving h divides it by 16.
+    fine = solve(lane.with_discretisation(N=40), verbose=False)
+    model = model_of(lane)
+    e1 = error_estimate(coarse, model)
+    e2 = error_estimate(fine, model)
+    assert e1.order == 4
+    slope = math.log2(e1.max_error / e2.max_error)
+    assert 3.3 < slope < 4.7, slope
+
+
+@pytest.mark.slow
+def test_refined_plan_meets_the_tolerance_in_its_resimulation(coarse, refined):
+    # The uniform 0.4 s mesh misses it, so the test can fail ...
+    assert max(coarse.certificate.figure(k) for k in DEVIATIONS) > TOL
+    # ... the refined plan's re-simulation (CVODES, rtol 1e-10) is within it.
+    cert = refined.certificate
+    assert refined.success and cert.passed, cert.failure_messages()
+    for k in DEVIATIONS:
+        assert cert.figure(k) <= TOL, (k, cert.figure(k))
+    mr = refined.mesh_refinement
+    assert mr["mesh_rounds"] >= 2 and mr["max_error_estimate"] <= TOL
+    assert mr["final_N"] == refined.N and mr["mesh_rounds"] == len(mr["history"])
+    np.testing.assert_allclose(mr["mesh"], refined.t)
+    assert refined.iterations == sum(h["iterations"] for h in mr["history"])
+
+
+@pytest.mark.slow
+def test_summary_keys_are_stable(coarse, lane, refined):
+    off = solve_summary(coarse, lane)
+    on = solve_summary(refined, lane.with_discretisation(tolerance=TOL))
+    assert tuple(off) == tuple(on) == schema.SOLVE_SUMMARY_KEYS
+    assert all(off[k] is None for k in schema.MESH_SUMMARY_KEYS)
+    assert on["final_N"] == refined.N and on["mesh_rounds"] >= 2
+    assert on["mesh"] == [float(v) for v in refined.t]
+    assert on["max_error_estimate"] <= TOL
+
+
+@pytest.mark.slow
+def test_a_neighbour_starts_on_the_refined_mesh(lane, refined):
+    # A sweep's warm start: the neighbour's first solve is on the refined mesh and
+    # degree, from its primal and dual solution (no re-indexing across meshes).
+    pb = lane.with_discretisation(N=20, tolerance=TOL).replace(
+        cost=CostWeights(tracking=1000.0, effort=0.011)
+    )
+    r = solve(pb, verbose=False, guess=from_result(refined))
+    first = r.mesh_refinement["history"][0]
+    assert (first["N"], first["degree"]) == (refined.N, refined.degree)
+    assert r.success and r.certificate.passed
