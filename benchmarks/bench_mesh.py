@@ -17,8 +17,9 @@ Run from the repository root::
     accuracy (searched over N). Points: intervals, collocation points (N times the
     degree) and NLP variables.
 (c) ``mintime``: ``problems/point_to_point_min_time.yaml`` refined from N = 20 and
-    from its own N = 80, against the finest uniform mesh (N = 240): t_f and the total
-    wall time of each.
+    from its own N = 80, against the finest uniform mesh (N = 160; at N = 240 IPOPT
+    stopped at its iteration limit after 744 s, at t_f = 4.555 s, another local
+    minimum): t_f and the total wall time of each.
 
 ``--figure docs/mesh_refinement.png`` draws the README's figure (the tight S-curve,
 h refinement from N = 40 to tolerance 1e-5).
@@ -151,7 +152,7 @@ def part_scurve(target: float = 1e-6) -> dict[str, Any]:
     return out
 
 
-def part_mintime(tol: float = 1e-4, finest: int = 240) -> dict[str, Any]:
+def part_mintime(tol: float = 1e-4, finest: int = 160) -> dict[str, Any]:
     print(f"(c) minimum time, refined to tolerance {tol:g} against uniform N {finest}")
     pb = load_problem(ROOT / "problems" / "point_to_point_min_time.yaml")
     out: dict[str, Any] = {}

@@ -21,7 +21,7 @@ from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp import model_of, solve
 from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh
+from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh, torque_jumps
 from sphere_ocp.ocp.problem import CostWeights
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.outputs.solve import solve_summary
@@ -73,6 +73,18 @@ def test_p_where_the_error_is_spread_and_h_otherwise():
     assert next_mesh(fr, "trapezoidal", 3, spread, 1e-6, 5e-3)[0].size > fr.size
     with pytest.raises(ValueError, match="strategy"):
         next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3, strategy="p")
+
+
+def test_a_torque_step_halves_both_intervals_beside_it():
+    class Plan:
+        U = np.array([[0.1, 0, 0], [0.1, 0, 0], [-0.9, 0, 0], [-0.9, 0.1, 0]])
+
+    jumps = torque_jumps(Plan(), 1.0)  # type: ignore[arg-type]
+    np.testing.assert_allclose(jumps, [0.0, 1.0, 1.0, 0.1])
+    fr = np.linspace(0, 1, 5)
+    new, deg = next_mesh(fr, "radau", 3, _est([0.1] * 4), 1e-6, 5e-3, halve=jumps > 0.5)
+    np.testing.assert_allclose(new, [0, 0.25, 0.375, 0.5, 0.625, 0.75, 1.0])
+    assert deg == 3
 
 
 # ------------------------------------------------------------------ bad input

@@ -52,6 +52,14 @@ Measured (``benchmarks/bench_mesh.py``): on the smooth S-curve p reaches the
 accuracy on fewer collocation points than h; where a torque limit binds, h puts them
 where the plan bends.
 
+The torques are constant per interval, and their resolution is a discretisation of
+its own that the estimate does not see (it measures the dynamics under the plan's
+torques): where the torque steps by more than :data:`JUMP_SHARE` of its bound between
+neighbouring intervals (a switch of a bang-bang arc, a limit that starts to bind),
+both intervals are halved, down to a quarter of the first mesh's smallest interval
+(:data:`JUMP_LEVELS`). Measured on ``problems/point_to_point_min_time.yaml`` from
+N = 20: without it, t_f stays 0.19 % above the fine-mesh value.
+
 Each round solves again from the previous plan's collocation polynomial sampled on the
 new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with IPOPT's
 barrier started low (:data:`REFINE_OPTIONS`); duals are not carried over (their rows
@@ -89,6 +97,12 @@ RESIDUAL_SHARE = 0.5
 P_SPREAD = 0.5
 #: The highest Radau degree p refinement goes to (the problem file's limit).
 MAX_DEGREE = 5
+#: An interval whose torque steps by more than this share of the bound to a neighbour
+#: is halved (the torques are constant per interval: a step is the control's own
+#: discretisation, e.g. a switch of a bang-bang arc, which the estimate does not see) ...
+JUMP_SHARE = 0.5
+#: ... down to the first mesh's smallest interval halved this many times.
+JUMP_LEVELS = 2
 #: The most parts one interval is split into in one round.
 MAX_SPLIT = 4
 #: The most intervals a refined mesh may have.
@@ -172,25 +186,14 @@ def _ratio(est: ErrorEstimate, tolerance: float, residual_max: float) -> np.ndar
     return np.where(np.isfinite(r), r, np.inf)
 
 
-def refined_fractions(
-    fractions: np.ndarray, est: ErrorEstimate, tolerance: float, residual_max: float
-) -> np.ndarray | None:
-    """The h-refined mesh (fractions of the horizon), or None if every interval is within.
-
-    Interval ``k`` over ``tolerance`` (or over ``residual_max`` in its relative defect)
-    is split into ``ceil(ratio_k^(1 / order))`` equal parts, 2 to :data:`MAX_SPLIT`.
-    """
-    ratio = _ratio(est, tolerance, residual_max)
-    over = ratio > 1.0
-    if not np.any(over):
-        return None
-    parts = np.ceil(np.minimum(ratio, 1e300) ** (1.0 / est.order))
-    parts = np.where(over, np.clip(parts, 2, MAX_SPLIT), 1).astype(int)
-    pieces = [
-        np.linspace(a, b, n + 1)[:-1]
-        for a, b, n in zip(fractions[:-1], fractions[1:], parts, strict=True)
-    ]
-    return np.r_[np.concatenate(pieces), 1.0]
+def torque_jumps(result: OcpResult, tau_bound: float) -> np.ndarray:
+    """Per interval, the largest torque step to a neighbouring interval relative to the
+    bound, ``max_j |tau_{k+-1, j} - tau_{k, j}| / tau_bound``, (N,)."""
+    U = np.asarray(result.U, dtype=float)
+    if len(U) < 2:
+        return np.zeros(len(U))
+    step = np.max(np.abs(np.diff(U, axis=0)), axis=1) / tau_bound
+    return np.maximum(np.r_[step, 0.0], np.r_[0.0, step])
 
 
 def next_mesh(
@@ -202,25 +205,38 @@ def next_mesh(
     residual_max: float,
     *,
     strategy: str = "ph",
+    halve: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int] | None:
     """The next mesh and Radau degree, or None if every interval is within.
 
     ``strategy`` ``"ph"`` raises the degree where the error is spread (module
-    docstring), ``"h"`` only splits intervals.
+    docstring), ``"h"`` only splits intervals. ``halve`` (N,) marks intervals to split
+    in two in any case (a torque step to resolve).
     """
     if strategy not in ("ph", "h"):
         raise ValueError(f"unknown refinement strategy {strategy!r}; expected 'ph' or 'h'")
     ratio = _ratio(est, tolerance, residual_max)
     over = ratio > 1.0
-    if not np.any(over):
+    halve = np.zeros(len(ratio), bool) if halve is None else np.asarray(halve, bool)
+    if not np.any(over) and not np.any(halve):
         return None
     spread = np.mean(over) >= P_SPREAD
     if strategy == "ph" and scheme == "radau" and degree < MAX_DEGREE and spread:
         worst = float(np.minimum(np.max(ratio), 1e300))
         raise_by = max(1, math.ceil(math.log(worst) / math.log(max(est.nd, 2))))
-        return fractions, min(MAX_DEGREE, degree + raise_by)
-    fr = refined_fractions(fractions, est, tolerance, residual_max)
-    return None if fr is None else (fr, degree)
+        parts = np.where(halve, 2, 1)
+        return _split(fractions, parts), min(MAX_DEGREE, degree + raise_by)
+    parts = np.ceil(np.minimum(ratio, 1e300) ** (1.0 / est.order))
+    parts = np.where(over, np.clip(parts, 2, MAX_SPLIT), 1)
+    return _split(fractions, np.maximum(parts, np.where(halve, 2, 1)).astype(int)), degree
+
+
+def _split(fractions: np.ndarray, parts: np.ndarray) -> np.ndarray:
+    pieces = [
+        np.linspace(a, b, n + 1)[:-1]
+        for a, b, n in zip(fractions[:-1], fractions[1:], parts, strict=True)
+    ]
+    return np.r_[np.concatenate(pieces), 1.0]
 
 
 def refinement_summary(
@@ -294,6 +310,11 @@ def solve_refined(
         fr = src.t / src.final_time
         deg = src.degree if src.scheme == "radau" else disc.degree
         base = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=deg)
+    h_min = float(np.min(np.diff(base.discretisation.fractions()))) / 2**JUMP_LEVELS
+    lim = problem.limits
+    tau_bound = lim.tau_max if problem.motor is None else min(
+        lim.tau_max, problem.motor.current_limit_torque
+    )  # fmt: skip
     t0 = time.perf_counter()
     result = solve_one(base, model, verbose=verbose, certificate=False, guess=guess)
     first_stages = dict(result.stage_iterations)
@@ -317,8 +338,10 @@ def solve_refined(
         )  # fmt: skip
         if est is None or not result.success or len(history) > disc.max_rounds:
             break
-        step = next_mesh(result.t / result.final_time, disc.scheme, degree, est, tol, r_max,
-                         strategy=strategy)  # fmt: skip
+        fr = result.t / result.final_time
+        halve = (torque_jumps(result, tau_bound) > JUMP_SHARE) & (np.diff(fr) > 1.01 * h_min)
+        step = next_mesh(fr, disc.scheme, degree, est, tol, r_max, strategy=strategy,
+                         halve=halve)  # fmt: skip
         if step is None or len(step[0]) - 1 > MAX_INTERVALS:
             break
         fr, degree = step
