@@ -153,13 +153,13 @@ def refined(lane):
 
 
 @pytest.mark.slow
-def test_estimate_decreases_at_order_nd_plus_one(lane, coarse):
+def test_estimate_decreases_at_order_nd_plus_one(lane):
     # Radau degree 3: the defect is O(h^3) (P' interpolates f at 3 points); integrated
-    # over the interval, the local error is O(h^4): halving h divides it by 16.
-    fine = solve(lane.with_discretisation(N=40), verbose=False)
+    # over the interval, the local error is O(h^4): halving h divides it by 16. In the
+    # asymptotic range: 0.2 s against 0.1 s intervals (the 8 s lane change).
     model = model_of(lane)
-    e1 = error_estimate(coarse, model)
-    e2 = error_estimate(fine, model)
+    e1 = error_estimate(solve(lane.with_discretisation(N=40), verbose=False), model)
+    e2 = error_estimate(solve(lane.with_discretisation(N=80), verbose=False), model)
     assert e1.order == 4
     slope = math.log2(e1.max_error / e2.max_error)
     assert 3.3 < slope < 4.7, slope
