@@ -60,6 +60,17 @@ both intervals are halved, down to a quarter of the first mesh's smallest interv
 (:data:`JUMP_LEVELS`). Measured on ``problems/point_to_point_min_time.yaml`` from
 N = 20: without it, t_f stays 0.19 % above the fine-mesh value.
 
+The estimate is local: the errors the intervals leave add up along the plan (and the
+motion can amplify them: on a tight circle a heading error becomes a position error
+that grows with the distance rolled). So when every interval is within, the plan is
+re-simulated (the certificate's CVODES run) and, if its deviation from the plan
+(x, y, platform angles, shell orientation) exceeds the tolerance, the intervals'
+tolerance is tightened by ``min(0.5, 0.8 tol / deviation)`` and refinement goes on.
+The tolerance is thus a bound on the certificate's deviations at the mesh points;
+``max_error_estimate`` reports the local estimate. Measured on the suite
+(``benchmarks/bench_mesh.py``): without this step ``circle_r025_v06`` ended at a
+local estimate of 1.7e-5 with the re-simulation 4.5e-4 away, for a tolerance of 1e-4.
+
 Each round solves again from the previous plan's collocation polynomial sampled on the
 new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with IPOPT's
 barrier started low (:data:`REFINE_OPTIONS`); duals are not carried over (their rows
@@ -83,7 +94,7 @@ from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.guess import Trajectory, from_result
 from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.schema import CERTIFICATE_THRESHOLDS
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
@@ -105,6 +116,8 @@ JUMP_SHARE = 0.5
 JUMP_LEVELS = 2
 #: The most parts one interval is split into in one round.
 MAX_SPLIT = 4
+#: The certificate's deviations the tolerance bounds.
+TOLERANCE_CRITERIA = ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad")
 #: The most intervals a refined mesh may have.
 MAX_INTERVALS = 4000
 #: IPOPT options of a round started from the previous round's plan (a primal start
@@ -323,6 +336,8 @@ def solve_refined(
     degree = base.discretisation.degree
     est: ErrorEstimate | None = None
     totals = [result.t_build_s, result.t_solve_s]
+    local_tol = tol
+    cert = None
     while True:
         est = error_estimate(result, model) if np.all(np.isfinite(result.w)) else None
         history.append({
@@ -336,12 +351,24 @@ def solve_refined(
             len(history), result.N, degree, result.status,
             np.nan if est is None else est.max_error, tol,
         )  # fmt: skip
+        cert = None
         if est is None or not result.success or len(history) > disc.max_rounds:
             break
         fr = result.t / result.final_time
         halve = (torque_jumps(result, tau_bound) > JUMP_SHARE) & (np.diff(fr) > 1.01 * h_min)
-        step = next_mesh(fr, disc.scheme, degree, est, tol, r_max, strategy=strategy,
+        step = next_mesh(fr, disc.scheme, degree, est, local_tol, r_max, strategy=strategy,
                          halve=halve)  # fmt: skip
+        if step is None:
+            # Every interval is within: the errors they leave add up along the plan, so
+            # check the whole against the re-simulation, and tighten if it is over.
+            cert = certify(result, model)
+            dev = configuration_deviation(cert)
+            history[-1]["resim_deviation"] = dev
+            if not math.isfinite(dev) or dev <= tol:
+                break
+            local_tol *= min(0.5, 0.8 * tol / dev)
+            step = next_mesh(fr, disc.scheme, degree, est, local_tol, r_max,
+                             strategy=strategy, halve=halve)  # fmt: skip
         if step is None or len(step[0]) - 1 > MAX_INTERVALS:
             break
         fr, degree = step
@@ -357,6 +384,7 @@ def solve_refined(
     stages = {**first_stages, "refinement": later} if rounds > 1 else first_stages
     info = refinement_summary(rounds, est, result, tol)
     info["degree"] = degree
+    info["local_tolerance"] = local_tol
     info["history"] = history
     info["wall_s"] = time.perf_counter() - t0
     result = dataclasses.replace(
@@ -368,5 +396,11 @@ def solve_refined(
         mesh_refinement=info,
     )
     if certificate:
-        result = result.with_certificate(certify(result, model))
+        result = result.with_certificate(cert if cert is not None else certify(result, model))
     return result
+
+
+def configuration_deviation(cert: Certificate) -> float:
+    """The largest of the re-simulation's deviations of x, y [m], the platform angles
+    and the shell's orientation [rad] (what the tolerance bounds)."""
+    return max(float(cert.figure(k) or 0.0) for k in TOLERANCE_CRITERIA)
