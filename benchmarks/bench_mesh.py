@@ -41,6 +41,7 @@ from sphere_ocp.ocp import model_of, solve
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.mesh import error_estimate, solve_refined
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.solver import solve_transcription
 from sphere_ocp.ocp.transcription import Layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -83,7 +84,9 @@ def record(label: str, r, wall: float, pb) -> dict[str, Any]:
 def run(pb, label: str, **kw) -> dict[str, Any]:
     t0 = time.perf_counter()
     if pb.discretisation.tolerance is not None and "strategy" in kw:
-        r = solve_refined(pb, None, solve, verbose=False, strategy=kw["strategy"])
+        r = solve_refined(
+            pb, None, solve, solve_transcription, verbose=False, strategy=kw["strategy"]
+        )
     else:
         r = solve(pb, verbose=False)
     row = record(label, r, time.perf_counter() - t0, pb)
@@ -176,8 +179,8 @@ def figure(path: Path, tol: float = 1e-5, start: int = 40) -> None:
 
     pb = load_problem(ROOT / "problems" / "s_curve_tracking_tight.yaml")
     first = solve(pb.with_discretisation(N=start), verbose=False)
-    ref = solve_refined(pb.with_discretisation(N=start, tolerance=tol), None, solve,
-                        verbose=False, strategy="h")  # fmt: skip
+    pr = pb.with_discretisation(N=start, tolerance=tol)
+    ref = solve_refined(pr, None, solve, solve_transcription, verbose=False, strategy="h")
     model = model_of(pb)
     e0, e1 = error_estimate(first, model), error_estimate(ref, model)
     fig = new_figure(figsize=(9, 6))

@@ -65,7 +65,8 @@ motion can amplify them: on a tight circle a heading error becomes a position er
 that grows with the distance rolled). So when every interval is within, the plan is
 re-simulated (the certificate's CVODES run) and, if its deviation from the plan
 (x, y, platform angles, shell orientation) exceeds the tolerance, the intervals'
-tolerance is tightened by ``min(0.5, 0.8 tol / deviation)`` and refinement goes on.
+tolerance is set to ``min(it, the largest estimate)`` times ``min(0.5, 0.8 tol /
+deviation)`` and refinement goes on.
 The tolerance is thus a bound on the certificate's deviations at the mesh points;
 ``max_error_estimate`` reports the local estimate. Measured on the suite
 (``benchmarks/bench_mesh.py``): without this step ``circle_r025_v06`` ended at a
@@ -95,6 +96,7 @@ from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.guess import Trajectory, from_result
 from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.transcription import Transcription
 from sphere_ocp.schema import CERTIFICATE_THRESHOLDS
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
@@ -271,6 +273,7 @@ def solve_refined(
     problem: OcpProblem,
     robot: SphereRobot | None,
     solve_one: Callable[..., OcpResult],
+    solve_mesh: Callable[..., OcpResult],
     *,
     verbose: bool = True,
     certificate: bool = True,
@@ -290,7 +293,11 @@ def solve_refined(
         With ``discretisation.tolerance`` set.
     robot : SphereRobot, optional
     solve_one : callable
-        The one-mesh solve, :func:`sphere_ocp.ocp.solver.solve` (same arguments).
+        The one-mesh solve, :func:`sphere_ocp.ocp.solver.solve` (same arguments), for
+        the first mesh.
+    solve_mesh : callable
+        :func:`sphere_ocp.ocp.solver.solve_transcription`, for the later rounds (passed
+        in, as ``solve_one``, so that this module does not import the solver's).
     verbose, certificate, guess
         As for :func:`sphere_ocp.ocp.solver.solve`.
     strategy : {"ph", "h"}
@@ -305,9 +312,6 @@ def solve_refined(
         (:func:`refinement_summary`, each round's ``N``, ``degree``, estimate and
         iterations in ``history``).
     """
-    from sphere_ocp.ocp.solver import solve_transcription
-    from sphere_ocp.ocp.transcription import Transcription
-
     disc = problem.discretisation
     tol = disc.tolerance
     if tol is None:
@@ -366,14 +370,14 @@ def solve_refined(
             history[-1]["resim_deviation"] = dev
             if not math.isfinite(dev) or dev <= tol:
                 break
-            local_tol *= min(0.5, 0.8 * tol / dev)
+            local_tol = min(local_tol, est.max_error) * min(0.5, 0.8 * tol / dev)
             step = next_mesh(fr, disc.scheme, degree, est, local_tol, r_max,
                              strategy=strategy, halve=halve)  # fmt: skip
         if step is None or len(step[0]) - 1 > MAX_INTERVALS:
             break
         fr, degree = step
         pb = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=degree)
-        result = solve_transcription(
+        result = solve_mesh(
             Transcription(pb, model), from_result(result), verbose=verbose,
             certificate=False, options=REFINE_OPTIONS,
         )  # fmt: skip

@@ -245,9 +245,8 @@ def solve(
     if problem.discretisation.tolerance is not None:
         from sphere_ocp.ocp.mesh import solve_refined  # refines by calling this solve
 
-        return solve_refined(
-            problem, robot, solve, verbose=verbose, certificate=certificate, guess=guess
-        )
+        return solve_refined(problem, robot, solve, solve_transcription, verbose=verbose,
+                             certificate=certificate, guess=guess)  # fmt: skip
     robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess
