@@ -8,8 +8,9 @@ Run from the repository root::
 
 (a) ``suite``: every case of ``problems/suite/`` on its uniform 0.1 s mesh, then with
     ``tolerance`` 1e-4 from the same mesh; and the cases again with the torque limit
-    lowered to 0.35 N m, where the limit binds (the uniform mesh's residual grows).
-    Prints the certificate of each and whether every refined plan certifies.
+    lowered to 0.35 N m, where the limit binds; and the tight circle sped up from 0.6
+    to 0.65 m/s (:data:`FASTER`), whose 0.1 s mesh fails the certificate. Prints the
+    certificate of each and whether every refined plan certifies.
 (b) ``scurve``: ``problems/s_curve_tracking.yaml`` to an accuracy of 1e-6 (the
     certificate's deviations of the plan from its re-simulation: x, y [m], platform
     angles and shell orientation [rad]). Refinement with ``tolerance`` 1e-6 from N = 20
@@ -40,9 +41,10 @@ from typing import Any
 from sphere_ocp.ocp import model_of, solve
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.mesh import error_estimate, solve_refined
-from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.problem_yaml import load_problem, problem_from_mapping
 from sphere_ocp.ocp.solver import solve_transcription
 from sphere_ocp.ocp.transcription import Layout
+from sphere_ocp.yaml_io import read_yaml_mapping
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "problems" / "suite"
@@ -101,10 +103,14 @@ def run(pb, label: str, **kw) -> dict[str, Any]:
     return row
 
 
-def part_suite(tol: float = 1e-4) -> dict[str, Any]:
+#: Cases sped up past what their 0.1 s mesh certifies: (name, reference speed [m/s]).
+FASTER = (("circle_r025_v06", 0.65),)
+
+
+def part_suite(tol: float = 1e-4, tau_values=(None, 0.35)) -> dict[str, Any]:
     print(f"(a) the suite, uniform 0.1 s mesh and refined to tolerance {tol:g}")
     rows = []
-    for tau in (None, 0.35):
+    for tau in tau_values:
         for f in sorted(SUITE.glob("*.yaml")):
             pb = load_problem(f)
             name = f.stem
@@ -115,6 +121,15 @@ def part_suite(tol: float = 1e-4) -> dict[str, Any]:
             u = run(pb, "uniform")
             r = run(pb.with_discretisation(tolerance=tol), f"refined tol {tol:g}")
             rows.append({"case": name, "uniform": u, "refined": r})
+    for name, speed in FASTER:
+        f = SUITE / f"{name}.yaml"
+        data = read_yaml_mapping(f)
+        data["reference"]["speed"] = speed
+        pb = problem_from_mapping(data, file=str(f))
+        print(f" {name} at {speed} m/s")
+        u = run(pb, "uniform")
+        r = run(pb.with_discretisation(tolerance=tol), f"refined tol {tol:g}")
+        rows.append({"case": f"{name} at {speed} m/s", "uniform": u, "refined": r})
     n_fail_uniform = sum(not r["uniform"]["certified"] for r in rows)
     n_ok = sum(r["refined"]["certified"] for r in rows)
     failed = ", ".join(r["case"] for r in rows if not r["uniform"]["certified"])
@@ -210,17 +225,19 @@ def figure(path: Path, tol: float = 1e-5, start: int = 40) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--part", choices=("suite", "scurve", "mintime", "all"), default="all")
+    ap.add_argument("--part", choices=("suite", "scurve", "mintime", "all", "faster"),
+                    default="all", help="faster: only the sped-up suite cases of (a)")  # fmt: skip
     ap.add_argument("--json", metavar="FILE", help="write every row to this file")
     ap.add_argument("--figure", metavar="PNG", help="only draw the refined-mesh figure")
     args = ap.parse_args(argv)
     if args.figure:
         figure(Path(args.figure))
         return 0
-    parts = {"suite": part_suite, "scurve": part_scurve, "mintime": part_mintime}
+    parts = {"suite": part_suite, "scurve": part_scurve, "mintime": part_mintime,
+             "faster": lambda: part_suite(tau_values=())}  # fmt: skip
     out = {}
     for name, fn in parts.items():
-        if args.part in (name, "all"):
+        if args.part == name or (args.part == "all" and name != "faster"):
             out[name] = fn()
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=str) + "\n")

@@ -203,3 +203,19 @@ def test_a_neighbour_starts_on_the_refined_mesh(lane, refined):
     first = r.mesh_refinement["history"][0]
     assert (first["N"], first["degree"]) == (refined.N, refined.degree)
     assert r.success and r.certificate.passed
+
+
+@pytest.mark.slow
+def test_cli_tolerance_goes_into_the_written_problem(tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["solve", str(LANE), "--out", str(out), "--quiet", "--N", "20",
+               "--tolerance", "1e-4", "--no-report"])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    assert "mesh refined in" in capsys.readouterr().out
+    text = (out / schema.PROBLEM_FILE).read_text()
+    assert "--tolerance 0.0001" in text.splitlines()[0]
+    disc = yaml.safe_load(text)["discretisation"]
+    assert (disc["N"], disc["tolerance"], disc["max_rounds"]) == (20, 1e-4, 5)
+    summary = yaml.safe_load((out / schema.SUMMARY_FILE).read_text())
+    assert summary["final_N"] == len(summary["mesh"]) - 1 and summary["mesh_rounds"] >= 1
+    assert load_problem(out / schema.PROBLEM_FILE).discretisation.tolerance == 1e-4

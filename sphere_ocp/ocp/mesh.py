@@ -48,9 +48,10 @@ An interval over either bound (``ratio = max(e_k / tol, r_k / r_max) > 1``) is r
   parts (2 to :data:`MAX_SPLIT`), which brings it under if ``e_k`` scales as
   ``h^(nd + 1)``; the others stay.
 
-Measured (``benchmarks/bench_mesh.py``): on the smooth S-curve p reaches the
-accuracy on fewer collocation points than h; where a torque limit binds, h puts them
-where the plan bends.
+Measured (``benchmarks/bench_mesh.py``): the S-curve to 1e-6 from N = 20 takes
+21 intervals of degree 5 (105 collocation points) with p, 90 of degree 3 (270) with h
+alone, against 80 (240) for the smallest uniform mesh that reaches it; where a torque
+limit binds, h puts the intervals at the switches (``docs/mesh_refinement.png``).
 
 The torques are constant per interval, and their resolution is a discretisation of
 its own that the estimate does not see (it measures the dynamics under the plan's
