@@ -74,9 +74,12 @@ The tolerance is thus a bound on the certificate's deviations at the mesh points
 local estimate of 1.7e-5 with the re-simulation 4.5e-4 away, for a tolerance of 1e-4.
 
 Each round solves again from the previous plan's collocation polynomial sampled on the
-new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with IPOPT's
-barrier started low (:data:`REFINE_OPTIONS`); duals are not carried over (their rows
-change with the mesh).
+new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with the
+problem's IPOPT options (:data:`REFINE_OPTIONS`, none). Measured: IPOPT's barrier
+started at 1e-4 instead of 0.1 made no difference under the adaptive barrier (the
+S-curve, h from N = 20 to 1e-6: rounds of 5, 5, 5, 4, 4, 4 iterations either way; the
+tight S-curve from N = 40 to 1e-5: 25, 14, 38, 33 either way). Duals are not carried
+over: their rows change with the mesh (not measured).
 """
 
 from __future__ import annotations
@@ -123,9 +126,9 @@ MAX_SPLIT = 4
 TOLERANCE_CRITERIA = ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad")
 #: The most intervals a refined mesh may have.
 MAX_INTERVALS = 4000
-#: IPOPT options of a round started from the previous round's plan (a primal start
-#: close to the optimum): a barrier of 1e-4 instead of 0.1.
-REFINE_OPTIONS: dict[str, Any] = {"ipopt.mu_init": 1e-4}
+#: Further IPOPT options of a round started from the previous round's plan (see the
+#: module docstring: a lower initial barrier changed nothing).
+REFINE_OPTIONS: dict[str, Any] = {}
 #: The configuration components of the estimate: x, y, q1..q3, the quaternion.
 _IDX = np.arange(N_STATE)
 CONFIGURATION = np.r_[_IDX[XY], _IDX[PLATFORM], _IDX[QUAT]]
@@ -380,7 +383,7 @@ def solve_refined(
         pb = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=degree)
         result = solve_mesh(
             Transcription(pb, model), from_result(result), verbose=verbose,
-            certificate=False, options=REFINE_OPTIONS,
+            certificate=False, options=REFINE_OPTIONS or None,
         )  # fmt: skip
         totals[0] += result.t_build_s
         totals[1] += result.t_solve_s
