@@ -27,7 +27,7 @@ The wheel angles are left out: nothing depends on them.
 All intervals are evaluated in one mapped call of the dynamics. With ``nd``
 collocation points ``eps = O(h^nd)`` on a smooth plan, so ``e_k = O(h^(nd + 1))``
 (Radau degree 3: halving ``h`` divides ``e_k`` by 16); measured on
-``problems/s_curve_tracking.yaml``, N = 25 -> 200: ratios 11, 15, 16.
+``problems/s_curve_tracking.yaml``, N = 25 -> 200: ratios 11.9, 12.9, 15.6.
 
 The certificate also bounds the relative defect halfway between collocation points
 (``max_midpoint_residual``, :mod:`sphere_ocp.ocp.certificate`), a pointwise criterion
