@@ -219,3 +219,25 @@ def test_cli_tolerance_goes_into_the_written_problem(tmp_path, capsys):
     summary = yaml.safe_load((out / schema.SUMMARY_FILE).read_text())
     assert summary["final_N"] == len(summary["mesh"]) - 1 and summary["mesh_rounds"] >= 1
     assert load_problem(out / schema.PROBLEM_FILE).discretisation.tolerance == 1e-4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name, N, tol",
+    [("point_to_point_min_time.yaml", 20, 1e-3), ("s_curve_tracking_motor.yaml", 20, 1e-4)],
+)
+def test_refinement_keeps_free_horizons_and_motors_working(name, N, tol):
+    # A free horizon (two stages per round) and a motor's envelope rows: the refined
+    # plan converges, certifies, and its re-simulation is within the tolerance.
+    pb = load_problem(PROBLEMS / name).with_discretisation(N=N, tolerance=tol)
+    r = solve(pb, verbose=False)
+    cert = r.certificate
+    assert r.success and cert.passed, (r.status, cert.failure_messages())
+    for k in DEVIATIONS:
+        assert cert.figure(k) <= tol, (k, cert.figure(k))
+    mr = r.mesh_refinement
+    assert mr["final_N"] == r.N and mr["max_error_estimate"] <= tol
+    if pb.horizon.free:
+        # The plan ends at rest at the target the file asks for.
+        final = {c.name: c.lower for c in pb.final if c.lower == c.upper}
+        assert abs(r.X[-1, 0] - final["x"]) < 1e-6 and abs(r.X[-1, 1] - final["y"]) < 1e-6
