@@ -11,6 +11,14 @@ like the YAML::
     r.state("q2"), r.torques, r.time
     r.to_csv("plan.csv")              # exactly the solution.csv of ``sphere-ocp solve``
 
+Keep-out zones and via-points are sections too: ``obstacles`` and ``via`` take a list
+of mappings (the file's keys) or of :class:`Obstacle` and :class:`ViaPoint`, and
+``obstacle_margin`` the default margin [m]::
+
+    p = Problem(horizon={"duration": 8.0}, cost={"work": 1.0, "effort": 1e-3},
+                final={"preset": "rest", "x": 3.0}, guess={"kind": "straight"},
+                obstacles=[Obstacle(x=1.5, y=0.1, radius=0.3)], obstacle_margin=0.01)
+
 Both ways are validated by the one parser of the problem file
 (:func:`sphere_ocp.ocp.problem_yaml.problem_from_mapping`), so the same bad input
 gives the same error (:class:`~sphere_ocp.errors.ConfigError`, same key and reason).
@@ -23,6 +31,7 @@ and :attr:`Result.raw` the :class:`~sphere_ocp.ocp.result.OcpResult` (whose name
 from __future__ import annotations
 
 import copy
+import dataclasses
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +44,7 @@ from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import RobotParams
+from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.ocp.result import Certificate, OcpResult
@@ -42,20 +52,26 @@ from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
 from sphere_ocp.yaml_io import read_yaml_mapping
 
-__all__ = ["Problem", "Result", "solve"]
+__all__ = ["Obstacle", "Problem", "Result", "ViaPoint", "solve"]
 
 #: The sections of a problem file, in its order (each a keyword of :class:`Problem`).
 SECTIONS: tuple[str, ...] = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
     "initial", "final", "guess", "solver", "motor", "heading",
+    "obstacles", "obstacle_margin", "via",
 )  # fmt: skip
 _SHELL_EULER = tuple(n for n, _ in schema.SHELL_EULER_COLUMNS)
 
 
 def _plain(value: Any) -> Any:
-    """A section value as the YAML would hold it (a RobotParams becomes its mapping)."""
+    """A section value as the YAML would hold it (a RobotParams becomes its mapping, an
+    Obstacle or a ViaPoint its keys, the unset ``margin`` or ``time`` left out)."""
     if isinstance(value, RobotParams):
         return value.to_dict()
+    if isinstance(value, (Obstacle, ViaPoint)):
+        return {k: v for k, v in dataclasses.asdict(value).items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
     return copy.deepcopy(value)
 
 
@@ -73,6 +89,12 @@ class Problem:
         The sections of ``problems/*.yaml``, with their keys (e.g.
         ``horizon={"duration": 10.0}``, ``reference={"kind": "circle", "radius": 0.5,
         "speed": 0.3}``, ``final={"preset": "rest", "x": 2.0}``).
+    obstacles : sequence of mapping or Obstacle, optional
+        Keep-out zones (keys ``x``, ``y``, ``radius``, ``margin``).
+    obstacle_margin : float, optional
+        The zones' default margin [m].
+    via : sequence of mapping or ViaPoint, optional
+        Via-points (keys ``x``, ``y``, ``tolerance``, ``time``).
     base_dir : str or Path, optional
         Folder that relative file names (robot, reference.file, motor.catalog,
         guess.file) are relative to; default the working directory.

@@ -99,6 +99,52 @@ def test_cli_refuses_a_start_inside_a_zone_before_solving(tmp_path):
     assert not (tmp_path / "o" / schema.SOLUTION_CSV).exists()
 
 
+def _python_sections(obstacles, via=()):
+    """The sections of ``one_zone_energy`` for :class:`sphere_ocp.api.Problem`, with
+    the zones and via-points given as their dataclasses."""
+    data = _data()
+    data.pop("robot")
+    data["obstacles"] = list(obstacles)
+    if via:
+        data["via"] = list(via)
+    return data
+
+
+def test_an_obstacle_problem_built_in_python_is_its_yaml(tmp_path):
+    from sphere_ocp.api import Obstacle as ApiObstacle
+    from sphere_ocp.api import Problem, ViaPoint
+
+    assert ApiObstacle is Obstacle
+    zones = [Obstacle(x=1.5, y=0.1, radius=0.3), Obstacle(x=2.2, y=-0.9, radius=0.2, margin=0.05)]
+    vias = [ViaPoint(x=0.8, y=-0.6, tolerance=0.02)]
+    p = Problem(**{**_python_sections(zones, vias), "obstacle_margin": 0.02})
+    f = tmp_path / "p.yaml"
+    f.write_text(yaml.safe_dump(p.to_dict()))
+    q = Problem.from_yaml(f)
+    assert p.ocp.obstacles == q.ocp.obstacles == tuple(zones)
+    assert p.ocp.via == q.ocp.via == tuple(vias)
+    # keep-out radius = radius + (l + r) + margin, the problem's margin where none is given
+    np.testing.assert_allclose(p.ocp.keep_out_radii(), [0.3 + R_PAPER + 0.02, 0.2 + R_PAPER + 0.05])
+
+
+@pytest.mark.parametrize("as_dataclass", [True, False])
+def test_a_start_inside_a_zone_is_refused_in_python_as_in_yaml(tmp_path, as_dataclass):
+    from sphere_ocp.api import Problem
+
+    # the start (0, 0) is 0.2 m from the zone's centre, inside 0.2 + R + margin
+    zone = {"x": 0.2, "y": 0.0, "radius": 0.2}
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump(_data(obstacles=[zone])))
+    with pytest.raises(ConfigError) as from_file:
+        Problem.from_yaml(f)
+    with pytest.raises(ConfigError) as from_python:
+        Problem(**_python_sections([Obstacle(**zone) if as_dataclass else zone]))
+    a, b = from_file.value, from_python.value
+    assert a.key == b.key == "initial.x"
+    assert a.reason == b.reason and "inside obstacles[0]" in a.reason
+    assert str(a).startswith(str(f)) and "<problem>" in str(b)
+
+
 def test_cli_walled_in_target_exits_1_with_a_clear_message(tmp_path, capsys):
     ring = [{"x": 3.0 + 0.9 * math.cos(a), "y": 0.9 * math.sin(a), "radius": 0.12}
             for a in np.linspace(0, 2 * math.pi, 9)[:-1]]  # fmt: skip
