@@ -56,6 +56,45 @@ would otherwise ask for spikes of acceleration that the zero torques of that gue
 not give (measured on ``one_zone_energy``: an effort solve from the corner route took
 146 iterations, 69 from the rounded one, 4 without the zone).
 
+Iterations
+----------
+The obstacle suite solves and certifies from its default guess, but not within 60
+iterations. Measured on the suite (``OPENBLAS_NUM_THREADS=1 python
+benchmarks/bench_obstacles.py --routes 1``): minimum energy 186 / 157 / 133 / 245
+(``one_zone`` / ``two_zones`` / ``three_gates`` / ``five_field``); minimum time,
+fixed-time stage + free stage, 78 + 223 / 193 + 72 / 55 + 235 / 129 + 217 (before the
+free stage's gentler regularisation, ``perturb_inc_fact`` 2 and ``perturb_dec_fact``
+0.1 of :mod:`sphere_ocp.ocp.min_time`, the free stages took 193 / 77 / 165 / 86).
+
+Where they go (IPOPT's log of ``one_zone_energy``): no restoration phase; the
+zero-torque guess is infeasible (``inf_pr`` 1.5), the first 8 iterations make it
+feasible at a positive work of up to 300 J, and the next 170 descend to 3.09 J with
+the objective wandering between 3.1 and 3.5 J, the Hessian regularised at almost
+every iteration (``lg(rg)`` -5 to -3.5). Under the effort cost alone the same layout
+takes 279 iterations, 250 of them within 0.6 % of the optimum: the barrier at 1e-11,
+steps of infinity norm 2-50 cut back 4-9 times by the line search, mostly in the wheel
+angles and rates and the platform's yaw. That optimum turns the platform by 2.57 rad
+and spins the shell at up to 3 rad/s where the guess has both at zero, along a nearly
+flat, curved valley. Without the zone, the effort problem takes 6 iterations from the
+straight guess and 46 from the rounded route; the positive-work problem 96 from the
+straight guess, so the work cost alone is already above 60.
+
+Tried on ``one_zone`` / ``two_zones`` (/ ``three_gates``), iterations of the energy
+problem (default 186 / 157 / 133): monotone barrier from 0.1: 111 / -; with mu-based
+bound multipliers 142 / 162; with the free stage's regularisation factors 118 / 144
+(those factors alone: 308 on ``one_zone``); monotone from 1.0: 118 / 151;
+``barrier_tol_factor`` 1: 112 / 189; ``bound_push`` = ``bound_frac`` = 1e-5: 156 /
+- / 392; ``mu_init`` 1e-3 (adaptive): unchanged; ``nlp_scaling_method`` none: 326;
+``max_soc`` 0 and the probing oracle (effort cost): 365, 381 against 279. A homotopy on
+the effort weight (0.1, then the problem's 0.001 warm-started with
+``NEIGHBOUR_WARM_START_OPTIONS``): 104 + 31 / 81 + 27 / 215 + 94, ``five_field``
+156 + 31 (default 245). The row's form, uncompiled (``d^2 / rho^2``, ``d / rho``,
+``1 + log(d / rho)``): 147, 134, 213 on ``one_zone``; the same ``d^2 / rho^2`` row
+takes 186 iterations compiled, so the counts move by 25 % under rounding alone, and
+no option above is a general gain. The inverse-dynamics guess: 113 (2.989 J).
+These runs also end in different local minima, 2.956 to 3.169 J on ``one_zone``
+(3.092 J from the default): the default is not the best plan of its side word.
+
 Via-points
 ----------
 A via-point ``(x, y)`` with a tolerance ``tol`` is passed when the shell centre is
