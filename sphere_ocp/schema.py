@@ -90,6 +90,15 @@ ENERGY_SUMMARY_KEYS: tuple[str, ...] = ("positive_work_J", "net_work_J", "copper
 (``int tau_j q_{6+j}' dt``) and ``copper_loss_J`` (``int R_m (tau_j / (G eta k_t))^2
 dt``; null without a motor). Exact on the plan (:mod:`sphere_ocp.ocp.energy`)."""
 
+MESH_SUMMARY_KEYS: tuple[str, ...] = (
+    "mesh_rounds", "final_N", "max_error_estimate", "mesh", "tolerance_met",
+)  # fmt: skip
+"""The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``,
+:mod:`sphere_ocp.ocp.mesh`): the number of solves on successive meshes, the final number
+of intervals, the largest error estimate of the final mesh [m, rad], its mesh times [s],
+and whether the tolerance was met (the estimate and the re-simulation's deviations
+within it); all null when the mesh is not refined."""
+
 SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     *COMMON_SUMMARY_KEYS,
     "iterations",
@@ -102,10 +111,7 @@ SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     "certificate",
     "stage_iterations",
     *ENERGY_SUMMARY_KEYS,
-    "mesh_rounds",
-    "final_N",
-    "max_error_estimate",
-    "mesh",
+    *MESH_SUMMARY_KEYS,
 )
 """The keys of a solve's ``summary.json``, in order. ``iterations`` is the total of
 every stage; ``stage_iterations`` gives each stage's of a staged solve (a free horizon:
@@ -113,12 +119,6 @@ every stage; ``stage_iterations`` gives each stage's of a staged solve (a free h
 ``"refinement"``, the later rounds' together), ``{}`` for a single solve; then the
 energy per wheel (:data:`ENERGY_SUMMARY_KEYS`); then the mesh refinement
 (:data:`MESH_SUMMARY_KEYS`)."""
-
-MESH_SUMMARY_KEYS: tuple[str, ...] = ("mesh_rounds", "final_N", "max_error_estimate", "mesh")
-"""The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``,
-:mod:`sphere_ocp.ocp.mesh`): the number of solves on successive meshes, the final number
-of intervals, the largest error estimate of the final mesh [m, rad] and its mesh times
-[s]; all null when the mesh is not refined."""
 
 PAPER_SUMMARY_KEYS: tuple[str, ...] = (*COMMON_SUMMARY_KEYS, "energy_residual_J")
 """The interface keys of a paper run's ``summary.json`` (it adds context after them)."""

@@ -9,6 +9,7 @@ developed on the S-curve).
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -241,3 +242,44 @@ def test_refinement_keeps_free_horizons_and_motors_working(name, N, tol):
         # The plan ends at rest at the target the file asks for.
         final = {c.name: c.lower for c in pb.final if c.lower == c.upper}
         assert abs(r.X[-1, 0] - final["x"]) < 1e-6 and abs(r.X[-1, 1] - final["y"]) < 1e-6
+
+
+def _lane_file(tmp_path, **sections) -> Path:
+    """The lane change as a file in ``tmp_path`` (robot inline), with ``sections`` merged."""
+    data = yaml.safe_load(LANE.read_text())
+    data["robot"] = str(PROBLEMS / "robot_paper.yaml")
+    for key, value in sections.items():
+        data[key] = {**data[key], **value} if isinstance(value, dict) else value
+    path = tmp_path / "lane.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.slow
+def test_refined_plan_keeps_the_clearance_criterion(tmp_path):
+    # A zone 1.5 m beside the lane: the refined plan's certificate measures the clearance
+    # (from the re-simulation), as the one-mesh solve's does.
+    path = _lane_file(tmp_path, obstacles=[{"x": 1.5, "y": 2.5, "radius": 0.2}],
+                      discretisation={"N": 20, "tolerance": 1e-3, "max_rounds": 2})  # fmt: skip
+    r = solve(load_problem(path), verbose=False)
+    cert = r.certificate
+    assert r.success and cert.passed, cert.failure_messages()
+    keep_out = 0.2 + (0.25 + 0.06) + 0.01  # the zone, l + r of the paper's robot, the margin
+    xy = r.X[:, :2]
+    d_mesh = float(np.min(np.hypot(xy[:, 0] - 1.5, xy[:, 1] - 2.5))) - keep_out
+    assert cert.min_clearance_m is not None
+    assert 0.0 < cert.min_clearance_m <= d_mesh + 1e-3
+
+
+@pytest.mark.slow
+def test_a_tolerance_not_met_is_a_failure_with_its_files(tmp_path, capsys):
+    # One round cannot bring the lane change on 0.4 s intervals to 1e-9: the CLI says
+    # so, exits 1 and writes the plan with tolerance_met false.
+    path = _lane_file(tmp_path, discretisation={"N": 20, "tolerance": 1e-9, "max_rounds": 1})
+    out = tmp_path / "out"
+    rc = main(["solve", str(path), "--out", str(out), "--quiet", "--no-report"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "without meeting the tolerance" in err
+    summary = json.loads((out / schema.SUMMARY_FILE).read_text())
+    assert summary["tolerance_met"] is False and summary["mesh_rounds"] <= 2
+    assert summary["max_error_estimate"] > 1e-9

@@ -140,6 +140,12 @@ def run(args: argparse.Namespace) -> int:
         print("sphere-ocp: failed: the plan did not certify; refine the mesh (--N, or "
               f"--tolerance) and see {args.out}/summary.json", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
+    if mr and not mr.get("tolerance_met", True):
+        print(f"sphere-ocp: failed: the mesh refinement stopped after {mr['mesh_rounds']} "
+              f"rounds without meeting the tolerance {mr['tolerance']:.2e} (raise "
+              f"discretisation.max_rounds or N); see {args.out}/summary.json",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_FAILED
     return EXIT_OK
 
 

@@ -97,10 +97,10 @@ from numpy.polynomial import polynomial as npoly
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.condensed import make_transcription
 from sphere_ocp.ocp.guess import Trajectory, from_result
 from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.result import Certificate, OcpResult
-from sphere_ocp.ocp.transcription import Transcription
 from sphere_ocp.schema import CERTIFICATE_THRESHOLDS
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
@@ -369,7 +369,7 @@ def solve_refined(
         if step is None:
             # Every interval is within: the errors they leave add up along the plan, so
             # check the whole against the re-simulation, and tighten if it is over.
-            cert = certify(result, model)
+            cert = certify(result, model, problem=problem)
             dev = configuration_deviation(cert)
             history[-1]["resim_deviation"] = dev
             if not math.isfinite(dev) or dev <= tol:
@@ -379,14 +379,28 @@ def solve_refined(
                              strategy=strategy, halve=halve)  # fmt: skip
         if step is None or len(step[0]) - 1 > MAX_INTERVALS:
             break
-        fr, degree = step
-        pb = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=degree)
-        result = solve_mesh(
-            Transcription(pb, model), from_result(result), verbose=verbose,
+        fr, new_degree = step
+        pb = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=new_degree)
+        new = solve_mesh(
+            make_transcription(pb, model), from_result(result), verbose=verbose,
             certificate=False, options=REFINE_OPTIONS or None,
         )  # fmt: skip
-        totals[0] += result.t_build_s
-        totals[1] += result.t_solve_s
+        totals[0] += new.t_build_s
+        totals[1] += new.t_solve_s
+        if not new.success:
+            # Keep the last converged plan: a round that fails loses nothing.
+            history.append({
+                "N": new.N, "degree": new_degree, "iterations": new.iterations,
+                "status": new.status, "max_error_estimate": None, "max_residual": None,
+                "discarded": True,
+            })  # fmt: skip
+            log.warning(
+                "mesh round %d failed (%s); keeping the plan of round %d",
+                len(history), new.status, len(history) - 1,
+            )  # fmt: skip
+            cert = None
+            break
+        result, degree = new, new_degree
     rounds = len(history)
     later = sum(h["iterations"] for h in history[1:])
     stages = {**first_stages, "refinement": later} if rounds > 1 else first_stages
@@ -403,8 +417,21 @@ def solve_refined(
         t_solve_s=totals[1],
         mesh_refinement=info,
     )
-    if certificate:
-        result = result.with_certificate(cert if cert is not None else certify(result, model))
+    if cert is None and (certificate or est is not None):
+        cert = certify(result, model, problem=problem)
+    met = (
+        est is not None and est.max_error <= tol
+        and cert is not None and configuration_deviation(cert) <= tol
+    )  # fmt: skip
+    result.mesh_refinement["tolerance_met"] = bool(met)
+    if not met:
+        log.warning(
+            "mesh refinement stopped after %d rounds without meeting the tolerance %.3g "
+            "(largest estimate %s)", rounds, tol,
+            "n/a" if est is None else f"{est.max_error:.3g}",
+        )  # fmt: skip
+    if certificate and cert is not None:
+        result = result.with_certificate(cert)
     return result
 
 

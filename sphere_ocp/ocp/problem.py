@@ -761,8 +761,11 @@ class OcpProblem:
             raise ConfigError("fatrop takes no via-points (their rows couple the stages)",
                               key="solver.nlp_solver")  # fmt: skip
         if self.solver.transcription == "condensed" and self.via:
-            raise ConfigError("the condensed transcription takes no via-points yet; set "
-                              "solver.transcription to lifted", key="solver.transcription")  # fmt: skip
+            raise ConfigError(
+                "the condensed transcription takes no via-points yet; set "
+                "solver.transcription to lifted",
+                key="solver.transcription",
+            )
         if self.solver.nlp_solver == "fatrop" and self.horizon.free:
             raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
         if self.guess.kind in ("reference", "kinematic") and self.reference is None:
