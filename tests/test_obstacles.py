@@ -77,8 +77,10 @@ def test_obstacles_are_read_with_their_margins():
         ({"via": [{"y": 0}]}, "via[0].x"),
         ({"via": [{"x": 1.5, "y": 0.3}]}, "via[0]"),  # inside the file's zone
         # the condensed form does not carry the via rows: refused, not dropped
-        ({"via": [{"x": 1, "y": -0.8}], "solver": {"transcription": "condensed"}},
-         "solver.transcription"),
+        (
+            {"via": [{"x": 1, "y": -0.8}], "solver": {"transcription": "condensed"}},
+            "solver.transcription",
+        ),
     ],
 )
 def test_bad_obstacles_and_via_points_name_their_key(changes, key):
