@@ -87,7 +87,10 @@ def test_derivatives_are_those_of_the_position_and_continuous():
 
 def test_yaml_waypoints_set_the_horizon():
     p = problem_from_mapping(_mapping(speed=0.35))
-    assert p.reference.path.duration == pytest.approx(p.horizon.duration, abs=0)
+    # From rest, through the interior points at 0.35 m/s, to rest: slower on average
+    # than 0.35 m/s along the whole length, but at least half of it.
+    L = p.reference.path.length
+    assert L / 0.35 < p.horizon.duration < 2 * L / 0.35
     timed = _mapping()
     for q, t in zip(timed["reference"]["points"], (0, 4, 8, 12, 15, 19), strict=True):
         q["t"] = t
@@ -117,6 +120,7 @@ def test_yaml_waypoints_set_the_horizon():
             "speed > 0",
         ),  # fmt: skip
         ({"point": {1: {"x": 1.0, "z": 0.3}}}, "reference.points[1].z", None),
+        ({"point": {1: {"x": "one", "y": 0.3}}}, "reference.points[1].x", "a number"),
         ({"nospeed": True}, "reference.points[1]", "give reference.speed"),
         ({"points": [[0.0, 0.0]]}, "reference.points", "two or more"),
     ],

@@ -235,6 +235,8 @@ def certify(
     }
     if not q4_defined(plan_quats):
         figures["max_dev_q4_rad"] = None
+    if figures["min_clearance_m"] == float("-inf") and not error:
+        error = "the 100 Hz re-simulation for the clearance failed (see the log)"
     cert = Certificate(
         **{k: figures[k] for k in CERTIFICATE_CRITERIA},  # type: ignore[arg-type]
         thresholds=th,

@@ -127,18 +127,18 @@ def _read_list(
     return tuple(out)
 
 
-def _number(sec: Mapping[str, Any], key: str, file: str) -> float:
+def _number(sec: Mapping[str, Any], key: str, file: str, prefix: str = "reference") -> float:
     v = sec[key]
     if isinstance(v, bool):
-        raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"reference.{key}")
+        raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"{prefix}.{key}")
     try:
         out = float(v)
     except (TypeError, ValueError):
         raise ConfigError(f"expected a number, got {v!r}", file=file,
-                          key=f"reference.{key}") from None  # fmt: skip
+                          key=f"{prefix}.{key}") from None  # fmt: skip
     if not math.isfinite(out):
         raise ConfigError(f"expected a finite number, got {v!r}", file=file,
-                          key=f"reference.{key}")  # fmt: skip
+                          key=f"{prefix}.{key}")  # fmt: skip
     return out
 
 
@@ -190,7 +190,7 @@ def _read_waypoints(sec: Mapping[str, Any], file: str) -> Reference:
         check_keys(p, _POINT_KEYS, ("x", "y"), file=file, prefix=where)
         if "t" in p and "speed" in p:
             raise ConfigError("give a time or a speed, not both", file=file, key=where)
-        num = {k: _number(p, k, file) for k in _POINT_KEYS if k in p}
+        num = {k: _number(p, k, file, prefix=where) for k in _POINT_KEYS if k in p}
         xs.append(num["x"])
         ys.append(num["y"])
         ts.append(num.get("t"))

@@ -340,10 +340,9 @@ class Transcription:
         the per-interval code (``R = l + r`` is added from ``p_robot``)."""
         pb = self.problem
         return tuple(
-            (ob.x, ob.y, ob.radius + (pb.obstacle_margin if ob.margin is None else ob.margin)
-             + POINT_ALLOWANCE_M)
+            (ob.x, ob.y, ob.keep_out(0.0, pb.obstacle_margin) + POINT_ALLOWANCE_M)
             for ob in pb.obstacles
-        )  # fmt: skip
+        )
 
     @property
     def heading_kind(self) -> str | None:
