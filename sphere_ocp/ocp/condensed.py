@@ -26,10 +26,16 @@ point (interior ones included), and the state bounds at the interior state point
 transcription has them as bounds on ``Xs``. Then ``|quat_0|^2 - 1`` when the
 initial quaternion is free.
 
-The per-interval pieces are three small compiled SX Functions (residual and its
-Jacobians; path rows and cost with their gradients; the Hessian of the weighted
-sum); the linear algebra of the elimination is batched over the intervals in
-numpy (dense LU of the ``nz x nz`` Jacobian ``G_Z``, ``nz = 18 ns + 6 nd``).
+The per-interval pieces are three small compiled SX Functions, mapped over the
+intervals: ``cond_step``, one chord Newton step ``Z <- Z - G_Z^{-1} G`` with the
+residual before and after it and, at the new ``Z``, the path rows and the cost (the
+whole of a point's function values in one call); ``cond_der``, the Jacobians of the
+residual, the rows and the cost; ``cond_hes``, the Hessian of the weighted sum. The
+chord matrix ``G_Z^{-1}`` is kept from point to point and refreshed at the current
+``Z`` while the steps do not contract by 10x; the first derivatives are evaluated
+only where they are asked for (a line search's rejected trial points need none).
+The linear algebra of the elimination is batched over the intervals in numpy
+(dense LU of the ``nz x nz`` Jacobian ``G_Z``, ``nz = 18 ns + 6 nd``).
 IPOPT is given the NLP as callbacks with its exact Jacobian and Hessian.
 """
 
@@ -57,6 +63,8 @@ log = logging.getLogger(__name__)
 #: rows in N m).
 NEWTON_MAX_STEPS = 30
 NEWTON_TOL = 1e-12
+#: Chord Newton steps per call of the compiled step Function (``cond_step``).
+NEWTON_STEPS = 1
 
 #: Compiled per-interval pieces by structure (see :meth:`Transcription.structure`).
 _PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function]] = {}
@@ -86,9 +94,9 @@ class CondensedTranscription(Transcription):
                 compile_function(f, derivatives=0, compile=problem.solver.compile, fallback=True)
                 for f in self._pieces()
             )
-        self.fres_1, self.fout_1, self.fhes_1 = _PIECES[key]
+        self.fstep_1, self.fder_1, self.fhes_1 = _PIECES[key]
         N = lay.N
-        self.nco = int(self.fout_1.size1_out(0))
+        self.nco = int(self.fstep_1.size1_out(2))
         self.n_gin = self.n_in_stage
         self._build_condensed_bounds()
         self._build_patterns()
@@ -101,8 +109,11 @@ class CondensedTranscription(Transcription):
 
     # ------------------------------------------------------------------ pieces
     def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function]:
-        """``fres``: (Z, y, ref, p) -> (G, G_Z, G_y); ``fout``: -> (co, J, dco/d(y,Z),
-        dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) -> Hessian (y, Z)."""
+        """``fstep``: (Z, y, ref, p, Ainv_T) -> (Z, err, co, J), :data:`NEWTON_STEPS`
+        chord Newton steps ``Z <- Z - Ainv G(Z)`` and, at the last ``Z``, ``max |G|``
+        (``err``), the constraint rows and the cost; ``fder``: (Z, y, ref, p) -> (G_Z,
+        G_y, dco/d(y,Z), dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) ->
+        Hessian (y, Z)."""
         sc = self.scheme
         F = self._interval_function()
         Z = ca.SX.sym("Z", self.nz)
@@ -111,27 +122,41 @@ class CondensedTranscription(Transcription):
         P = ca.SX.sym("p", int(self.p_values.size))
         Xk, U = Y[:NX], Y[NX : NX + NU]
         S, h = Y[NX + NU : NX + NU + self.nS], Y[self.ny - 1]
-        Xs, DV = Z[: NX * sc.ns], Z[NX * sc.ns :]
         Pr, Pd, Pm, Pc = (P[o : o + n] for o, n in _P_SLICES)
-        geq, gin, J = F(Xk, U, Xs, DV, S, h, Rf, Pr, Pd, Pm, Pc)
-        rows = [gin]
-        for j in range(sc.ns - 1):  # interior state points: the bounds of X as rows
-            Xj = Xs[NX * j : NX * (j + 1)]
-            rows.append(Xj[Q2])
-            if self.speed_rows:
-                rows.append(Xj[WHEEL_RATES])
-        co = ca.vertcat(*rows)
+
+        def interval(Zv: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+            Xs, DV = Zv[: NX * sc.ns], Zv[NX * sc.ns :]
+            geq, gin, J = F(Xk, U, Xs, DV, S, h, Rf, Pr, Pd, Pm, Pc)
+            rows = [gin]
+            for j in range(sc.ns - 1):  # interior state points: the bounds of X as rows
+                Xj = Xs[NX * j : NX * (j + 1)]
+                rows.append(Xj[Q2])
+                if self.speed_rows:
+                    rows.append(Xj[WHEEL_RATES])
+            return geq, ca.vertcat(*rows), J
+
+        geq, co, J = interval(Z)
         yz = ca.vertcat(Y, Z)
         ins, names = [Z, Y, Rf, P], ["Z", "y", "ref", "p"]
+        # The chord steps: Ainv comes in as numpy's row-major (N, nz, nz), which is the
+        # column-major transpose; the residual is evaluated once per step.
+        AiT = ca.SX.sym("Ainv_T", self.nz, self.nz)
+        Ai = AiT.T
+        Zk = Z - ca.mtimes(Ai, geq)
+        for _ in range(NEWTON_STEPS - 1):
+            Zk = Zk - ca.mtimes(Ai, interval(Zk)[0])
+        gK, coK, JK = interval(Zk)
+        fstep = ca.Function(
+            "cond_step", [*ins, AiT], [Zk, ca.norm_inf(geq), ca.norm_inf(gK), coK, JK],
+            [*names, "Ainv_T"], ["Z_out", "err0", "err", "co", "J"],
+        )  # fmt: skip
         # Matrices leave as the dense transpose ("_T"): its column-major storage is the
         # row-major matrix, which numpy reads without a copy.
-        fres = ca.Function(
-            "cond_res", ins, [geq, _T(ca.jacobian(geq, Z)), _T(ca.jacobian(geq, Y))], names,
-            ["G", "G_Z_T", "G_y_T"],
-        )  # fmt: skip
-        fout = ca.Function(
-            "cond_out", ins, [co, J, _T(ca.jacobian(co, yz)), ca.gradient(J, yz)], names,
-            ["co", "J", "jac_co_T", "grad_J"],
+        fder = ca.Function(
+            "cond_der", ins,
+            [_T(ca.jacobian(geq, Z)), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
+             ca.gradient(J, yz)],
+            names, ["G_Z_T", "G_y_T", "jac_co_T", "grad_J"],
         )  # fmt: skip
         lam = ca.SX.sym("lam_co", co.size1())
         sig = ca.SX.sym("sigma")
@@ -142,7 +167,7 @@ class CondensedTranscription(Transcription):
             "cond_hes", [*ins, lam, sig, mu], [_T(H)], [*names, "lam_co", "sigma", "mu"],
             ["H_T"],
         )  # fmt: skip
-        return fres, fout, fhes
+        return fstep, fder, fhes
 
     # ------------------------------------------------------------------ bounds, patterns
     def _build_condensed_bounds(self) -> None:
@@ -215,6 +240,7 @@ class CondensedTranscription(Transcription):
             r += 1
         rj, cj = np.concatenate(rows), np.concatenate(cols)
         self.jac_order = np.lexsort((rj, cj))
+        self._build_scatter(rows)
         self.jac_sp = ca.Sparsity.triplet(r, N * nv + NX, rj[self.jac_order].tolist(),
                                           cj[self.jac_order].tolist())  # fmt: skip
         # Hessian: the upper triangle of each stage's dense block.
@@ -229,6 +255,34 @@ class CondensedTranscription(Transcription):
         # Where the quaternion's Hessian (2 lam I) lands in stage 0's upper triangle.
         q = np.arange(QUAT.start, QUAT.stop)
         self.hes_quat = np.array([np.flatnonzero((iu == i) & (ju == i))[0] for i in q])
+
+    def _build_scatter(self, jac_rows: list[np.ndarray]) -> None:
+        """Where each stage's values go in ``g`` and in the Jacobian's CCS nonzeros."""
+        lay = self.layout
+        N, nco, free = lay.N, self.co_lo.size, lay.free_time
+        nt = N - 1 if free else 0
+        # g rows (and the multipliers' positions in lam_g)
+        self.gi_cont = self.g_off[:, None] + np.arange(NX)[None, :]
+        self.gi_T = self.g_off[:nt] + NX
+        tk = np.array([1 if (free and k < N - 1) else 0 for k in range(N)])
+        self.gi_co = (self.g_off + NX + tk)[:, None] + np.arange(nco)[None, :]
+        # Jacobian nonzeros: the producing order of _build_patterns, then CCS
+        pos = np.empty(self.jac_order.size, dtype=int)
+        pos[self.jac_order] = np.arange(self.jac_order.size)
+        sizes = [r.size for r in jac_rows]
+        offs = np.r_[0, np.cumsum(sizes)]
+        per = 3 + tk  # pieces per stage: ones, dxl, [T pair], dco
+        first = np.r_[0, np.cumsum(per)][:N]
+        blk = [np.arange(offs[i], offs[i + 1]) for i in range(len(sizes))]
+        self.ji_dxl = pos[np.stack([blk[first[k] + 1] for k in range(N)])]
+        self.ji_dco = pos[np.stack([blk[first[k] + 2 + tk[k]] for k in range(N)])]
+        self.ji_quat = pos[blk[-1]] if self.quat_constraint else np.zeros(0, int)
+        tmpl = np.zeros(self.jac_order.size)
+        for k in range(N):
+            tmpl[pos[blk[first[k]]]] = 1.0
+            if tk[k]:
+                tmpl[pos[blk[first[k] + 2]]] = [1.0, -1.0]
+        self.jac_template = tmpl
 
     # ------------------------------------------------------------------ vectors
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -387,7 +441,13 @@ class _Buffered:
 
 
 class _Evaluator:
-    """Values and derivatives of the condensed NLP at one point, cached by the point."""
+    """Values and derivatives of the condensed NLP at one point, cached by the point.
+
+    :meth:`at` solves the intervals (compiled chord Newton steps, the matrix refreshed
+    while they do not contract fast) and evaluates the rows and the cost; the first
+    derivatives are evaluated when first asked for (:meth:`derivs`): a line search's
+    rejected trial points never need them.
+    """
 
     def __init__(self, tr: CondensedTranscription, Z0: np.ndarray):
         self.tr = tr
@@ -396,23 +456,33 @@ class _Evaluator:
         N = tr.layout.N
         self.P = np.tile(tr.p_values, (N, 1))
         self.R = np.ascontiguousarray(tr.ref.T)
-        self.fres = _Buffered(tr.fres_1, N)
-        self.fout = _Buffered(tr.fout_1, N)
+        self.fstep = _Buffered(tr.fstep_1, N)
+        self.fder = _Buffered(tr.fder_1, N)
         self.fhes = _Buffered(tr.fhes_1, N)
         self.newton_steps = 0
+        #: inverse Newton matrices (N, nz, nz): the chord matrix, kept from point to
+        #: point while the steps contract fast (the NLP's points are close)
         self.Ainv: np.ndarray | None = None
-        self._S: np.ndarray | None = None
+        self._have_derivs = False
         self.n_newton_calls = 0
+        self.n_refresh = 0
         self.t_newton = 0.0
         self.t_derivs = 0.0
         self.t_hess = 0.0
 
-    def _res(self, Y: np.ndarray, Z: np.ndarray):
-        G, A, B = self.fres(Z, Y, self.R, self.P)
-        return G, A, B
+    def _inv_at(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
+        """The inverse Newton matrices ``G_Z^{-1}`` (N, nz, nz) at ``(Y, Z)``."""
+        return self._inv(self.fder(Z, Y, self.R, self.P)[0])
 
     def at(self, x: np.ndarray) -> None:
-        """Solve the intervals at ``x`` and the first derivatives (unless cached)."""
+        """Solve the intervals at ``x`` and evaluate the rows and the cost (unless cached).
+
+        Raises
+        ------
+        RuntimeError
+            When Newton's method does not reach max |G| <= 1e-8 in
+            :data:`NEWTON_MAX_STEPS` steps, or meets a non-finite value.
+        """
         x = np.asarray(x, float).ravel()
         key = x.tobytes()
         if key == self.key:
@@ -420,40 +490,60 @@ class _Evaluator:
         t0 = time.perf_counter()
         tr = self.tr
         V, XN, Y = tr.split(x)
-        Z = self.Z.copy()
-        G, A, B = self._res(Y, Z)
+        Z = self.Z
+        if self.Ainv is None:
+            self.Ainv = self._inv_at(Y, Z)
+            self.n_refresh += 1
+        Ainv = self.Ainv
         steps = 0
-        err = np.max(np.abs(G))
-        # Newton's method, its matrix kept while it contracts fast (the previous
-        # point's inverse first: the NLP's points are close to each other).
-        Ainv = self.Ainv if self.Ainv is not None else self._inv(A)
-        while err > NEWTON_TOL and steps < NEWTON_MAX_STEPS:
-            on = np.max(np.abs(G), axis=1) > NEWTON_TOL  # converged intervals stay put
-            Z[on] -= np.einsum("nij,nj->ni", Ainv[on], G[on])
-            G, A, B = self._res(Y, Z)
-            steps += 1
-            new = np.max(np.abs(G))
-            if not new < 0.1 * err:
-                Ainv = Ainv.copy()
-                Ainv[on] = self._inv(A[on])
-            err = new
-        if not np.all(np.isfinite(Z)) or err > 1e-8:
-            raise RuntimeError(f"condensed interval: Newton did not converge (max |G| = {err:.1e})")
+        while True:
+            Zn, err0, err, co, J = self.fstep(Z, Y, self.R, self.P, Ainv)
+            steps += NEWTON_STEPS
+            err0, err = err0.ravel(), err.ravel()
+            Z = Zn.copy()
+            e = float(np.max(err))
+            if not np.isfinite(e):
+                raise RuntimeError("condensed interval: Newton met a non-finite value")
+            if e <= NEWTON_TOL or steps >= NEWTON_MAX_STEPS:
+                break
+            slow = (err > NEWTON_TOL) & ~(err <= 0.1**NEWTON_STEPS * err0)
+            if np.any(slow):  # those intervals get the exact matrix at their new Z
+                Ainv = self._inv_at(Y, Z)
+                self.n_refresh += 1
+        if e > 1e-8:
+            raise RuntimeError(f"condensed interval: Newton did not converge (max |G| = {e:.1e})")
         self.Ainv = Ainv
         self.newton_steps += steps
         self.n_newton_calls += 1
-        t1 = time.perf_counter()
-        self.t_newton += t1 - t0
-        co, J, Jco, gJ = self.fout(Z, Y, self.R, self.P)
-        ny = tr.ny
-        J = J.ravel()
         self.x, self.V, self.XN, self.Y, self.Z = x, V, XN, Y, Z
-        self.A, self.B, self._S = A, B, None
-        self.co, self.J = co, J
+        self.co, self.J = co.copy(), J.ravel().copy()
+        self.key = key
+        self._have_derivs = False
+        self.t_newton += time.perf_counter() - t0
+
+    def derivs(self) -> None:
+        """First derivatives at the current point: ``S = dZ/dy = -G_Z^{-1} G_y`` and the
+        rows' and the cost's partial derivatives (once per point)."""
+        if self._have_derivs:
+            return
+        t0 = time.perf_counter()
+        ny = self.tr.ny
+        A, B, Jco, gJ = (o.copy() for o in self.fder(self.Z, self.Y, self.R, self.P))
+        self.A = A
+        # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
+        # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
+        self.S = -self._solve(A, B)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
-        self.key = key
-        self.t_derivs += time.perf_counter() - t1
+        self._have_derivs = True
+        self.t_derivs += time.perf_counter() - t0
+
+    @staticmethod
+    def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        try:
+            return np.linalg.solve(A, B)
+        except np.linalg.LinAlgError as exc:
+            raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
 
     @staticmethod
     def _inv(A: np.ndarray) -> np.ndarray:
@@ -461,19 +551,6 @@ class _Evaluator:
             return np.linalg.inv(A)
         except np.linalg.LinAlgError as exc:
             raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
-
-    @property
-    def S(self) -> np.ndarray:
-        """``dZ/dy = -G_Z^{-1} G_y`` (N, nz, ny) at the current point (when first asked).
-
-        Solved, not through an inverse: measured at N = 1600, a batched ``inv`` of the
-        72 x 72 matrices costs 2-4 times a ``solve`` with the 21 right-hand sides.
-        """
-        if self._S is None:
-            t0 = time.perf_counter()
-            self._S = -np.linalg.solve(self.A, self.B)
-            self.t_derivs += time.perf_counter() - t0
-        return self._S
 
     # ------------------------------------------------------------ to the stage variables
     def _to_v(self, M: np.ndarray) -> np.ndarray:
@@ -495,24 +572,20 @@ class _Evaluator:
 
     def g(self) -> np.ndarray:
         tr = self.tr
-        N = tr.layout.N
-        free = tr.layout.free_time
         ns = tr.ns
-        xl = self.Z[:, NX * (ns - 1) : NX * ns]
-        Xn = np.vstack([self.V[1:, :NX], self.XN[None, :]])
-        cont = Xn - xl
-        parts = []
-        for k in range(N):
-            parts.append(cont[k])
-            if free and k < N - 1:
-                parts.append([self.V[k + 1, -1] - self.V[k, -1]])
-            parts.append(self.co[k])
+        out = np.empty(tr.c_lbg.size)
+        out[tr.gi_cont[:-1]] = self.V[1:, :NX] - self.Z[:-1, NX * (ns - 1) : NX * ns]
+        out[tr.gi_cont[-1]] = self.XN - self.Z[-1, NX * (ns - 1) : NX * ns]
+        if tr.gi_T.size:
+            out[tr.gi_T] = self.V[1:, -1] - self.V[:-1, -1]
+        out[tr.gi_co] = self.co
         if tr.quat_constraint:
-            parts.append([float(np.sum(self.x[QUAT] ** 2)) - 1.0])
-        return np.concatenate(parts)
+            out[-1] = float(np.sum(self.x[QUAT] ** 2)) - 1.0
+        return out
 
     def grad_f(self) -> np.ndarray:
         tr = self.tr
+        self.derivs()
         gy = self.gJ_y + np.einsum("nzy,nz->ny", self.S, self.gJ_Z)
         gv = self._to_v(gy)
         out = np.r_[gv.ravel(), np.zeros(NX)]
@@ -521,39 +594,30 @@ class _Evaluator:
         return out
 
     def jac_g_values(self) -> np.ndarray:
-        """Nonzeros in the order of :meth:`CondensedTranscription._build_patterns`."""
+        """Nonzeros in the CCS order of :attr:`CondensedTranscription.jac_sp`."""
         tr = self.tr
-        N = tr.layout.N
-        free = tr.layout.free_time
         ns = tr.ns
+        N = tr.layout.N
+        self.derivs()
         dxl = self._to_v(self.S[:, NX * (ns - 1) : NX * ns, :])  # (N, 18, nv)
         dco = self._to_v(self.Jco_y + self.Jco_Z @ self.S)  # (N, nco, nv)
-        vals = []
-        ones = np.ones(NX)
-        for k in range(N):
-            vals.append(ones)
-            vals.append(-dxl[k].ravel())
-            if free and k < N - 1:
-                vals.append(np.array([1.0, -1.0]))
-            vals.append(dco[k].ravel())
+        out = tr.jac_template.copy()
+        out[tr.ji_dxl] = -dxl.reshape(N, -1)
+        out[tr.ji_dco] = dco.reshape(N, -1)
         if tr.quat_constraint:
-            vals.append(2.0 * self.x[QUAT])
-        return np.concatenate(vals)[tr.jac_order]
+            out[tr.ji_quat] = 2.0 * self.x[QUAT]
+        return out
 
     def adjoint(self, sigma: float, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(lam_co (N, nco), mu (N, nz))`` of the weights (sigma, lam_g)."""
         tr = self.tr
-        N, ns, free = tr.layout.N, tr.ns, tr.layout.free_time
-        lam_c = np.empty((N, NX))
-        lam_co = np.empty((N, tr.nco))
-        for k in range(N):
-            r = tr.g_off[k]
-            t = 1 if (free and k < N - 1) else 0
-            lam_c[k] = lam_g[r : r + NX]
-            lam_co[k] = lam_g[r + NX + t : r + NX + t + tr.nco]
+        ns = tr.ns
+        self.derivs()
+        lam_c = lam_g[tr.gi_cont]
+        lam_co = lam_g[tr.gi_co]
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
-        mu = -np.linalg.solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
+        mu = -self._solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
         return lam_co, mu
 
     def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
@@ -564,9 +628,9 @@ class _Evaluator:
         N = tr.layout.N
         (H,) = self.fhes(self.Z, self.Y, self.R, self.P, lam_co, np.full(N, sigma), mu)
         Hyy, HyZ, HZZ = H[:, :ny, :ny], H[:, :ny, ny:], H[:, ny:, ny:]
-        HS = HyZ @ self.S
         S = self.S
-        Hr = Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ HZZ @ S
+        HS = HyZ @ S
+        Hr = Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ (HZZ @ S)
         Hv = self._to_v(self._to_v(Hr).transpose(0, 2, 1)).transpose(0, 2, 1)
         vals = Hv[:, tr.hes_iu, tr.hes_ju]
         if tr.quat_constraint:
@@ -687,7 +751,7 @@ def solve_condensed(
     st.update({
         "condensed_newton_steps": ev.newton_steps, "condensed_newton_calls": ev.n_newton_calls,
         "condensed_t_newton": ev.t_newton, "condensed_t_derivs": ev.t_derivs,
-        "condensed_t_hess": ev.t_hess,
+        "condensed_t_hess": ev.t_hess, "condensed_refresh": ev.n_refresh,
     })  # fmt: skip
     return {
         "x": x, "w": tr.lift(x, ev.Z), "lam_g": lg_l, "lam_x": lx_l, "f": float(sol["f"]),
