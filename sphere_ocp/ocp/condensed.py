@@ -96,7 +96,7 @@ class CondensedTranscription(Transcription):
             )
         self.fstep_1, self.fder_1, self.fhes_1 = _PIECES[key]
         N = lay.N
-        self.nco = int(self.fstep_1.size1_out(2))
+        self.nco = int(self.fstep_1.size1_out(3))
         self.n_gin = self.n_in_stage
         self._build_condensed_bounds()
         self._build_patterns()
