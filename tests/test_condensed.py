@@ -67,7 +67,7 @@ def _fd_check(pb, seed: int) -> None:
     def at(x):
         # The same Newton start each time: intervals that x does not move stay where
         # they are, so the differences hold no Newton rounding noise.
-        ev.Z, ev.Ainv, ev.key = Zstar.copy(), Ainv.copy(), None
+        ev.Z, ev.Ainv, ev.key, ev._S_at = Zstar.copy(), Ainv.copy(), None, None
         ev.at(x)
         return ev.f(), ev.g(), ev.grad_f()
 

@@ -464,6 +464,8 @@ class _Evaluator:
         #: point while the steps contract fast (the NLP's points are close)
         self.Ainv: np.ndarray | None = None
         self._have_derivs = False
+        #: (Y, Z, S) of the last point whose derivatives were evaluated
+        self._S_at: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.n_newton_calls = 0
         self.n_refresh = 0
         self.t_newton = 0.0
@@ -490,7 +492,27 @@ class _Evaluator:
         t0 = time.perf_counter()
         tr = self.tr
         V, XN, Y = tr.split(x)
-        Z = self.Z
+        try:
+            self._newton(x, V, XN, Y, self._predicted(Y))
+        except RuntimeError:
+            if self._S_at is None:
+                raise
+            log.debug("condensed: Newton from the predicted start failed; from the last Z")
+            self._newton(x, V, XN, Y, self.Z)
+        self.t_newton += time.perf_counter() - t0
+
+    def _predicted(self, Y: np.ndarray) -> np.ndarray:
+        """The Newton start: the last solution moved along ``dZ/dy`` of the last point
+        with derivatives (a first-order prediction; the last ``Z`` without one)."""
+        if self._S_at is None:
+            return self.Z
+        Y0, Z0, S = self._S_at
+        return Z0 + np.einsum("nzy,ny->nz", S, Y - Y0)
+
+    def _newton(self, x: np.ndarray, V: np.ndarray, XN: np.ndarray, Y: np.ndarray,
+                Z: np.ndarray) -> None:  # fmt: skip
+        """Newton's method on every interval from ``Z``; the point's state on success."""
+        key = x.tobytes()
         if self.Ainv is None:
             self.Ainv = self._inv_at(Y, Z)
             self.n_refresh += 1
@@ -507,7 +529,7 @@ class _Evaluator:
             if e <= NEWTON_TOL or steps >= NEWTON_MAX_STEPS:
                 break
             slow = (err > NEWTON_TOL) & ~(err <= 0.1**NEWTON_STEPS * err0)
-            if np.any(slow):  # those intervals get the exact matrix at their new Z
+            if np.any(slow):  # slow contraction somewhere: the exact matrix at the new Z
                 Ainv = self._inv_at(Y, Z)
                 self.n_refresh += 1
         if e > 1e-8:
@@ -519,7 +541,6 @@ class _Evaluator:
         self.co, self.J = co.copy(), J.ravel().copy()
         self.key = key
         self._have_derivs = False
-        self.t_newton += time.perf_counter() - t0
 
     def derivs(self) -> None:
         """First derivatives at the current point: ``S = dZ/dy = -G_Z^{-1} G_y`` and the
@@ -533,6 +554,7 @@ class _Evaluator:
         # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
         # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
         self.S = -self._solve(A, B)
+        self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
         self._have_derivs = True
