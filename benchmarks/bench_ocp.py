@@ -16,11 +16,15 @@
    (least squares on log-log) for each.
 6. With ``--suite``: every problem of ``problems/suite/`` (paper robot) with both
    transcriptions, and the median solve time of each.
+7. With ``--profile N [N ...]``: where the time goes, from IPOPT's timing statistics
+   (wall clock: the whole algorithm, the function evaluations, the linear solver) and,
+   for the condensed form, its own split of the evaluations (Newton on the intervals,
+   first derivatives, Hessian), for both transcriptions at each N.
 
 Figures are printed, nothing is asserted on time.
 
     python benchmarks/bench_ocp.py [--Ns 100 200 400 800 1600] [--no-fatrop] [--no-baseline]
-                                   [--suite] [--only-transcriptions]
+                                   [--suite] [--only-transcriptions] [--profile N ...]
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import re
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -107,6 +113,67 @@ def suite(robot) -> None:
     med = {t: float(np.median(v)) for t, v in times.items()}
     print(f"median solve: lifted {med['lifted']:.2f} s, condensed {med['condensed']:.2f} s, "
           f"ratio {med['lifted'] / med['condensed']:.2f}")  # fmt: skip
+
+
+def _ipopt_timing(text: str, name: str) -> float:
+    """A wall-clock figure of IPOPT's timing statistics (``print_timing_statistics``)."""
+    m = re.search(re.escape(name) + r"\.*:.*?wall:\s*([0-9.]+)", text)
+    return float(m.group(1)) if m else float("nan")
+
+
+class _Spy:
+    """``solve_condensed`` that keeps the condensed form's own timing split."""
+
+    def __init__(self, f, into: dict):
+        self.f, self.into = f, into
+
+    def __call__(self, *a, **k):
+        out = self.f(*a, **k)
+        self.into.update(out["stats"])
+        return out
+
+
+def profile(base, robot, guess, Ns) -> None:
+    """Section 7: IPOPT's timing statistics of one solve per transcription and N."""
+    import sphere_ocp.ocp.condensed as cond
+    import sphere_ocp.ocp.solver as solver_mod
+
+    print("\n[7] where the time goes (IPOPT timing statistics, wall clock, s)")
+    opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}
+    for N in Ns:
+        for t in TRANSCRIPTIONS:
+            pb = base.with_discretisation(N=N)
+            pb = pb.replace(solver=dataclasses.replace(pb.solver, transcription=t))
+            tr = make_transcription(pb, robot)
+            solve_transcription(tr, guess, verbose=False, certificate=False)  # warm-up
+            split: dict = {}
+            sys.stdout.flush()
+            fd = os.dup(1)
+            with tempfile.TemporaryFile(mode="w+") as tmp:
+                os.dup2(tmp.fileno(), 1)  # IPOPT prints to the C stdout
+                solver_mod.solve_condensed = _Spy(cond.solve_condensed, split)
+                try:
+                    res = solve_transcription(
+                        tr, guess, verbose=False, certificate=False, options=opts
+                    )
+                finally:
+                    solver_mod.solve_condensed = cond.solve_condensed
+                    sys.stdout.flush()
+                    os.dup2(fd, 1)
+                    os.close(fd)
+                tmp.seek(0)
+                text = tmp.read()
+            tot = _ipopt_timing(text, "OverallAlgorithm")
+            ev = _ipopt_timing(text, "Function Evaluations")
+            lin = _ipopt_timing(text, "PDSystemSolverTotal")
+            line = (f"N = {N:4d} {t:<9} {res.iterations:3d} it: total {tot:6.3f}, function "
+                    f"evaluations {ev:6.3f}, linear solver {lin:6.3f}, "
+                    f"rest {tot - ev - lin:6.3f}")  # fmt: skip
+            if split:
+                line += (f" | Newton {split['condensed_t_newton']:.3f}, first derivatives "
+                         f"{split['condensed_t_derivs']:.3f}, Hessian "
+                         f"{split['condensed_t_hess']:.3f}")  # fmt: skip
+            print(line, flush=True)
 
 
 def _w0(tr: Transcription, guess) -> np.ndarray:
@@ -191,6 +258,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--suite", action="store_true", help="also the maneuver suite, both ways")
     ap.add_argument("--only-transcriptions", action="store_true",
                     help="only sections 5 (and 6 with --suite)")  # fmt: skip
+    ap.add_argument("--profile", type=int, nargs="*", default=None, metavar="N",
+                    help="IPOPT's timing statistics of both transcriptions at these N")  # fmt: skip
     args = ap.parse_args(argv)
     robot = SphereRobot()
     base = load_problem(PROBLEM)
@@ -205,6 +274,8 @@ def main(argv: list[str] | None = None) -> None:
             compare(base, robot, guess, args.Ns)
             if args.suite:
                 suite(robot)
+            if args.profile:
+                profile(base, robot, guess, args.profile)
             return
         t0 = time.perf_counter()
         first = ours(base, robot, guess)
@@ -258,6 +329,8 @@ def main(argv: list[str] | None = None) -> None:
         compare(base, robot, guess, args.Ns)
         if args.suite:
             suite(robot)
+        if args.profile:
+            profile(base, robot, guess, args.profile)
 
 
 if __name__ == "__main__":
