@@ -183,3 +183,24 @@ def test_condensed_warm_start_from_a_lifted_result():
     assert b.success, b.status
     assert b.iterations <= 3
     np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
+
+
+def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
+    """The convergence check: with too few Newton steps for the guess's intervals the
+    evaluation raises instead of returning unconverged inner states."""
+    import sphere_ocp.ocp.condensed as cond
+
+    pb = _limited_circle(3)
+    tr = CondensedTranscription(pb)
+    g0 = make_guess(tr.robot, pb)
+    n = tr.layout.N
+    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
+    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    monkeypatch.setattr(cond, "NEWTON_MAX_STEPS", 1)
+    with pytest.raises(RuntimeError, match="did not converge"):
+        _Evaluator(tr, Z0).at(x0)
+    monkeypatch.undo()
+    ev = _Evaluator(tr, Z0)
+    ev.at(x0)  # with the default budget the same point converges
+    err0 = ev.fstep(ev.Z, ev.Y, ev.R, ev.P, ev.Ainv)[1]  # max |G| at the accepted Z
+    assert np.max(err0) <= 1e-8
