@@ -22,7 +22,11 @@ PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "obstacles" / "two_
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--N", type=int, default=None, help="mesh intervals (default: the file's)")
-    ap.add_argument("--out", default="avoid_obstacles.png", help="the figure to write")
+    ap.add_argument(
+        "--out",
+        default=str(Path(__file__).resolve().parent / "figures" / "avoid_obstacles.png"),
+        help="the figure to write",
+    )
     args = ap.parse_args()
 
     problem = load_problem(PROBLEM)

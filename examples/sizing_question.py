@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     for v in speeds:
         r = solve(circle(v, args.N))
         s = r.summary
-        ok = r.success and s["tracking_max_m"] <= TOLERANCE_M
+        ok = r.success and r.passed and s["tracking_max_m"] <= TOLERANCE_M
         rows.append((v, s["tracking_max_m"], max(s["max_abs_tau_Nm"]), ok))
         cert = "certified" if r.passed else "NOT certified (refine --N)"
         print(f"{v:.2f} m/s: {r.status}, {cert}, max tracking error "

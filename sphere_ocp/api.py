@@ -111,6 +111,7 @@ class Problem:
             raise ConfigError(
                 f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(SECTIONS)}",
                 file="<problem>",
+                key=unknown[0],
             )
         data = {k: _plain(sections[k]) for k in SECTIONS if sections.get(k) is not None}
         base = Path(base_dir) if base_dir is not None else Path.cwd()
@@ -184,7 +185,11 @@ class Problem:
         data = copy.deepcopy(self._data)
         for section, values in sections.items():
             if section not in SECTIONS:
-                raise ConfigError(f"unknown section {section!r}; allowed: {', '.join(SECTIONS)}")
+                raise ConfigError(
+                    f"unknown section {section!r}; allowed: {', '.join(SECTIONS)}",
+                    file="<problem>",
+                    key=section,
+                )
             if merge and isinstance(values, Mapping):
                 old = data.get(section)
                 merged = dict(old) if isinstance(old, Mapping) else {}

@@ -141,8 +141,12 @@ def test_api_and_yaml_give_the_same_error(tmp_path, changes, key):
 def test_unknown_section_is_refused():
     from sphere_ocp import Problem
 
-    with pytest.raises(ConfigError, match="unknown key.*'limit'"):
+    with pytest.raises(ConfigError, match="unknown key.*'limit'") as exc:
         Problem(limit={"tau_max": 1.0})
+    assert exc.value.key == "limit"
+    with pytest.raises(ConfigError, match="unknown section 'limit'") as exc:
+        Problem.from_yaml(S_CURVE).replace(limit={"tau_max": 1.0})
+    assert exc.value.key == "limit"
 
 
 @pytest.fixture(scope="module")
@@ -190,9 +194,14 @@ def test_states_by_name_on_the_mesh_and_at_any_time(coarse):
     for name in ("x", "q2", "dq7", "q4", "q5"):  # the CSV holds 12 significant digits
         assert np.allclose(r.state(name, t), cols[name], rtol=1e-11, atol=1e-15)
     assert np.allclose(r.torque(t), np.column_stack([cols[c] for c in schema.TORQUE_COLUMNS]))
-    # between the CSV's rows, the polynomial (the CSV's own interpolant)
+    # between the CSV's rows: the interpolant lies between its neighbouring rows' values
+    # give or take their curvature (the 100 Hz rows, 10 ms apart)
     tm = np.array([0.123, 4.5678])
-    assert np.allclose(r.state("y", tm), r.raw.sample(tm)[:, INDEX["y"]], rtol=0, atol=0)
+    y = cols["y"]
+    k = np.searchsorted(t, tm) - 1
+    lin = y[k] + (y[k + 1] - y[k]) * (tm - t[k]) / (t[k + 1] - t[k])
+    assert np.allclose(r.state("y", tm), lin, rtol=0, atol=1e-6)
+    assert not np.allclose(r.state("y", tm), lin, rtol=0, atol=0)  # not the rows' line
     with pytest.raises(KeyError, match="unknown state 'q10'"):
         r.state("q10")
 

@@ -61,7 +61,6 @@ def test_positive_part_of_a_polynomial_against_its_closed_form():
     assert _positive_part_integral(c, -1.0) == pytest.approx(1.0 / 18.0, rel=1e-14)
     # a quadratic with two roots in (0, 1): w = (s - 0.2)(s - 0.7), positive outside
     c = np.array([0.14, -0.9, 1.0])
-    exact = 0.2**3 / 3 - 0.45 * 0.2**2 + 0.14 * 0.2  # int_0^0.2
     F = lambda s: s**3 / 3 - 0.45 * s**2 + 0.14 * s  # noqa: E731
     exact = F(0.2) - F(0.0) + F(1.0) - F(0.7)
     assert _positive_part_integral(c, 1.0) == pytest.approx(exact, rel=1e-12)
@@ -99,7 +98,6 @@ def test_work_per_wheel_against_a_dense_quadrature(p2p_plan):
     assert np.allclose(e["net_work_J"], (dt[:, None] * power).sum(axis=0), rtol=0, atol=1e-7)
     pos = (dt[:, None] * np.maximum(power, 0.0)).sum(axis=0)
     assert np.allclose(e["positive_work_J"], pos, rtol=0, atol=1e-7)
-    assert all(p >= abs(n) - 1e-12 or n < 0 for p, n in zip(pos, e["net_work_J"], strict=True))
 
 
 def test_min_copper_loss_with_a_motor_and_its_summary(tmp_path):

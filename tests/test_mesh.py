@@ -111,6 +111,7 @@ def _write(tmp_path: Path, disc: dict) -> Path:
         ({"tolerance": 1e-5, "max_rounds": True}, "discretisation.max_rounds"),
         ({"tolerance": 1e-5, "max_rounds": 21}, "discretisation.max_rounds"),
         ({"tolerence": 1e-5}, "discretisation.tolerence"),
+        ({"max_rounds": 3}, "discretisation.max_rounds"),  # rounds of no refinement
     ],
 )
 def test_bad_tolerance_names_file_and_key(tmp_path, disc, key):

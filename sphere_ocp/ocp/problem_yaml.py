@@ -524,6 +524,9 @@ def problem_from_mapping(
         horizon = _waypoint_horizon(h, horizon, reference.path, fname)
     d = secs["discretisation"]
     mesh = d.get("mesh")
+    if "max_rounds" in d and d.get("tolerance") is None:
+        raise ConfigError("max_rounds bounds the mesh refinement: give a tolerance with it",
+                          file=file, key="discretisation.max_rounds")  # fmt: skip
     disc = build(
         "discretisation",
         Discretisation,
