@@ -204,3 +204,17 @@ def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
     ev.at(x0)  # with the default budget the same point converges
     err0 = ev.fstep(ev.Z, ev.Y, ev.R, ev.P, ev.Ainv)[1]  # max |G| at the accepted Z
     assert np.max(err0) <= 1e-8
+
+
+def test_intervals_that_cannot_be_solved_give_a_failed_result_not_a_traceback(monkeypatch):
+    # Newton fails everywhere: IPOPT cannot evaluate its start; the result is the start,
+    # marked failed, with a status that says why (what the CLI then writes, exit 1).
+    def fail(self, *args, **kwargs):
+        raise RuntimeError("condensed interval: Newton did not converge (forced)")
+
+    monkeypatch.setattr(_Evaluator, "_newton", fail)
+    pb = _with(load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=10),
+               "condensed")  # fmt: skip
+    r = solve(pb, verbose=False)
+    assert not r.success and "Condensed_Newton_Failed" in r.status
+    assert np.all(np.isfinite(r.X)) and r.X.shape == (11, 18)

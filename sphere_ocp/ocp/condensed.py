@@ -767,7 +767,17 @@ def solve_condensed(
     x = np.array(sol["x"]).ravel()
     lam_g = np.array(sol["lam_g"]).ravel()
     lam_x = np.array(sol["lam_x"]).ravel()
-    ev.at(x)
+    try:
+        ev.at(x)
+    except RuntimeError as exc:
+        # The intervals cannot be solved at IPOPT's last point (e.g. at the start): the
+        # solve failed; return the lifted start, marked failed, rather than nothing.
+        log.warning("condensed: %s at the returned point; the solve failed", exc)
+        st.update({"success": False, "return_status": f"Condensed_Newton_Failed ({exc})"})
+        return {
+            "x": x, "w": np.clip(w0, tr.lbx, tr.ubx), "lam_g": np.zeros(tr.lbg.size),
+            "lam_x": np.zeros(tr.lbx.size), "f": float("nan"), "stats": st, "t_make": t_make,
+        }  # fmt: skip
     _, mu = ev.adjoint(1.0, lam_g)
     lg_l, lx_l = tr.lift_duals(lam_g, lam_x, mu)
     st.update({
