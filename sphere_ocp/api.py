@@ -46,7 +46,7 @@ from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import RobotParams
 from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.problem_yaml import problem_from_mapping
+from sphere_ocp.ocp.problem_yaml import PROBLEM_KEYS, problem_from_mapping
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
@@ -55,11 +55,7 @@ from sphere_ocp.yaml_io import read_yaml_mapping
 __all__ = ["Obstacle", "Problem", "Result", "ViaPoint", "solve"]
 
 #: The sections of a problem file, in its order (each a keyword of :class:`Problem`).
-SECTIONS: tuple[str, ...] = (
-    "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
-    "initial", "final", "guess", "solver", "motor", "heading",
-    "obstacles", "obstacle_margin", "via",
-)  # fmt: skip
+SECTIONS: tuple[str, ...] = PROBLEM_KEYS
 _SHELL_EULER = tuple(n for n, _ in schema.SHELL_EULER_COLUMNS)
 
 

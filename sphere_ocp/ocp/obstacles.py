@@ -128,6 +128,8 @@ from sphere_ocp.values import number
 
 #: Default clearance between the shell and a zone [m] (see the module docstring).
 DEFAULT_MARGIN_M = 0.01
+#: The default tolerance of a via-point [m].
+DEFAULT_VIA_TOLERANCE_M = 0.01
 #: What the planner adds to a keep-out radius at its state points [m]: the chord
 #: between points and the certificate's ``max_dev_xy_m`` (module docstring).
 POINT_ALLOWANCE_M = 3e-3
@@ -191,7 +193,7 @@ class ViaPoint:
 
     x: float
     y: float
-    tolerance: float = 0.01
+    tolerance: float = DEFAULT_VIA_TOLERANCE_M
     time: float | None = None
 
     def __post_init__(self) -> None:

@@ -46,12 +46,14 @@ from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import SPEEDS, STATE_NAMES
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
 
-_PROBLEM_KEYS = (
+PROBLEM_KEYS: tuple[str, ...] = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
     "initial", "final", "guess", "solver", "motor", "heading",
     "obstacles", "obstacle_margin",
     "via",
 )  # fmt: skip
+"""The top-level keys (sections) of a problem file, in order."""
+_PROBLEM_KEYS = PROBLEM_KEYS
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
     "discretisation": ("scheme", "N", "degree", "mesh", "tolerance", "max_rounds"),

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.ocp.obstacles import DEFAULT_MARGIN_M
+from sphere_ocp.ocp.obstacles import DEFAULT_MARGIN_M, DEFAULT_VIA_TOLERANCE_M
 
 log = logging.getLogger(__name__)
 
@@ -106,7 +106,8 @@ def from_problem_mapping(problem: Mapping[str, Any] | None, R: float | None = No
             log.info("skipping a via-point the picture cannot read: %r", item)
             continue
         tol = _num(item.get("tolerance"))
-        vias.append(Via(p[0], p[1], 0.01 if tol is None else tol, _num(item.get("time"))))
+        tol = DEFAULT_VIA_TOLERANCE_M if tol is None else tol
+        vias.append(Via(p[0], p[1], tol, _num(item.get("time"))))
     waypoints = []
     ref = problem.get("reference")
     if isinstance(ref, Mapping) and ref.get("kind") == "waypoints":
