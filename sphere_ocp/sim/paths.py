@@ -104,8 +104,48 @@ class Timing:
         return s
 
 
+class _Sampled:
+    """Numbers from a path's ``symbolic(t)``: its Function, its values at times and its
+    peaks, for :class:`Path` and :class:`WaypointPath` (each gives ``kind``,
+    ``symbolic`` and ``horizon_s``)."""
+
+    kind: str
+
+    def symbolic(self, t):
+        """``(pos, vel, acc)``: (2,) CasADi columns of t (an SX or MX scalar)."""
+        raise NotImplementedError
+
+    @property
+    def horizon_s(self) -> float:
+        """The duration of the path [s]."""
+        raise NotImplementedError
+
+    @cached_property
+    def function(self) -> ca.Function:
+        """``f(t) -> (pos, vel, acc)`` (SX), for numbers."""
+        t = ca.SX.sym("t")
+        pos, vel, acc = self.symbolic(t)
+        return ca.Function(f"path_{self.kind}", [t], [pos, vel, acc], ["t"],
+                           ["pos", "vel", "acc"])  # fmt: skip
+
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration at times ``t``: three arrays (n, 2)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = self.function.map(len(t))(t[None, :])
+        return tuple(np.array(o).T for o in out)  # type: ignore[return-value]
+
+    def peak_figures(self, n: int = 2001) -> dict[str, float]:
+        """Largest speed [m/s] and acceleration [m/s^2] over the horizon (sampled)."""
+        t = np.linspace(0.0, self.horizon_s, n)
+        _, vel, acc = self.evaluate(t)
+        return {
+            "max_speed_m_s": float(np.max(np.hypot(*vel.T))),
+            "max_accel_m_s2": float(np.max(np.hypot(*acc.T))),
+        }
+
+
 @dataclass(frozen=True)
-class Path:
+class Path(_Sampled):
     """A built-in reference path: its kind, its sizes and its timing law.
 
     Parameters
@@ -184,28 +224,10 @@ class Path:
         acc = ca.jacobian(vel, t)
         return pos, vel, acc
 
-    @cached_property
-    def function(self) -> ca.Function:
-        """``f(t) -> (pos, vel, acc)`` (SX), for numbers."""
-        t = ca.SX.sym("t")
-        pos, vel, acc = self.symbolic(t)
-        return ca.Function(f"path_{self.kind}", [t], [pos, vel, acc], ["t"],
-                           ["pos", "vel", "acc"])  # fmt: skip
-
-    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration at times ``t``: three arrays (n, 2)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = self.function.map(len(t))(t[None, :])
-        return tuple(np.array(o).T for o in out)  # type: ignore[return-value]
-
-    def peak_figures(self, n: int = 2001) -> dict[str, float]:
-        """Largest speed [m/s] and acceleration [m/s^2] over the horizon (sampled)."""
-        t = np.linspace(0.0, self.timing.duration, n)
-        _, vel, acc = self.evaluate(t)
-        return {
-            "max_speed_m_s": float(np.max(np.hypot(*vel.T))),
-            "max_accel_m_s2": float(np.max(np.hypot(*acc.T))),
-        }
+    @property
+    def horizon_s(self) -> float:
+        """The duration of the path [s] (its timing law's)."""
+        return self.timing.duration
 
 
 def unit_gerono_lap(n: int = 200001) -> float:
@@ -303,7 +325,7 @@ class _Duration:
 
 
 @dataclass(frozen=True)
-class WaypointPath:
+class WaypointPath(_Sampled):
     """A smooth, time-parametrised path through waypoints ``(x, y)``.
 
     Geometry: the natural cubic spline (C2) through the points, in a parameter ``u``
@@ -440,6 +462,11 @@ class WaypointPath:
         """The horizon the waypoints set [s]."""
         return self.timing.duration
 
+    @property
+    def horizon_s(self) -> float:
+        """The duration of the path [s] (:attr:`duration`)."""
+        return self.duration
+
     def _u_numeric(self, t: np.ndarray) -> np.ndarray:
         tt, v = self.schedule
         u = self._spline[0]
@@ -477,26 +504,3 @@ class WaypointPath:
         vel = ca.jacobian(pos, t)
         acc = ca.jacobian(vel, t)
         return pos, vel, acc
-
-    @cached_property
-    def function(self) -> ca.Function:
-        """``f(t) -> (pos, vel, acc)`` (SX), for numbers."""
-        t = ca.SX.sym("t")
-        pos, vel, acc = self.symbolic(t)
-        return ca.Function("path_waypoints", [t], [pos, vel, acc], ["t"],
-                           ["pos", "vel", "acc"])  # fmt: skip
-
-    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration at times ``t``: three arrays (n, 2)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = self.function.map(len(t))(t[None, :])
-        return tuple(np.array(o).T for o in out)  # type: ignore[return-value]
-
-    def peak_figures(self, n: int = 2001) -> dict[str, float]:
-        """Largest speed [m/s] and acceleration [m/s^2] over the horizon (sampled)."""
-        t = np.linspace(0.0, self.duration, n)
-        _, vel, acc = self.evaluate(t)
-        return {
-            "max_speed_m_s": float(np.max(np.hypot(*vel.T))),
-            "max_accel_m_s2": float(np.max(np.hypot(*acc.T))),
-        }
