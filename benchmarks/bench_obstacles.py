@@ -8,8 +8,13 @@ from the next routes (``guess.route: 1, 2, ...``: other side words, i.e. passing
 sides of the zones) and their spread, ``(worst - best) / best`` over the certified
 plans, and how far the default is from the best found.
 
+With ``--from-optimum`` it also solves each case again from its own default plan,
+the primal trajectory only (duals and barrier cold, as from any guess): the
+iterations then are what a perfect primal guess would still take, a lower bound on
+what a better default guess can give.
+
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_obstacles.py [--kind energy|time]
-[--routes 4] [--N 60]``. It prints figures and never fails on them.
+[--routes 4] [--N 60] [--from-optimum]``. It prints figures and never fails on them.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import logging
 import time
 from pathlib import Path
 
+from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.routes import route_count
 from sphere_ocp.ocp.solver import solve
@@ -42,7 +48,16 @@ def _row(problem, route: int):
         "clearance": None if cert is None else cert.min_clearance_m,
         "certified": bool(r.success and cert is not None and cert.passed),
         "wall": time.perf_counter() - t0,
+        "result": r,
     }
+
+
+def _from_optimum(problem, result) -> tuple[int, float, str]:
+    """Iterations, objective and status of ``problem`` solved from ``result``'s own
+    trajectory, primal only (no source: the duals and the barrier start cold)."""
+    guess = dataclasses.replace(from_result(result), source=None)
+    r = solve(problem, verbose=False, certificate=False, guess=guess)
+    return r.iterations, r.objective, r.status
 
 
 def main() -> None:
@@ -51,6 +66,11 @@ def main() -> None:
     ap.add_argument("--routes", type=int, default=4, help="routes per case (default 4)")
     ap.add_argument("--N", type=int, default=None, help="mesh intervals (default: the file's)")
     ap.add_argument("--only", default="", help="run only the cases whose name contains this")
+    ap.add_argument(
+        "--from-optimum",
+        action="store_true",
+        help="also re-solve each case from its own plan (primal only)",
+    )
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     kinds = ("energy", "time") if args.kind == "all" else (args.kind,)
@@ -86,6 +106,13 @@ def main() -> None:
             f" | {others}; spread {100 * spread:.2f} %; default vs best {gap_s}",
             flush=True,
         )
+        if args.from_optimum and d["result"].success:
+            n, obj, status = _from_optimum(p, d["result"])
+            print(
+                f"{'':22s} from its own plan (primal only): {status}, {n} iterations, "
+                f"objective {obj:.8g}",
+                flush=True,
+            )
         summary.append((p.name, d["certified"] and it <= 60, d["certified"]))
     ok = sum(1 for _, a, _ in summary if a)
     cert = sum(1 for _, _, c in summary if c)
