@@ -34,7 +34,6 @@ import dataclasses
 import os
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -47,7 +46,7 @@ from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve_transcription
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_ocp import _ipopt_timing, _Spy  # noqa: E402  (the same parsing as bench_ocp)
+from bench_ocp import _ipopt_timing, _Spy, c_stdout  # noqa: E402  (the same parsing as bench_ocp)
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
 SUITE = PROBLEM.parent / "suite"
@@ -60,20 +59,14 @@ def _solve_with_timing(tr, guess):
 
     opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}
     spy: dict = {}
-    sys.stdout.flush()
-    fd = os.dup(1)
-    with tempfile.TemporaryFile(mode="w+") as tmp:
-        os.dup2(tmp.fileno(), 1)
+    logs: list[str] = []
+    with c_stdout(logs):
         solver_mod.solve_condensed = _Spy(cond.solve_condensed, spy)
         try:
             res = solve_transcription(tr, guess, verbose=False, certificate=False, options=opts)
         finally:
             solver_mod.solve_condensed = cond.solve_condensed
-            sys.stdout.flush()
-            os.dup2(fd, 1)
-            os.close(fd)
-        tmp.seek(0)
-        text = tmp.read()
+    text = logs[0]
     split = {
         "total": _ipopt_timing(text, "OverallAlgorithm"),
         "evals": _ipopt_timing(text, "Function Evaluations"),

@@ -30,7 +30,10 @@ Figures are printed, nothing is asserted on time.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import dataclasses
+import io
 import os
 import re
 import sys
@@ -121,6 +124,31 @@ def _ipopt_timing(text: str, name: str) -> float:
     return float(m.group(1)) if m else float("nan")
 
 
+@contextlib.contextmanager
+def c_stdout(into: list[str]):
+    """What IPOPT's log prints inside the block, appended to ``into``.
+
+    CasADi sends the log to Python's ``sys.stdout`` (replaced here by a buffer); what
+    reaches the C stdout directly is caught at its file descriptor, C's stdio buffer
+    flushed on both sides (it is fully buffered when the stdout is not a terminal)."""
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    fd = os.dup(1)
+    buf = io.StringIO()
+    with tempfile.TemporaryFile(mode="w+") as tmp:
+        os.dup2(tmp.fileno(), 1)
+        try:
+            with contextlib.redirect_stdout(buf):
+                yield
+        finally:
+            libc.fflush(None)
+            os.dup2(fd, 1)
+            os.close(fd)
+            tmp.seek(0)
+            into.append(buf.getvalue() + tmp.read())
+
+
 class _Spy:
     """``solve_condensed`` that keeps the condensed form's own timing split."""
 
@@ -147,10 +175,8 @@ def profile(base, robot, guess, Ns) -> None:
             tr = make_transcription(pb, robot)
             solve_transcription(tr, guess, verbose=False, certificate=False)  # warm-up
             split: dict = {}
-            sys.stdout.flush()
-            fd = os.dup(1)
-            with tempfile.TemporaryFile(mode="w+") as tmp:
-                os.dup2(tmp.fileno(), 1)  # IPOPT prints to the C stdout
+            logs: list[str] = []
+            with c_stdout(logs):  # IPOPT prints to the C stdout
                 solver_mod.solve_condensed = _Spy(cond.solve_condensed, split)
                 try:
                     res = solve_transcription(
@@ -158,11 +184,7 @@ def profile(base, robot, guess, Ns) -> None:
                     )
                 finally:
                     solver_mod.solve_condensed = cond.solve_condensed
-                    sys.stdout.flush()
-                    os.dup2(fd, 1)
-                    os.close(fd)
-                tmp.seek(0)
-                text = tmp.read()
+            text = logs[0]
             tot = _ipopt_timing(text, "OverallAlgorithm")
             ev = _ipopt_timing(text, "Function Evaluations")
             lin = _ipopt_timing(text, "PDSystemSolverTotal")

@@ -1,0 +1,45 @@
+"""``benchmarks/bench_condensed_floor.py`` runs against today's condensed evaluator.
+
+The benchmark reaches into :class:`sphere_ocp.ocp.condensed._Evaluator` to time its
+kernels alone; this runs it on a coarse S-curve so that a change of the evaluator
+that the benchmark no longer matches fails here, not in a measurement run. It checks
+that every figure the floor is built from is printed and finite; times are never
+asserted.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import re
+
+from tests_paths import ROOT
+
+BENCH = ROOT / "benchmarks" / "bench_condensed_floor.py"
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("bench_condensed_floor_check", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_floor_benchmark_runs_on_a_coarse_mesh(capsys):
+    module = _load()
+    assert capsys.readouterr().out == ""  # importing it runs nothing
+    module.run(module.PROBLEM, 20, repeats=1)
+    out = capsys.readouterr().out
+    assert "N = 20: s_curve_tracking" in out
+    m = re.search(r"floor = IPOPT's own ([\d.]+) \+ kernels ([\d.]+) = ([\d.]+) s; "
+                  r"with dv eliminated and the LU shared: ([\d.]+) \+ ([\d.]+) = ([\d.]+) s",
+                  out)  # fmt: skip
+    assert m, out
+    own, kern, floor, own2, kern2, floor2 = (float(g) for g in m.groups())
+    assert all(math.isfinite(v) and v > 0 for v in (own, kern, floor, kern2, floor2))
+    assert own2 == own
+    assert abs(floor - (own + kern)) <= 2e-3 and abs(floor2 - (own2 + kern2)) <= 2e-3
+    for kernel in ("solve dZ/dy", "solve adjoint", "inverse (refresh)", "Hessian products"):
+        assert re.search(rf"{re.escape(kernel)}\s+[\d.]+ us \|\s+[\d.]+ us", out), kernel
+    counts = r"counts: \d+ Newton steps, \d+ refreshes, \d+ derivative and \d+ Hessian"
+    assert re.search(counts, out)
