@@ -1,5 +1,6 @@
 """Plan around obstacles: from rest at the origin to rest at (4, 1) m in 10 s with the
-least positive work, around two keep-out zones; write a figure of the path.
+least energy from the battery (positive work and the motor's copper loss), around two
+keep-out zones; write a figure of the path.
 
 Run: ``python examples/avoid_obstacles.py [--N 60] [--out avoid_obstacles.png]``
 (``--N 20`` is a coarse, quick run).
@@ -47,7 +48,7 @@ def main() -> int:
     ax.legend(fontsize=7)
     save(fig, Path(args.out))
     print(
-        f"{result.status} after {result.iterations} iterations; positive work "
+        f"{result.status} after {result.iterations} iterations; energy "
         f"{result.objective:.4g} J; min clearance {clearance} m; certified "
         f"{bool(cert is not None and cert.passed)}; wrote {args.out}"
     )

@@ -13,7 +13,7 @@ import pytest
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams, load_robot
 from sphere_ocp.ocp import guess as G
-from sphere_ocp.ocp.problem import CostWeights, Guess, Horizon, OcpProblem, fixed
+from sphere_ocp.ocp.problem import CostWeights, Guess, Horizon, OcpProblem, fixed, model_of
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.sim.inverse import run_inverse
 from sphere_ocp.state import PLATFORM, SPEEDS, W2Z, WHEEL_RATES, XY, XY_RATES
@@ -122,3 +122,35 @@ def test_other_headings_take_their_guesses(kind):
         assert np.max(np.abs(taus)) > 0.1
     else:
         np.testing.assert_allclose(taus, 0.0)  # kinematic, as before headings
+
+
+@pytest.mark.parametrize(
+    "case", ["point_to_point_min_energy.yaml", "obstacles/two_zones_energy.yaml"]
+)
+def test_inverse_guess_kind_rolls_along_the_straight_path_with_its_torques(case):
+    """``guess.kind: inverse``: the same timed path as ``straight`` (the cubic, or the
+    route around the zones), with the platform swinging and the torques the forward
+    dynamics turn into the path's acceleration (where ``straight``'s are zero)."""
+    pb = load_problem(ROOT / "problems" / case)
+    pb = pb.replace(guess=dataclasses.replace(pb.guess, kind="inverse"))
+    robot = model_of(pb)  # with the motor's rotors where the problem has a motor
+    inv = G.make_guess(robot, pb)
+    st = G.make_guess(robot, pb.replace(guess=dataclasses.replace(pb.guess, kind="straight")))
+    T = pb.horizon.initial
+    assert inv.T == pytest.approx(T)
+    t = np.linspace(0.02 * T, 0.98 * T, 49)
+    Xi, Xs = inv.X_of_t(t), st.X_of_t(t)
+    np.testing.assert_allclose(Xi[:, XY], Xs[:, XY], atol=2e-3)
+    np.testing.assert_allclose(st.tau_of_t(t), 0.0)
+    tau = inv.tau_of_t(t)
+    assert np.max(np.abs(tau)) > 0.01
+    assert np.max(np.abs(Xi[:, PLATFORM])) > 1e-3  # the pendulum swings; straight's is upright
+    if pb.obstacles:
+        return  # along the route the swing is sharp where an arc begins: see the cubic
+    # the torques are the dynamics' own: the forward dynamics of (state, torque) give the
+    # acceleration of the path, which the guess's speeds have (finite differences)
+    dv = np.array(robot.forward_dynamics_sf.map(len(t))(Xi[:, PLATFORM].T, Xi[:, SPEEDS].T,
+                                                        tau.T)).T  # fmt: skip
+    h = 1e-3
+    acc = (inv.X_of_t(t + h)[:, XY_RATES] - inv.X_of_t(t - h)[:, XY_RATES]) / (2 * h)
+    np.testing.assert_allclose(dv[:, :2], acc, atol=2e-3)

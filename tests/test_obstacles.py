@@ -39,12 +39,18 @@ R_PAPER = 0.25 + 0.06  # l + r of the paper's robot [m]
 def _data(**changes) -> dict:
     data = yaml.safe_load(ONE.read_text())
     data["robot"] = str(ROOT / "problems" / "robot_paper.yaml")
+    data["motor"]["catalog"] = str(ROOT / "problems" / "motors.yaml")
     data.update(changes)
     return data
 
 
 def _problem(**changes):
     return problem_from_mapping(_data(**changes), file=str(ONE))
+
+
+#: one_zone_energy with the positive work alone, on the lossless model (no motor, so
+#: the paper's robot is the model the plan was made on)
+LOSSLESS = {"motor": None, "cost": {"work": 1.0, "effort": 0.001}, "guess": {"kind": "straight"}}
 
 
 # ----------------------------------------------------------------------- the file
@@ -324,12 +330,13 @@ def test_solve_figure_and_animation_frame_show_the_zones(tmp_path):
 # ----------------------------------------------------------------------- plans (slow)
 @pytest.mark.slow
 def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
-    """The plan of one_zone_energy (N = 60): an independent 150 Hz re-simulation of its
-    torques keeps the shell centre outside radius + R + margin."""
+    """The plan of one_zone_energy under the positive work alone (N = 60): an independent
+    150 Hz re-simulation of its torques keeps the shell centre outside radius + R +
+    margin."""
     from sphere_ocp.ocp.solver import solve
     from sphere_ocp.sim.forward import simulate_sf
 
-    p = _problem()
+    p = _problem(**LOSSLESS)
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     sub = 20  # steps per mesh interval (8 s / 60 / 20: 150 Hz), each on its own torques
@@ -347,6 +354,26 @@ def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
 
 
 @pytest.mark.slow
+def test_battery_energy_plan_around_a_zone_from_its_file():
+    """one_zone_energy as shipped (positive work + copper loss with a motor, the inverse
+    guess): certified and out of the zone, and its objective is the energy the summary
+    states, computed apart from the NLP (``sphere_ocp.ocp.energy``)."""
+    from sphere_ocp.ocp.energy import wheel_energy
+    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.solver import solve
+
+    p = load_problem(ONE)
+    assert p.guess.kind == "inverse" and p.motor is not None
+    r = solve(p, verbose=False)
+    assert r.success and r.certificate is not None and r.certificate.passed
+    assert r.certificate.min_clearance_m >= 0.0
+    s = wheel_energy(r, p.motor)
+    energy = sum(s["positive_work_J"]) + sum(s["copper_loss_J"])
+    assert r.objective == pytest.approx(energy, rel=1e-4)
+    assert min(s["copper_loss_J"]) > 0.0
+
+
+@pytest.mark.slow
 def test_via_points_are_passed_within_their_tolerance(paper_robot):
     """A timed and a free via-point: the re-simulated plan passes within each tolerance
     (at the timed one's time)."""
@@ -355,7 +382,7 @@ def test_via_points_are_passed_within_their_tolerance(paper_robot):
 
     via = [{"x": 0.9, "y": -0.45, "tolerance": 0.02, "time": 3.0},
            {"x": 2.3, "y": -0.2, "tolerance": 0.03}]  # fmt: skip
-    p = _problem(via=via)
+    p = _problem(via=via, **LOSSLESS)
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     t, X = fine_resimulation(r, paper_robot)

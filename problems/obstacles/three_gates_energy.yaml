@@ -1,13 +1,20 @@
-# From rest at the origin to rest at (4.0, 0.0) m in 10 s with the least positive
-# work, around three zones in a slalom.
+# From rest at the origin to rest at (4.0, 0.0) m in 10 s with the least energy from
+# the battery (positive work and copper loss, with a motor), around three zones in a
+# slalom.
 # Run: sphere-ocp solve problems/obstacles/three_gates_energy.yaml --out out/three_gates_energy
 name: three_gates_energy
 robot: ../robot_paper.yaml
 horizon:
   duration: 10.0                 # [s]
-cost:
-  work: 1.0                      # J = int sum max(tau_j q_(6+j)', 0) dt [J]
-  effort: 0.001                  # + a small effort term that makes the optimum unique
+cost:                            # J = positive work + copper loss [J]
+  work: 1.0                      # int sum max(tau_j q_(6+j)', 0) dt
+  copper_loss: 1.0               # + int sum R_m (tau_j / (G eta k_t))^2 dt
+motor:                           # the copper loss makes a stalled wheel's torque cost energy
+  catalog: ../motors.yaml
+  name: bldc_24v_30w
+  gearhead: planetary_2stage
+  ratio: 14
+  rotor_dynamics: true
 discretisation:
   scheme: radau
   N: 80                          # the longer routes: at 60 the shell turns 1.6e-3 rad off
@@ -28,4 +35,4 @@ final:
   x: 4.0
   y: 0.0
 guess:
-  kind: straight                 # the shortest route around the zones (visibility graph)
+  kind: inverse                  # the inverse dynamics along the shortest route around the zones

@@ -183,10 +183,7 @@ def around_obstacles(
     rounded, then timed from rest to rest over the guess's horizon; spin as at the start.
 
     With ``inverse``, the under-actuated inverse dynamics along that timed route
-    instead (the kinematic guess where it leaves its domain). It is not the default:
-    measured on ``one_zone_energy`` along the unrounded route, 153 iterations from it
-    against 90 from the kinematic guess, to another local optimum (3.204 J against
-    3.156 J); along the rounded route 113 against 186, neither within 60.
+    instead (:func:`along_path`; ``guess.kind: inverse``).
 
     Raises
     ------
@@ -196,6 +193,18 @@ def around_obstacles(
     T = float(problem.horizon.initial)
     t = _samples(T)
     pos = timed_route(problem, t, choice)[0]
+    return along_path(robot, problem, t, pos, inverse=inverse)
+
+
+def along_path(
+    robot: SphereRobot, problem: OcpProblem, t: np.ndarray, pos: np.ndarray, *, inverse: bool
+) -> Trajectory:
+    """A guess along the timed path ``pos`` (len(t), 2) [m] on ``t`` [s] from 0 to the
+    guess's horizon: the kinematic one (platform upright, zero torque, the initial
+    spin), or with ``inverse`` the under-actuated inverse dynamics along it (the
+    platform's swing and the torques that roll the shell along the path without spin),
+    falling back to the kinematic guess where the inverse dynamics leaves its domain."""
+    T = float(t[-1])
     if inverse:
         Tr = round(T * 100) / 100
         run = run_inverse(
@@ -208,16 +217,20 @@ def around_obstacles(
     return kinematic(robot, T, t, pos, np.full(len(t), _boundary(problem.initial, "w2z", 0.0)))
 
 
-def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
+def straight(robot: SphereRobot, problem: OcpProblem, *, inverse: bool = False) -> Trajectory:
     """Along the reference's path if there is one (:func:`kinematic_from_reference`);
     without one, around the obstacles and through the via-points if there are any
     (:func:`around_obstacles`); else from the initial position and velocity to the final
     ones on a cubic (the smoothstep between rest states), or on at the initial velocity
-    without a final position."""
+    without a final position.
+
+    With ``inverse`` (``guess.kind: inverse``), the under-actuated inverse dynamics
+    along the same path (:func:`from_reference` along a reference)."""
     if problem.reference is not None:
-        return kinematic_from_reference(robot, problem)
+        return from_reference(robot, problem) if inverse else kinematic_from_reference(
+            robot, problem)  # fmt: skip
     if problem.obstacles or problem.via:
-        return around_obstacles(robot, problem, problem.guess.route)
+        return around_obstacles(robot, problem, problem.guess.route, inverse=inverse)
     T = float(problem.horizon.initial)
     ini, fin = problem.initial, problem.final
     p0 = np.array([_boundary(ini, n, 0.0) for n in ("x", "y")])
@@ -234,7 +247,7 @@ def straight(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     # cubic Hermite: positions and velocities at both ends
     pos = ((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * T * v0
            + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * T * v1)  # fmt: skip
-    return kinematic(robot, T, t, pos, np.full(len(t), _boundary(ini, "w2z", 0.0)))
+    return along_path(robot, problem, t, pos, inverse=inverse)
 
 
 def _reference(problem: OcpProblem) -> Reference:
@@ -358,4 +371,4 @@ def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
         return from_reference(robot, problem)
     if g.kind == "kinematic":
         return kinematic_from_reference(robot, problem)
-    return straight(robot, problem)
+    return straight(robot, problem, inverse=g.kind == "inverse")
