@@ -374,6 +374,29 @@ def test_battery_energy_plan_around_a_zone_from_its_file():
 
 
 @pytest.mark.slow
+def test_minimum_time_around_a_zone_from_its_file():
+    """one_zone_time as shipped (one free-horizon solve from the inverse guess), on a
+    coarse mesh: certified, out of the zone, no faster than the rest-to-rest bound over
+    the straight distance at the plan's own peaks, and faster than its guess."""
+    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.state import XY_RATES
+
+    p = load_problem(SUITE / "one_zone_time.yaml").with_discretisation(N=30)
+    assert p.guess.kind == "inverse" and not p.solver.warm_start_fixed_time
+    r = solve(p, verbose=False)
+    assert r.success and r.certificate is not None and r.certificate.passed
+    assert r.certificate.min_clearance_m >= 0.0
+    assert r.stage_iterations in ({}, None)  # one stage
+    D = 3.0
+    A = np.max(np.linalg.norm(r.F[:, :, XY_RATES], axis=-1))
+    V = max(np.max(np.linalg.norm(r.X[:, XY_RATES], axis=-1)),
+            np.max(np.linalg.norm(r.Xs[:, :, XY_RATES], axis=-1)))  # fmt: skip
+    assert r.final_time >= 0.98 * max(2.0 * np.sqrt(D / A), D / V)
+    assert r.final_time < p.horizon.initial
+
+
+@pytest.mark.slow
 def test_via_points_are_passed_within_their_tolerance(paper_robot):
     """A timed and a free via-point: the re-simulated plan passes within each tolerance
     (at the timed one's time)."""

@@ -5,7 +5,7 @@ robot: ../robot_paper.yaml
 horizon:
   min: 1.0                       # [s]
   max: 30.0
-  guess: 10.0                    # horizon of the fixed-time effort solve that starts it
+  guess: 10.0                    # the guess's horizon [s] (the energy case's)
 cost:
   time: 1.0                      # J = t_f (+ effort * int sum tau^2 dt)
   effort: 0.0001
@@ -28,6 +28,7 @@ final:
   x: 4.0
   y: 1.0
 guess:
-  kind: straight                 # the shortest route around the zones (visibility graph)
+  kind: inverse                  # the inverse dynamics along the shortest route around the zones
 solver:
-  warm_start_fixed_time: true
+  warm_start_fixed_time: false   # one free-horizon solve from that guess: 67-114 iterations
+                                 # against 265-346 from the fixed-time effort stage

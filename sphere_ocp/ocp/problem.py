@@ -605,8 +605,12 @@ class Guess:
     reference): the platform swings and the torques are those that roll the shell
     along it, where ``straight``'s are zero. Measured on the obstacle suite's
     minimum-energy cases (positive work and copper loss with a motor), 54-58
-    iterations from it against 64-110 from ``straight``; on its minimum-time cases it
-    is worse (257-779 against 265-346), so it is not the default."""
+    iterations from it against 64-110 from ``straight``; on its minimum-time cases, as
+    the start of one free-horizon solve (``solver.warm_start_fixed_time: false``),
+    67-114 against 265-346 from ``straight`` and the fixed-time stage (257-779 with
+    that stage). Without zones it is worse: ``point_to_point_min_energy`` 75 against
+    47, ``point_to_point_min_time`` in one solve 86 against 6 + 49 in two; so it is not
+    the default."""
 
     kind: str = "reference"
     file: str | None = None
