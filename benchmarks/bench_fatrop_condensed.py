@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -45,17 +46,17 @@ from sphere_ocp.ocp.solver import _status, solve_transcription
 from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX
 from sphere_ocp.state import Q2, WHEEL_RATES
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_ocp import _w0  # noqa: E402  (the same start as bench_ocp's solves)
+
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
 
 
 # ------------------------------------------------------------------ the condensed NLP's start
 def _start(tr, guess) -> tuple[np.ndarray, np.ndarray]:
-    """IPOPT condensed's start: the guess packed, condensed and clipped, and its ``Z``."""
-    N = tr.layout.N
-    tmid = guess.T * 0.5 * (tr.fractions[:-1] + tr.fractions[1:])
-    tau_max = tr.problem.limits.tau_max
-    U0 = np.clip(guess.tau_of_t(tmid), -tau_max, tau_max).reshape(N, 3)
-    x0, Z0 = tr.condense(tr.pack(guess.T, guess.X_of_t, U0))
+    """IPOPT condensed's start: the guess packed as bench_ocp packs it, condensed and
+    clipped, and its ``Z``."""
+    x0, Z0 = tr.condense(_w0(tr, guess))
     return np.clip(x0, tr.c_lbx, tr.c_ubx), Z0
 
 

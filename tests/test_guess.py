@@ -154,3 +154,17 @@ def test_inverse_guess_kind_rolls_along_the_straight_path_with_its_torques(case)
     h = 1e-3
     acc = (inv.X_of_t(t + h)[:, XY_RATES] - inv.X_of_t(t - h)[:, XY_RATES]) / (2 * h)
     np.testing.assert_allclose(dv[:, :2], acc, atol=2e-3)
+
+
+def test_inverse_guess_kind_falls_back_to_kinematic_outside_its_domain(monkeypatch, caplog):
+    """Where the inverse dynamics tilts the platform past its domain (here a 1 deg
+    domain), ``inverse`` gives the kinematic guess, zero torque, with one log line."""
+    pb = load_problem(ROOT / "problems" / "obstacles" / "two_zones_energy.yaml")
+    monkeypatch.setattr(G, "inverse_domain_deg", lambda problem: 1.0)
+    robot = model_of(pb)
+    with caplog.at_level(logging.INFO, logger="sphere_ocp.ocp.guess"):
+        g = G.make_guess(robot, pb)
+    assert [r for r in caplog.records if "kinematic guess instead" in r.getMessage()]
+    t = np.linspace(0.0, g.T, 41)
+    np.testing.assert_allclose(g.tau_of_t(t), 0.0)
+    np.testing.assert_allclose(g.X_of_t(t)[:, PLATFORM], 0.0)
