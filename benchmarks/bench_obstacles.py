@@ -8,13 +8,20 @@ from the next routes (``guess.route: 1, 2, ...``: other side words, i.e. passing
 sides of the zones) and their spread, ``(worst - best) / best`` over the certified
 plans, and how far the default is from the best found.
 
+With ``--random K`` it runs K layouts drawn at random instead of the suite's files
+(:func:`random_layouts`, ``--seed``): cases nobody tuned the planner on. Each takes
+the settings of ``two_zones_<kind>.yaml`` (robot, motor, cost, horizon, mesh, limits)
+with its own zones and target, and the summary adds the median and the largest
+iteration counts.
+
 With ``--from-optimum`` it also solves each case again from its own default plan,
 the primal trajectory only (duals and barrier cold, as from any guess): the
 iterations then are what a perfect primal guess would still take, a lower bound on
 what a better default guess can give.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_obstacles.py [--kind energy|time]
-[--routes 4] [--N 60] [--from-optimum]``. It prints figures and never fails on them.
+[--routes 4] [--N 60] [--from-optimum] [--random 10 --seed 7]``. It prints figures and
+never fails on them.
 """
 
 from __future__ import annotations
@@ -25,12 +32,57 @@ import logging
 import time
 from pathlib import Path
 
+import numpy as np
+
+from sphere_ocp.api import Problem
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.routes import route_count
 from sphere_ocp.ocp.solver import solve
 
 SUITE = Path(__file__).resolve().parents[1] / "problems" / "obstacles"
+
+
+def random_layouts(count: int, seed: int, R: float, margin: float) -> list[dict]:
+    """``count`` layouts drawn with ``seed``: from the origin to a target at x in
+    [3, 4.5] m, y in [-1, 1] m, among 1-5 zones of radius 0.15-0.35 m whose centres
+    lie near the straight line (a fraction 0.25-0.75 along it, then 0.3 m of normal
+    noise per axis). Zones may overlap one another; none comes within 0.1 m of the start
+    or the target beyond its keep-out radius (radius + ``R`` + ``margin``). Each layout
+    is ``{"name", "target": (x, y), "obstacles": [{"x", "y", "radius"}, ...]}``."""
+    rng = np.random.default_rng(seed)
+    layouts = []
+    for i in range(count):
+        target = (round(float(rng.uniform(3.0, 4.5)), 3), round(float(rng.uniform(-1.0, 1.0)), 3))
+        want = int(rng.integers(1, 6))
+        zones: list[dict] = []
+        while len(zones) < want:
+            f = rng.uniform(0.25, 0.75)
+            c = np.array(target) * f + rng.normal(0.0, 0.3, 2)
+            r = float(rng.uniform(0.15, 0.35))
+            clear = r + R + margin + 0.1
+            if np.hypot(*c) < clear or np.hypot(*(c - target)) < clear:
+                continue
+            zones.append({"x": round(float(c[0]), 3), "y": round(float(c[1]), 3),
+                          "radius": round(r, 3)})  # fmt: skip
+        layouts.append({"name": f"random{seed}_{i}", "target": target, "obstacles": zones})
+    return layouts
+
+
+def _random_problems(kinds, count: int, seed: int) -> list:
+    """The planner problems of :func:`random_layouts`, each kind's settings from
+    ``two_zones_<kind>.yaml``."""
+    out = []
+    for kind in kinds:
+        template = Problem.from_yaml(SUITE / f"two_zones_{kind}.yaml")
+        ocp = template.ocp
+        R, margin = ocp.robot.l + ocp.robot.r, ocp.obstacle_margin
+        for lay in random_layouts(count, seed, R=R, margin=margin):
+            final = dict(template.to_dict()["final"], x=lay["target"][0], y=lay["target"][1])
+            p = template.replace(name=f"{lay['name']}_{kind}", obstacles=lay["obstacles"],
+                                 final=final)  # fmt: skip
+            out.append(p.ocp)
+    return out
 
 
 def _row(problem, route: int):
@@ -71,18 +123,27 @@ def main() -> None:
         action="store_true",
         help="also re-solve each case from its own plan (primal only)",
     )
+    ap.add_argument(
+        "--random", type=int, default=0, metavar="K",
+        help="K layouts drawn at random instead of the suite's files",
+    )  # fmt: skip
+    ap.add_argument("--seed", type=int, default=7, help="seed of --random (default 7)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     kinds = ("energy", "time") if args.kind == "all" else (args.kind,)
-    files = [f for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml")) if args.only in f.name]
+    if args.random:
+        problems = [p for p in _random_problems(kinds, args.random, args.seed)
+                    if args.only in p.name]  # fmt: skip
+    else:
+        problems = [load_problem(f) for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml"))
+                    if args.only in f.name]  # fmt: skip
     print(
         f"{'case':22s} {'zones':>5s} {'routes':>6s} {'status':18s} {'iter':>9s} "
         f"{'objective':>12s} {'t_f':>6s} {'clear_mm':>8s} {'cert':>5s} | other routes: "
         "objective (iterations, certified); spread; default vs best"
     )
     summary = []
-    for f in files:
-        p = load_problem(f)
+    for p in problems:
         if args.N is not None:
             p = p.with_discretisation(N=args.N)
         n_routes = route_count(p)
@@ -113,13 +174,17 @@ def main() -> None:
                 f"objective {obj:.8g}",
                 flush=True,
             )
-        summary.append((p.name, d["certified"] and it <= 60, d["certified"]))
-    ok = sum(1 for _, a, _ in summary if a)
-    cert = sum(1 for _, _, c in summary if c)
+        summary.append((p.name, d["certified"] and it <= 60, d["certified"], it))
+    ok = sum(1 for _, a, _, _ in summary if a)
+    cert = sum(1 for _, _, c, _ in summary if c)
     print(
         f"{cert}/{len(summary)} cases certified from the default guess; "
         f"{ok}/{len(summary)} within 60 iterations"
     )
+    for kind in kinds:
+        its = [it for name, _, _, it in summary if name.endswith(kind)]
+        if its:
+            print(f"  {kind}: iterations median {np.median(its):g}, largest {max(its)}")
 
 
 if __name__ == "__main__":
