@@ -128,9 +128,10 @@ def test_other_headings_take_their_guesses(kind):
     "case", ["point_to_point_min_energy.yaml", "obstacles/two_zones_energy.yaml"]
 )
 def test_inverse_guess_kind_rolls_along_the_straight_path_with_its_torques(case):
-    """``guess.kind: inverse``: the same timed path as ``straight`` (the cubic, or the
-    route around the zones), with the platform swinging and the torques the forward
-    dynamics turn into the path's acceleration (where ``straight``'s are zero)."""
+    """``guess.kind: inverse``: the same path as ``straight`` (the cubic, timed alike; or
+    the route around the zones, which it times more slowly in the turns), with the
+    platform swinging and the torques the forward dynamics turn into the path's
+    acceleration (where ``straight``'s are zero)."""
     pb = load_problem(ROOT / "problems" / case)
     pb = pb.replace(guess=dataclasses.replace(pb.guess, kind="inverse"))
     robot = model_of(pb)  # with the motor's rotors where the problem has a motor
@@ -140,7 +141,15 @@ def test_inverse_guess_kind_rolls_along_the_straight_path_with_its_torques(case)
     assert inv.T == pytest.approx(T)
     t = np.linspace(0.02 * T, 0.98 * T, 49)
     Xi, Xs = inv.X_of_t(t), st.X_of_t(t)
-    np.testing.assert_allclose(Xi[:, XY], Xs[:, XY], atol=2e-3)
+    if pb.obstacles:
+        # the same route: each point within 2 mm of straight's path, which it covers
+        dense = st.X_of_t(np.linspace(0.0, T, 20001))[:, XY]
+        gap = [np.min(np.hypot(*(dense - xy).T)) for xy in Xi[:, XY]]
+        assert max(gap) < 2e-3
+        np.testing.assert_allclose(inv.X_of_t(np.array([0.0, T]))[:, XY],
+                                   st.X_of_t(np.array([0.0, T]))[:, XY], atol=1e-6)  # fmt: skip
+    else:
+        np.testing.assert_allclose(Xi[:, XY], Xs[:, XY], atol=2e-3)
     np.testing.assert_allclose(st.tau_of_t(t), 0.0)
     tau = inv.tau_of_t(t)
     assert np.max(np.abs(tau)) > 0.01

@@ -19,12 +19,14 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.obstacles import (
     DEFAULT_MARGIN_M,
     POINT_ALLOWANCE_M,
+    TURN_LATERAL_RATIO,
     NoPathError,
     Obstacle,
     arclength_law,
     clearances,
     mesh_with_times,
     shortest_paths,
+    turn_limited_timing,
 )
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.ocp.result import Certificate
@@ -211,6 +213,35 @@ def test_arclength_law_is_rest_to_rest_and_monotone():
     for ramp in (0.1, 0.25):
         peak = np.max(np.gradient(arclength_law(u, ramp), u))
         assert abs(peak - 1 / (1 - ramp)) < 1e-3
+
+
+def test_turn_limited_timing_slows_in_turns_and_rests_at_the_ends():
+    """On 1 m straight, a quarter circle of radius 0.5 m and 0.5 m straight: rest to rest
+    with zero acceleration at both ends, the lateral acceleration v^2 / rho at the arc's
+    middle at most TURN_LATERAL_RATIO times the largest tangential one, and a third or
+    less of the bell law's there; a horizon twice as long runs the same law at half
+    the speed. Every figure is a finite difference of the returned s(t)."""
+    rho = 0.5
+    th = np.linspace(-np.pi / 2, 0.0, 200)
+    pts = np.vstack([[0.0, 0.0], np.column_stack([1 + rho * np.cos(th), rho + rho * np.sin(th)]),
+                     [1.5, 1.5]])  # fmt: skip
+    L = 1.0 + rho * np.pi / 2 + 1.0
+    mid = 1.0 + rho * np.pi / 4  # arclength at the arc's middle
+    tg, sg = turn_limited_timing(pts, 6.0)
+    # the 200-point polyline's chords fall 2e-6 m short of the arc
+    assert sg[0] == 0 and sg[-1] == pytest.approx(L, abs=1e-5) and np.all(np.diff(sg) >= 0)
+    v = np.gradient(sg, tg)
+    a = np.gradient(v, tg)
+    assert max(v[0], v[-1]) < 1e-6 and max(abs(a[0]), abs(a[-1])) < 1e-3
+    k = np.argmin(np.abs(sg - mid))
+    a_lat = v[k] ** 2 / rho
+    assert a_lat <= TURN_LATERAL_RATIO * np.max(np.abs(a))
+    sb = L * arclength_law(tg / 6.0)
+    vb = np.gradient(sb, tg)
+    assert vb[np.argmin(np.abs(sb - mid))] ** 2 / rho > 3 * a_lat
+    tg2, sg2 = turn_limited_timing(pts, 12.0)
+    np.testing.assert_allclose(tg2, 2 * tg)
+    np.testing.assert_allclose(sg2, sg, atol=1e-9)
 
 
 def test_mesh_with_times_puts_points_there():

@@ -56,6 +56,25 @@ would otherwise ask for spikes of acceleration that the zero torques of that gue
 not give (measured on ``one_zone_energy``: an effort solve from the corner route took
 146 iterations, 69 from the rounded one, 4 without the zone).
 
+The inverse-dynamics guess (``guess.kind: inverse``) of a fixed horizon times the
+route by :func:`turn_limited_timing` instead, slowing down in the turns. The platform
+is an undamped pendulum: along the bell-timed route the turn comes at the peak speed,
+its lateral acceleration (0.9 m/s^2 on ``one_zone``, within 0.8 s) sets the platform
+swinging by +-9 deg to the end of the horizon, and the guess then asks for more than
+1 N m during 3.1 s of its 8 s (tau_max is 0.5 N m); timed by the turns, during 0.2 s.
+Measured on 30 random layouts that nothing was tuned on
+(``benchmarks/bench_obstacles.py --random 30 --seed 11``, the energy cases): a median
+of 64.5 iterations instead of 74 and a mean of 65.0 instead of 72.9 (per layout 7.9
+fewer, standard error 4.1; fewer on 20, more on 10), 12 of 30 within 60 instead of 6,
+all certified, the same optima but on 3 (0.07 % higher at most). On the suite's four
+layouts, over four resamplings of the route (400 points, and 399, 401, 420), a mean of
+62.1 instead of 69.7, and 7 of 16 within 60 either way: a count moves by up to 68
+iterations under such a resampling (``two_zones``, bell law: 54 to 122), so no single
+count of the suite says more than that. The minimum-time cases keep the bell law:
+their optimum is not quasi-static, and from the turn-limited start the 30 random
+layouts took a median of 114.5 iterations against 123 (per layout 5.1 fewer,
+standard error 6.9: no gain that the noise does not cover), one of them not certified.
+
 Iterations
 ----------
 The obstacle suite solves and certifies from its default guess, but not within 60
@@ -135,6 +154,12 @@ DEFAULT_VIA_TOLERANCE_M = 0.01
 POINT_ALLOWANCE_M = 3e-3
 #: Extra clearance of the guess's path around a zone [m].
 GUESS_CLEARANCE_M = 0.03
+#: :func:`turn_limited_timing`: the lateral acceleration allowed per unit of the
+#: tangential one, the width of the Gaussian that smooths the speed and the ramps that
+#: bring the acceleration to zero at rest, both as fractions of the horizon.
+TURN_LATERAL_RATIO = 1.0
+TURN_SMOOTHING = 0.03
+TURN_END_RAMP = 0.15
 #: Sides of the polygon that circumscribes each inflated zone in the visibility graph.
 POLYGON_SIDES = 16
 
@@ -338,8 +363,9 @@ def shortest_paths(
 
 
 def _gauss(path: np.ndarray, width: float, ds: float) -> np.ndarray:
-    """Gaussian smoothing of evenly spaced points (n, 2) over ``width`` [m] of arclength,
-    the ends held (an odd reflection about each end keeps them and their tangent)."""
+    """Gaussian smoothing of evenly spaced points (n, d) over ``width`` [m] of arclength
+    (or of whatever ``ds`` spaces them by), the ends held (an odd reflection about each
+    end keeps them and their slope)."""
     k = int(math.ceil(3 * width / ds))
     if k < 1 or len(path) < 3:
         return path
@@ -350,7 +376,7 @@ def _gauss(path: np.ndarray, width: float, ds: float) -> np.ndarray:
     x = np.arange(-k, k + 1) * ds
     w = np.exp(-0.5 * (x / width) ** 2)
     w /= w.sum()
-    out = np.column_stack([np.convolve(ext[:, i], w, mode="valid") for i in range(2)])
+    out = np.column_stack([np.convolve(ext[:, i], w, mode="valid") for i in range(path.shape[1])])
     out[0], out[-1] = path[0], path[-1]
     return out
 
@@ -396,6 +422,53 @@ def arclength_law(u: np.ndarray, ramp: float = 0.5) -> np.ndarray:
     v = 3 * x**2 - 2 * x**3
     S = np.r_[0.0, np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(grid))]
     return np.interp(u, grid, S / S[-1])
+
+
+def turn_limited_timing(
+    points: np.ndarray, T: float, n: int = 4001
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times ``t`` (n,) [s] over ``[0, T]`` and the arclength ``s(t)`` (n,) [m] covered by
+    then along the polyline ``points``, from rest to rest, slowed where it turns.
+
+    The speed is the largest under a tangential acceleration ``a`` with the lateral one
+    ``v^2 kappa`` at most :data:`TURN_LATERAL_RATIO` ``a`` (``kappa`` the curvature's
+    magnitude, smoothed over 5 cm), scaled so that the path takes ``T``; then smoothed by a
+    Gaussian of :data:`TURN_SMOOTHING` ``T`` and brought to rest with a smoothstep over
+    :data:`TURN_END_RAMP` ``T`` at each end, so that the acceleration is continuous and
+    zero at rest. On a straight path it is a trapezoid with rounded corners.
+
+    The platform hangs like an undamped pendulum: the inverse dynamics along a path
+    whose lateral acceleration changes quickly sets it swinging, and it keeps swinging
+    with large torques to the end (:func:`sphere_ocp.ocp.guess.along_path`). Slowing
+    down in turns keeps the swing small."""
+    pts = np.asarray(points, float)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]
+    L = float(s[-1])
+    tg = np.linspace(0.0, T, n)
+    if L <= 0:
+        return tg, np.zeros(n)
+    m = 2000
+    su = np.linspace(0.0, L, m)
+    ds = float(su[1])
+    P = np.column_stack([np.interp(su, s, pts[:, i]) for i in range(2)])
+    d = np.gradient(P, ds, axis=0)
+    heading = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    # |kappa| smoothed (not kappa: an S-bend's opposite turns must not cancel)
+    kappa = _gauss(np.abs(np.gradient(heading, ds))[:, None], 0.05, ds)[:, 0]
+    v = np.sqrt(TURN_LATERAL_RATIO / np.maximum(kappa, 1e-6))  # a = 1 here
+    v = np.minimum(v, np.sqrt(2.0 * np.minimum(su, L - su)))
+    for i in range(1, m):  # accelerate at most at a = 1, forwards and backwards
+        v[i] = min(v[i], math.sqrt(v[i - 1] ** 2 + 2.0 * ds))
+    for i in range(m - 2, -1, -1):
+        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * ds))
+    tt = np.r_[0.0, np.cumsum(ds / np.maximum(0.5 * (v[1:] + v[:-1]), 1e-9))]
+    sg = np.interp(tg * tt[-1] / T, tt, su)
+    dt = float(tg[1] - tg[0])
+    vg = _gauss(np.gradient(sg, dt)[:, None], TURN_SMOOTHING * T, dt)[:, 0]
+    x = np.clip(np.minimum(tg, T - tg) / (TURN_END_RAMP * T), 0.0, 1.0)
+    vg = np.maximum(vg, 0.0) * (3 * x**2 - 2 * x**3)
+    sg = np.r_[0.0, np.cumsum(0.5 * (vg[1:] + vg[:-1]) * dt)]
+    return tg, sg * (L / sg[-1])
 
 
 def timed_polyline(points: np.ndarray, T: float, t: np.ndarray, ramp: float = 0.5) -> np.ndarray:

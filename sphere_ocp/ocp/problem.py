@@ -603,9 +603,12 @@ class Guess:
     ``inverse``: the under-actuated inverse dynamics along the path ``straight``
     follows (the route among obstacles, the cubic without them; ``reference`` along a
     reference): the platform swings and the torques are those that roll the shell
-    along it, where ``straight``'s are zero. Measured on the obstacle suite's
-    minimum-energy cases (positive work and copper loss with a motor), 54-58
-    iterations from it against 64-110 from ``straight``; on its minimum-time cases, as
+    along it, where ``straight``'s are zero; over a fixed horizon among obstacles the
+    route is timed to slow down in its turns
+    (:func:`sphere_ocp.ocp.obstacles.turn_limited_timing`). Measured on the obstacle
+    suite's minimum-energy cases (positive work and copper loss with a motor), 53-88
+    iterations from it (a mean of 62 over four resamplings of the route) against
+    64-110 from ``straight``; on its minimum-time cases, as
     the start of one free-horizon solve (``solver.warm_start_fixed_time: false``),
     67-114 against 265-346 from ``straight`` and the fixed-time stage (257-779 with
     that stage). Without zones it is worse: ``point_to_point_min_energy`` 75 against

@@ -11,6 +11,7 @@ from sphere_ocp.ocp.obstacles import (
     arclength_law,
     shortest_paths,
     smooth_polyline,
+    turn_limited_timing,
 )
 from sphere_ocp.ocp.problem import OcpProblem
 
@@ -115,12 +116,25 @@ def timed_route(
     problem: OcpProblem, t: np.ndarray, choice: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Positions (len(t), 2) [m] along :func:`guess_path` from rest at 0 to rest at the
-    guess's horizon, the arclength following :func:`arclength_law` warped to reach each
-    timed via-point at its time; and the time of each via-point along it [s]."""
+    guess's horizon, and the time of each via-point along it [s].
+
+    For ``guess.kind: inverse`` over a fixed horizon without timed via-points the
+    arclength follows :func:`turn_limited_timing` (slowed in turns; the module
+    docstring of :mod:`sphere_ocp.ocp.obstacles` says why and what it gives); otherwise
+    :func:`arclength_law`, warped to reach each timed via-point at its time."""
     T = problem.horizon.initial
     path, stops = guess_path(problem, choice)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
     L = float(s[-1])
+    if (
+        problem.guess.kind == "inverse"
+        and not problem.horizon.free
+        and all(v.time is None for v in problem.via)
+    ):
+        tg, sg = turn_limited_timing(path, T)
+        sq = np.interp(np.asarray(t, float), tg, sg)
+        pos = np.column_stack([np.interp(sq, s, path[:, i]) for i in range(2)])
+        return pos, np.interp(s[stops], sg, tg)
     ku, kp = _warp(problem, s[stops], L)
     law_u = np.linspace(0.0, 1.0, 4001)
     law = arclength_law(law_u, guess_ramp(problem))
