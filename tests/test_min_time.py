@@ -104,3 +104,35 @@ def test_both_stages_take_few_iterations(result):
     # Measured 16 + 44 = 60 at N = 40 (before the free stage's regularisation options:
     # 16 + 51; IPOPT's defaults, unstretched: hundreds). A cap with a 50 % margin.
     assert result.iterations <= 90, result.stage_iterations
+
+
+@pytest.mark.slow
+def test_one_stage_free_horizon_scales_t_f_and_returns_the_unscaled_multipliers(monkeypatch):
+    """A free-horizon solve in one stage (``one_zone_time``, coarse) has IPOPT minimise
+    100 t_f; the plan it returns is a KKT point of the unscaled NLP: the gradient of
+    f + lam_g^T g, evaluated here from the NLP's own expressions, plus lam_x vanishes
+    (so a later warm start from its multipliers starts right)."""
+    import casadi as ca
+
+    import sphere_ocp.ocp.solver as solver_module
+
+    seen = []
+    original = solver_module.solve_transcription
+
+    def spy(tr, guess, **kwargs):
+        out = original(tr, guess, **kwargs)
+        seen.append((tr, kwargs.get("options"), out))
+        return out
+
+    monkeypatch.setattr(solver_module, "solve_transcription", spy)
+    p = load_problem(PROBLEMS / "obstacles" / "one_zone_time.yaml").with_discretisation(N=30)
+    r = solve(p, verbose=False, certificate=False)
+    assert r.success and len(seen) == 1
+    tr, options, raw = seen[0]
+    assert options == {"ipopt.obj_scaling_factor": 100.0}
+    nlp = tr.nlp_p
+    lam = ca.MX.sym("lam", nlp["g"].shape[0])
+    grad = ca.Function("grad_L", [nlp["x"], nlp["p"], lam],
+                       [ca.gradient(nlp["f"] + ca.dot(lam, nlp["g"]), nlp["x"])])  # fmt: skip
+    stationarity = np.asarray(grad(raw.w, tr.p_values, raw.lam_g)).ravel() + raw.lam_x
+    assert np.max(np.abs(stationarity)) < 1e-6

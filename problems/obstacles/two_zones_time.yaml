@@ -30,5 +30,6 @@ final:
 guess:
   kind: inverse                  # the inverse dynamics along the shortest route around the zones
 solver:
-  warm_start_fixed_time: false   # one free-horizon solve from that guess: 67-114 iterations
-                                 # against 265-346 from the fixed-time effort stage
+  warm_start_fixed_time: false   # one free-horizon solve from that guess (t_f scaled by 100
+                                 # inside IPOPT): 38-76 iterations against 265-346 from
+                                 # the fixed-time effort stage

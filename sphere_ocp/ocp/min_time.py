@@ -70,6 +70,28 @@ FREE_STAGE_OPTIONS = {
 }
 
 
+#: A free-horizon solve from a guess in one stage (``solver.warm_start_fixed_time:
+#: false``, or a guess given without duals): IPOPT minimises 100 t_f instead of t_f
+#: (its internal scaling only ever scales an objective down, and t_f's gradient is 1).
+#: Against the barrier terms of a few thousand bounds, t_f alone barely pulls: the
+#: iterates crept towards the shorter horizon in steps cut by the fraction to the
+#: boundary. Measured (iterations, unscaled / scaled): the obstacle suite's minimum-time
+#: files 113 / 76, 114 / 47, 109 / 48, 67 / 38 (``one_zone`` / ``two_zones`` /
+#: ``three_gates`` / ``five_field``); 30 random layouts (``bench_obstacles.py --random
+#: 30 --seed 11 --kind time``) a median of 123 / 72.5, per layout 54.6 fewer (standard
+#: error 8.7), all certified, t_f the same on 13, lower on 6 (down to -1.8 %) and
+#: higher on 11 (up to +4.4 %; +0.5 % on average): other local optima. From
+#: ``point_to_point_min_time.yaml``'s seven cases of ``bench_min_time.py`` in one stage,
+#: from ``straight``: 102 / 48, 109 / 81, 212 / 51, 177 / 104, 120 / 44, 141 / 54, 144
+#: / 98 (default, N 40, N 160, to (3, -1), to (1, 2), compact robot, tau_max 0.3), t_f
+#: lower on four (the default's 4.444 s instead of 4.553 s), higher on tau_max 0.3
+#: (+2.0 %). A factor of 10 gave 115.8 on average over the 30 layouts (130.3 unscaled),
+#: 30 gave 89.9 and 100 75.7; 1000 on the suite 101 / 37 / 44 / 43. The two-stage solve
+#: keeps :data:`FREE_STAGE_OPTIONS`: with the factor 100 added there, the seven cases
+#: took 751 iterations in all against 559.
+SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
+
+
 def torque_bound(problem: OcpProblem) -> float:
     """The bound on |tau_j| the transcription imposes [N m] (the motor's peak if lower)."""
     tau_max = problem.limits.tau_max

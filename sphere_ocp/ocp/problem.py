@@ -610,10 +610,10 @@ class Guess:
     iterations from it (a mean of 62 over four resamplings of the route) against
     64-110 from ``straight``; on its minimum-time cases, as
     the start of one free-horizon solve (``solver.warm_start_fixed_time: false``),
-    67-114 against 265-346 from ``straight`` and the fixed-time stage (257-779 with
-    that stage). Without zones it is worse: ``point_to_point_min_energy`` 75 against
-    47, ``point_to_point_min_time`` in one solve 86 against 6 + 49 in two; so it is not
-    the default."""
+    38-76 against 265-346 from ``straight`` and the fixed-time stage (257-779 with
+    that stage). Without zones it is no better: ``point_to_point_min_energy`` 75
+    against 47; ``point_to_point_min_time`` in one solve 51, and 48 from ``straight``,
+    against 6 + 49 in two; so it is not the default."""
 
     kind: str = "reference"
     file: str | None = None

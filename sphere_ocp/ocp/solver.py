@@ -19,6 +19,7 @@ from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
 from sphere_ocp.ocp.min_time import (
     FIXED_STAGE_OPTIONS,
     FREE_STAGE_OPTIONS,
+    SINGLE_FREE_OPTIONS,
     torque_limited_horizon,
 )
 from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
@@ -285,6 +286,8 @@ def solve(
             )  # fmt: skip
         else:
             log.info("warm start at t_f = %.3f s: %s", fixed.horizon.duration, first.status)
+    if problem.horizon.free and first is None:
+        free_options = SINGLE_FREE_OPTIONS  # one free-horizon solve from the guess
     tr = make_transcription(problem, robot)
     warm = None
     warm_options = None
