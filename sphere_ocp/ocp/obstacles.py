@@ -50,7 +50,7 @@ of each word is one guess; the shortest of all is the default. A goal that no
 edge reaches (walled in) raises :class:`NoPathError`. The polyline is then rounded by
 a Gaussian over 0.1 m of arclength, pushed back out of the zones where the rounding
 cut into them (:func:`sphere_ocp.ocp.routes.guess_path`), and timed rest to rest
-(:func:`timed_polyline`) for the kinematic guess
+(:func:`arclength_law`, :func:`sphere_ocp.ocp.routes.timed_route`) for the kinematic guess
 (:func:`sphere_ocp.ocp.guess.around_obstacles`): the corners of the polygon route
 would otherwise ask for spikes of acceleration that the zero torques of that guess do
 not give (measured on ``one_zone_energy``: an effort solve from the corner route took
@@ -469,16 +469,6 @@ def turn_limited_timing(
     vg = np.maximum(vg, 0.0) * (3 * x**2 - 2 * x**3)
     sg = np.r_[0.0, np.cumsum(0.5 * (vg[1:] + vg[:-1]) * dt)]
     return tg, sg * (L / sg[-1])
-
-
-def timed_polyline(points: np.ndarray, T: float, t: np.ndarray, ramp: float = 0.5) -> np.ndarray:
-    """Positions (len(t), 2) along a polyline, from rest at ``t = 0`` to rest at ``T``,
-    the arclength following :func:`arclength_law`."""
-    pts = np.asarray(points, float)
-    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-    s = np.r_[0.0, np.cumsum(seg)]
-    sq = s[-1] * arclength_law(np.asarray(t, float) / T, ramp)
-    return np.column_stack([np.interp(sq, s, pts[:, i]) for i in range(2)])
 
 
 # ----------------------------------------------------------------------- via-points
