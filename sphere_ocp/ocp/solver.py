@@ -69,6 +69,17 @@ def spral_env_set() -> bool:
     )
 
 
+#: MUMPS' fill-reducing ordering (ICNTL(7)) per transcription, measured on the
+#: S-curve and the suite, same iterates. Lifted: METIS (5), 2x faster than MUMPS'
+#: automatic choice on its large banded KKT systems (N = 100: 0.54 s against 1.0 s;
+#: N = 400: 2.7 s against 5.5 s), and QAMD (6) takes 0.50 s at N = 100. Condensed:
+#: QAMD, whose analysis is 4-5x cheaper there than METIS' and whose factors are no
+#: worse (linear solver at N = 100 / 400 / 1600: 0.028 / 0.12 / 0.53 s against
+#: 0.035-0.058 / 0.16 / 0.73 s; on circle_r05_v04 and figure_eight 0.15 / 0.28 s
+#: against 0.21-0.29 / 0.40-0.46 s).
+MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
+
+
 def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any]:
     """The nlpsol options of a problem (IPOPT prints its log to stdout when verbose)."""
     so = problem.solver
@@ -87,10 +98,7 @@ def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any
         "ipopt.mu_strategy": "adaptive",
     }
     if lin == "mumps":
-        # METIS ordering: measured 2x faster than MUMPS' automatic choice on these
-        # banded KKT systems (S-curve N = 100: 0.54 s against 1.0 s; N = 400: 2.7 s
-        # against 5.5 s), same iterates.
-        opts["ipopt.mumps_pivot_order"] = 5
+        opts["ipopt.mumps_pivot_order"] = MUMPS_PIVOT_ORDER[so.transcription]
     return opts
 
 
