@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from sphere_ocp.config import load_problem
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.solver import ipopt_options
 from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS
 from sphere_ocp.sim.forward import simulate_sf
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES, XY
@@ -281,3 +283,22 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     assert analytic.success and tab.success
     np.testing.assert_allclose(tab.X[:, XY], analytic.X[:, XY], atol=1e-5)
     np.testing.assert_allclose(tab.U, analytic.U, atol=2e-3)
+
+
+def test_ipopt_options_follow_the_problem():
+    """The energy cases' multiplier step and MUMPS' ordering go where they were measured
+    (``sphere_ocp.ocp.solver``): minimum energy over a fixed horizon only; QAMD for the
+    condensed form, METIS for the lifted one."""
+    energy = load_problem(PROBLEMS / "point_to_point_min_energy.yaml")
+    assert energy.cost.work > 0 and not energy.horizon.free
+    assert ipopt_options(energy)["ipopt.alpha_for_y"] == "min-dual-infeas"
+    for name in ("s_curve_tracking.yaml", "point_to_point_min_time.yaml"):
+        assert "ipopt.alpha_for_y" not in ipopt_options(load_problem(PROBLEMS / name))
+    tracking = load_problem(PROBLEMS / "s_curve_tracking.yaml")
+    assert ipopt_options(tracking)["ipopt.mumps_pivot_order"] == 5
+    condensed = tracking.replace(
+        solver=dataclasses.replace(tracking.solver, transcription="condensed")
+    )
+    assert ipopt_options(condensed)["ipopt.mumps_pivot_order"] == 6
+    spral = tracking.replace(solver=dataclasses.replace(tracking.solver, linear_solver="spral"))
+    assert "ipopt.mumps_pivot_order" not in ipopt_options(spral)

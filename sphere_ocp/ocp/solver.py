@@ -80,6 +80,30 @@ def spral_env_set() -> bool:
 MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 
 
+#: With a positive-work cost over a fixed horizon (minimum energy) the step of the
+#: constraints' multipliers is the one that minimises the dual infeasibility (IPOPT's
+#: ``alpha_for_y``), not the primal step. Measured from the default guesses,
+#: iterations (IPOPT's default / this), every plan certified:
+#:
+#: * random obstacle layouts (``bench_obstacles.py --random K --seed S --kind
+#:   energy``): 30 of seed 11, a median of 64.5 / 44.5, the largest 107 / 74, within
+#:   60 12 / 28, per layout 18.9 fewer (standard error 3.4); 20 of seed 7, on which
+#:   nothing was chosen, 63.5 / 42, 128 / 63, 9 / 19, 23.9 fewer (5.7). The energies
+#:   agree within 0.17 % but on one layout (+1.5 %, another local optimum);
+#: * the suite's energy files 53 / 36, 88 / 38, 54 / 58, 76 / 64 (``one_zone`` /
+#:   ``two_zones`` / ``three_gates`` / ``five_field``), and each on the compact robot,
+#:   at N = 80, gear ratio 19, an 8 s horizon (``one_zone``'s own) and tau_max 0.35: 15
+#:   of those 20 within 60 before, 18 after; ``point_to_point_min_energy`` 47 / 43.
+#:
+#: Not for the other costs: on tracking it helped and hurt (``circle_r025_v06`` 47 /
+#: 20, but at 0.65 m/s 60 / 123 and a mesh refinement that no longer met 1e-4); on 30
+#: random minimum-time layouts it moved the counts by -7.4 per layout (standard error
+#: 6.5) to other local optima, and raised the suite's time files (38-76 to 46-81); in
+#: the fixed-time stage of a minimum-time solve the free stage took 90 iterations
+#: instead of 49, to the other optimum.
+ENERGY_OPTIONS: dict[str, object] = {"ipopt.alpha_for_y": "min-dual-infeas"}
+
+
 def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any]:
     """The nlpsol options of a problem (IPOPT prints its log to stdout when verbose)."""
     so = problem.solver
@@ -99,6 +123,8 @@ def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any
     }
     if lin == "mumps":
         opts["ipopt.mumps_pivot_order"] = MUMPS_PIVOT_ORDER[so.transcription]
+    if problem.cost.work > 0 and not problem.horizon.free:
+        opts.update(ENERGY_OPTIONS)
     return opts
 
 
