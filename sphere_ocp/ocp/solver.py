@@ -74,9 +74,9 @@ def spral_env_set() -> bool:
 #: automatic choice on its large banded KKT systems (N = 100: 0.54 s against 1.0 s;
 #: N = 400: 2.7 s against 5.5 s), and QAMD (6) takes 0.50 s at N = 100. Condensed:
 #: QAMD, whose analysis is 4-5x cheaper there than METIS' and whose factors are no
-#: worse (linear solver at N = 100 / 400 / 1600: 0.028 / 0.12 / 0.53 s against
-#: 0.035-0.058 / 0.16 / 0.73 s; on circle_r05_v04 and figure_eight 0.15 / 0.28 s
-#: against 0.21-0.29 / 0.40-0.46 s).
+#: worse (linear solver at N = 100 / 400 / 1600: 0.027-0.029 / 0.11-0.13 / 0.52-0.55
+#: s against 0.035-0.058 / 0.16-0.17 / 0.72-0.73 s; on circle_r05_v04 and
+#: figure_eight 0.14-0.15 / 0.26-0.29 s against 0.21-0.29 / 0.40-0.46 s).
 MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 
 
