@@ -77,7 +77,14 @@ standard error 6.9: no gain that the noise does not cover), one of them not cert
 
 Iterations
 ----------
-The obstacle suite solves and certifies from its default guess, but not within 60
+Today the suite's files (battery energy from ``guess.kind: inverse`` with
+:data:`sphere_ocp.ocp.solver.ENERGY_OPTIONS`; minimum time in one free-horizon solve
+from it) take 36 / 38 / 58 / 64 and 76 / 47 / 48 / 38 iterations (``one_zone`` /
+``two_zones`` / ``three_gates`` / ``five_field``, energy and time; README, "The planner").
+What follows is how the first version, under the positive work alone and from the
+kinematic guess, spent its iterations.
+
+The obstacle suite solved and certified from its default guess, but not within 60
 iterations. Measured on the suite (``OPENBLAS_NUM_THREADS=1 python
 benchmarks/bench_obstacles.py --routes 1``): minimum energy 186 / 157 / 133 / 245
 (``one_zone`` / ``two_zones`` / ``three_gates`` / ``five_field``); minimum time,

@@ -606,14 +606,15 @@ class Guess:
     along it, where ``straight``'s are zero; over a fixed horizon among obstacles the
     route is timed to slow down in its turns
     (:func:`sphere_ocp.ocp.obstacles.turn_limited_timing`). Measured on the obstacle
-    suite's minimum-energy cases (positive work and copper loss with a motor), 53-88
-    iterations from it (a mean of 62 over four resamplings of the route) against
-    64-110 from ``straight``; on its minimum-time cases, as
-    the start of one free-horizon solve (``solver.warm_start_fixed_time: false``),
-    38-76 against 265-346 from ``straight`` and the fixed-time stage (257-779 with
-    that stage). Without zones it is no better: ``point_to_point_min_energy`` 75
-    against 47; ``point_to_point_min_time`` in one solve 51, and 48 from ``straight``,
-    against 6 + 49 in two; so it is not the default."""
+    suite's minimum-energy cases (positive work and copper loss with a motor), 36-64
+    iterations from it (53-88 with IPOPT's primal step for the multipliers, a mean of 62
+    over four resamplings of the route) against 64-110 from ``straight``; on its
+    minimum-time cases, as the start of one free-horizon solve
+    (``solver.warm_start_fixed_time: false``), 38-76 against 265-346 from ``straight``
+    and the fixed-time stage (257-779 with that stage). Without zones it is no better:
+    ``point_to_point_min_energy`` 45 against 43 (75 against 47 with the primal
+    multiplier step); ``point_to_point_min_time`` in one
+    solve 51, and 48 from ``straight``, against 6 + 49 in two; so it is not the default."""
 
     kind: str = "reference"
     file: str | None = None
