@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 from tests_paths import PROBLEMS
 
+import sphere_ocp.ocp.solver as solver_mod
 from sphere_ocp import schema
 from sphere_ocp.ocp.energy import _positive_part_integral, wheel_energy
 from sphere_ocp.ocp.problem import CostWeights, MotorSpec, model_of
@@ -135,3 +136,18 @@ def test_copper_loss_alone_needs_a_motor():
     problem = load_problem(P2P)
     with pytest.raises(ConfigError, match="copper-loss cost needs a motor"):
         dataclasses.replace(problem, cost=CostWeights(copper_loss=1.0))
+
+
+def test_energy_options_change_the_path_not_the_optimum(p2p_plan, monkeypatch):
+    """The minimum-energy solve's multiplier step (``solver.ENERGY_OPTIONS``) is a choice
+    of IPOPT's path: with IPOPT's primal step instead the same problem reaches the same
+    plan (objective within 1e-6 relative, torques within 1e-4 N m; measured at N = 40:
+    27 iterations against 41, 6e-9 and 2e-7 apart)."""
+    problem, result = p2p_plan
+    assert solver_mod.ipopt_options(problem)["ipopt.alpha_for_y"] == "min-dual-infeas"
+    monkeypatch.setattr(solver_mod, "ENERGY_OPTIONS", {})
+    assert "ipopt.alpha_for_y" not in solver_mod.ipopt_options(problem)
+    primal = solve(problem, verbose=False, certificate=False)
+    assert primal.success, primal.status
+    assert primal.objective == pytest.approx(result.objective, rel=1e-6)
+    np.testing.assert_allclose(primal.U, result.U, atol=1e-4)
