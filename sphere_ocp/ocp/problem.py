@@ -613,8 +613,8 @@ class Guess:
     (``solver.warm_start_fixed_time: false``), 38-76 against 265-346 from ``straight``
     and the fixed-time stage (257-779 with that stage). Without zones it is no better:
     ``point_to_point_min_energy`` 45 against 43 (75 against 47 with the primal
-    multiplier step); ``point_to_point_min_time`` in one
-    solve 51, and 48 from ``straight``, against 6 + 49 in two; so it is not the default."""
+    multiplier step); ``point_to_point_min_time`` in one solve 51, and 48 from
+    ``straight``, against 6 + 49 in two; so it is not the default."""
 
     kind: str = "reference"
     file: str | None = None
