@@ -66,8 +66,90 @@ NEWTON_TOL = 1e-12
 #: Chord Newton steps per call of the compiled step Function (``cond_step``).
 NEWTON_STEPS = 1
 
+#: :class:`_BlockLU` merges consecutive diagonal blocks while they stay this small.
+BLOCK_MERGE = 16
+
+
+class _BlockLU:
+    """Batched solves with the interval's Newton matrix ``G_Z``, by its block structure.
+
+    ``G_Z`` is structurally block-triangular: with its rows in the order ``rows`` and
+    its columns in the order ``cols`` (the Dulmage-Mendelsohn permutation, CasADi's
+    ``Sparsity.btf``) it is block lower triangular. With one Radau scheme of 3 points
+    and the S-curve's model its 72 x 72 matrix has one 45 x 45 block, one of 12 and
+    15 of 1. Consecutive small blocks are merged (up to :data:`BLOCK_MERGE` rows),
+    and each remaining diagonal block is solved densely with partial pivoting, the
+    rest by substitution. That is the same solution as a dense solve, at a fraction
+    of its flops: the dense LU of the whole matrix grows with 72^3, the blocks' with
+    45^3 + 14^3 + 13^3.
+
+    Matrices come in permuted, ``Ap = A[rows][:, cols]`` (the compiled ``cond_der``
+    writes them so), as (N, n, n) arrays.
+    """
+
+    def __init__(self, sp: ca.Sparsity):
+        nb, rows, cols, rowblock, colblock, _, _ = sp.btf()
+        if list(rowblock) != list(colblock):
+            raise ValueError("the interval's Newton matrix is structurally singular")
+        self.rows = np.asarray(rows, int)
+        self.cols = np.asarray(cols, int)
+        self.n = int(sp.size1())
+        edges = [0]
+        for k in range(nb):
+            if rowblock[k + 1] - edges[-1] > BLOCK_MERGE and rowblock[k] > edges[-1]:
+                edges.append(int(rowblock[k]))
+        edges.append(self.n)
+        self.blocks = [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
+
+    def solve(self, Ap: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """``X`` with ``A X = B``, for ``B`` (N, n, m) in natural row order; ``X`` in
+        natural order."""
+        Bp = B[:, self.rows]
+        Xp = np.empty_like(Bp)
+        for a, b in self.blocks:
+            rhs = Bp[:, a:b]
+            if a:
+                rhs = rhs - Ap[:, a:b, :a] @ Xp[:, :a]
+            Xp[:, a:b] = _lin_solve(Ap[:, a:b, a:b], rhs)
+        X = np.empty_like(Xp)
+        X[:, self.cols] = Xp
+        return X
+
+    def solve_T(self, Ap: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``x`` with ``A^T x = b``, for ``b`` (N, n) in natural order."""
+        bp = b[:, self.cols, None]
+        xp = np.empty_like(bp)
+        for a, c in reversed(self.blocks):
+            rhs = bp[:, a:c]
+            if c < self.n:
+                rhs = rhs - Ap[:, c:, a:c].transpose(0, 2, 1) @ xp[:, c:]
+            xp[:, a:c] = _lin_solve(Ap[:, a:c, a:c].transpose(0, 2, 1), rhs)
+        x = np.empty_like(xp[:, :, 0])
+        x[:, self.rows] = xp[:, :, 0]
+        return x
+
+    def inverse(self, Ap: np.ndarray) -> np.ndarray:
+        """The inverse of the permuted matrix, ``Ap^{-1}`` (N, n, n)."""
+        n = self.n
+        Xp = np.zeros_like(Ap)
+        for a, b in self.blocks:
+            rhs = np.zeros((Ap.shape[0], b - a, n))
+            rhs[:, :, a:b] = np.eye(b - a)
+            if a:
+                rhs -= Ap[:, a:b, :a] @ Xp[:, :a]
+            Xp[:, a:b] = _lin_solve(Ap[:, a:b, a:b], rhs)
+        return Xp
+
+
+def _lin_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.solve(A, B)
+    except np.linalg.LinAlgError as exc:
+        raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
+
+
 #: Compiled per-interval pieces by structure (see :meth:`Transcription.structure`).
-_PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function]] = {}
+_PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function, _BlockLU]] = {}
 
 
 class CondensedTranscription(Transcription):
@@ -90,17 +172,29 @@ class CondensedTranscription(Transcription):
         self.speed_rows = problem.limits.speed_max is not None
         key = (*self.structure(), self.speed_rows, bool(problem.solver.compile))
         if key not in _PIECES:
-            _PIECES[key] = tuple(  # type: ignore[assignment]
-                compile_function(f, derivatives=0, compile=problem.solver.compile, fallback=True)
-                for f in self._pieces()
-            )
-        self.fstep_1, self.fder_1, self.fhes_1 = _PIECES[key]
+            *fs, blu = self._pieces()
+            _PIECES[key] = (
+                *(
+                    compile_function(
+                        f, derivatives=0, compile=problem.solver.compile, fallback=True
+                    )
+                    for f in fs
+                ),
+                blu,
+            )  # type: ignore[assignment]
+        self.fstep_1, self.fder_1, self.fhes_1, self.blu = _PIECES[key]
         N = lay.N
         self.nco = int(self.fstep_1.size1_out(3))
         self.n_gin = self.n_in_stage
         self._build_condensed_bounds()
         self._build_patterns()
         self.ref = np.asarray(self.reference_values(), float)
+        # The pieces mapped over the intervals, with their buffers; one solve at a time
+        # uses them. The chord matrix's refresh has its own ``cond_der`` buffers, so
+        # the derivatives' stay valid.
+        self.kernels = tuple(
+            _Buffered(f, N) for f in (self.fstep_1, self.fder_1, self.fder_1, self.fhes_1)
+        )
         self.t_build_s = time.perf_counter() - t0
         log.info(
             "condensed transcription N=%d: %d variables, %d constraints, built in %.2f s",
@@ -108,12 +202,14 @@ class CondensedTranscription(Transcription):
         )  # fmt: skip
 
     # ------------------------------------------------------------------ pieces
-    def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+    def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function, _BlockLU]:
         """``fstep``: (Z, y, ref, p, Ainv_T) -> (Z, err, co, J), :data:`NEWTON_STEPS`
         chord Newton steps ``Z <- Z - Ainv G(Z)`` and, at the last ``Z``, ``max |G|``
         (``err``), the constraint rows and the cost; ``fder``: (Z, y, ref, p) -> (G_Z,
         G_y, dco/d(y,Z), dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) ->
-        Hessian (y, Z)."""
+        Hessian (y, Z); and the :class:`_BlockLU` of ``G_Z``'s sparsity. ``G_Z`` and
+        ``G_y`` leave with the rows and columns in its order, and ``Ainv`` is the
+        inverse of the permuted ``G_Z``."""
         sc = self.scheme
         F = self._interval_function()
         Z = ca.SX.sym("Z", self.nz)
@@ -138,13 +234,23 @@ class CondensedTranscription(Transcription):
         geq, co, J = interval(Z)
         yz = ca.vertcat(Y, Z)
         ins, names = [Z, Y, Rf, P], ["Z", "y", "ref", "p"]
+        # The Newton matrix leaves with its rows and columns in the block-triangular
+        # order of _BlockLU; the chord matrix comes back in that order.
+        G_Z = ca.jacobian(geq, Z)
+        blu = _BlockLU(G_Z.sparsity())
+        rp, cp = list(blu.rows), list(blu.cols)
+        back = list(np.argsort(blu.cols))
         # The chord steps: Ainv comes in as numpy's row-major (N, nz, nz), which is the
         # column-major transpose; the residual is evaluated once per step.
         AiT = ca.SX.sym("Ainv_T", self.nz, self.nz)
         Ai = AiT.T
-        Zk = Z - ca.mtimes(Ai, geq)
+
+        def chord(Zv: ca.SX, g: ca.SX) -> ca.SX:
+            return Zv - ca.mtimes(Ai, g[rp])[back]
+
+        Zk = chord(Z, geq)
         for _ in range(NEWTON_STEPS - 1):
-            Zk = Zk - ca.mtimes(Ai, interval(Zk)[0])
+            Zk = chord(Zk, interval(Zk)[0])
         gK, coK, JK = interval(Zk)
         fstep = ca.Function(
             "cond_step", [*ins, AiT], [Zk, ca.norm_inf(geq), ca.norm_inf(gK), coK, JK],
@@ -154,7 +260,7 @@ class CondensedTranscription(Transcription):
         # row-major matrix, which numpy reads without a copy.
         fder = ca.Function(
             "cond_der", ins,
-            [_T(ca.jacobian(geq, Z)), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
+            [_T(G_Z[rp, cp]), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
              ca.gradient(J, yz)],
             names, ["G_Z_T", "G_y_T", "jac_co_T", "grad_J"],
         )  # fmt: skip
@@ -167,7 +273,7 @@ class CondensedTranscription(Transcription):
             "cond_hes", [*ins, lam, sig, mu], [_T(H)], [*names, "lam_co", "sigma", "mu"],
             ["H_T"],
         )  # fmt: skip
-        return fstep, fder, fhes
+        return fstep, fder, fhes, blu
 
     # ------------------------------------------------------------------ bounds, patterns
     def _build_condensed_bounds(self) -> None:
@@ -456,9 +562,7 @@ class _Evaluator:
         N = tr.layout.N
         self.P = np.tile(tr.p_values, (N, 1))
         self.R = np.ascontiguousarray(tr.ref.T)
-        self.fstep = _Buffered(tr.fstep_1, N)
-        self.fder = _Buffered(tr.fder_1, N)
-        self.fhes = _Buffered(tr.fhes_1, N)
+        self.fstep, self.fder, self.fder_chord, self.fhes = tr.kernels
         self.newton_steps = 0
         #: inverse Newton matrices (N, nz, nz): the chord matrix, kept from point to
         #: point while the steps contract fast (the NLP's points are close)
@@ -473,8 +577,8 @@ class _Evaluator:
         self.t_hess = 0.0
 
     def _inv_at(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
-        """The inverse Newton matrices ``G_Z^{-1}`` (N, nz, nz) at ``(Y, Z)``."""
-        return self._inv(self.fder(Z, Y, self.R, self.P)[0])
+        """The inverse permuted Newton matrices (N, nz, nz) at ``(Y, Z)``."""
+        return self.tr.blu.inverse(self.fder_chord(Z, Y, self.R, self.P)[0])
 
     def at(self, x: np.ndarray) -> None:
         """Solve the intervals at ``x`` and evaluate the rows and the cost (unless cached).
@@ -549,30 +653,17 @@ class _Evaluator:
             return
         t0 = time.perf_counter()
         ny = self.tr.ny
-        A, B, Jco, gJ = (o.copy() for o in self.fder(self.Z, self.Y, self.R, self.P))
+        # Views of the buffers, valid until the next point's derivatives.
+        A, B, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
         self.A = A
         # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
         # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
-        self.S = -self._solve(A, B)
+        self.S = -self.tr.blu.solve(A, B)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
         self._have_derivs = True
         self.t_derivs += time.perf_counter() - t0
-
-    @staticmethod
-    def _solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-        try:
-            return np.linalg.solve(A, B)
-        except np.linalg.LinAlgError as exc:
-            raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
-
-    @staticmethod
-    def _inv(A: np.ndarray) -> np.ndarray:
-        try:
-            return np.linalg.inv(A)
-        except np.linalg.LinAlgError as exc:
-            raise RuntimeError(f"condensed interval: singular Newton matrix ({exc})") from exc
 
     # ------------------------------------------------------------ to the stage variables
     def _to_v(self, M: np.ndarray) -> np.ndarray:
@@ -639,7 +730,7 @@ class _Evaluator:
         lam_co = lam_g[tr.gi_co]
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
-        mu = -self._solve(self.A.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
+        mu = -self.tr.blu.solve_T(self.A, rhs)
         return lam_co, mu
 
     def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
@@ -722,6 +813,31 @@ class _Cb(ca.Callback):
         jac = self.jac_cb(x, p)[1]
         ax = ca.mtimes(grad, af) + ca.mtimes(jac.T, ag)
         return ca.Function(name, [x, p, of, og, af, ag], [ax, ca.MX(0, nadj)], inames, onames)
+
+    def has_eval_buffer(self) -> bool:
+        return True
+
+    def eval_buffer(self, arg: Sequence[memoryview], res: Sequence[memoryview]) -> int:
+        """Write the outputs into CasADi's buffers (no matrices built); an output not
+        asked for is not computed."""
+        ev = self.ev
+        ev.at(np.frombuffer(arg[0], dtype=float))
+        want = [r is not None and len(r) > 0 for r in res]
+        outs: list = []
+        if self.kind == "nlp":
+            outs = [ev.f if want[0] else None, ev.g if want[1] else None]
+        elif self.kind == "grad_f":
+            outs = [ev.f if want[0] else None, ev.grad_f if want[1] else None]
+        elif self.kind == "jac_g":
+            outs = [ev.g if want[0] else None, ev.jac_g_values if want[1] else None]
+        else:
+            sigma = float(np.frombuffer(arg[2], dtype=float)[0])
+            lam = np.frombuffer(arg[3], dtype=float)
+            outs = [lambda: ev.hess_values(sigma, lam)]
+        for r, fn in zip(res, outs, strict=True):
+            if fn is not None and r is not None and len(r) > 0:
+                np.frombuffer(r, dtype=float)[:] = fn()
+        return 0
 
     def eval(self, arg: Sequence[ca.DM]) -> list:
         ev = self.ev
