@@ -111,6 +111,55 @@ def test_jacobian_and_hessian_match_finite_differences_free_horizon():
     _fd_check(pb, seed=2)
 
 
+@pytest.mark.parametrize(
+    ("scheme", "degree", "eliminated"),
+    [("radau", 3, True), ("radau", 5, True), ("radau", 1, True), ("hermite-simpson", 3, False)],
+)
+def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
+    """The structured solves with G_Z (the speeds' accelerations eliminated, then the
+    block-triangular order) against numpy's dense LU of G_Z from CasADi's Jacobian of
+    the interval Function, at a random point: G X = B, G^T x = b and G^{-1}."""
+    import casadi as ca
+
+    from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX
+
+    pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=6)
+    pb = pb.replace(
+        discretisation=dataclasses.replace(pb.discretisation, scheme=scheme, degree=degree)
+    )
+    tr = make_transcription(_with(pb, "condensed"))
+    assert isinstance(tr, CondensedTranscription)
+    assert tr.lu.elim is eliminated
+    rng = np.random.default_rng(3)
+    x0, Z0 = tr.condense(0.1 * rng.standard_normal(tr.lbx.size))
+    Z0 = Z0 + 0.1 * rng.standard_normal(Z0.shape)
+    ev = _Evaluator(tr, Z0)
+    _, _, Y = tr.split(x0)
+    Y = Y.copy()
+    Y[:, -1] = 0.05  # h
+    out = ev.fder(Z0, Y, ev.R, ev.P)
+    mats, B = out[: ev.n_lu], out[ev.n_lu]
+
+    sc = tr.scheme
+    F = tr._interval_function()
+    Zs, Ys = ca.SX.sym("Z", tr.nz), ca.SX.sym("y", tr.ny)
+    Ps, Rs = ca.SX.sym("p", tr.p_values.size), ca.SX.sym("r", 3 * sc.nd)
+    Pr, Pd, Pm, Pc = (Ps[o : o + n] for o, n in _P_SLICES)
+    geq = F(Ys[:NX], Ys[NX : NX + NU], Zs[: NX * sc.ns], Zs[NX * sc.ns :],
+            Ys[NX + NU : NX + NU + tr.nS], Ys[-1], Rs, Pr, Pd, Pm, Pc)[0]  # fmt: skip
+    fG = ca.Function("G", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Zs))])
+    G = np.stack([np.array(fG(Z0[k], Y[k], ev.R[k], ev.P[k])) for k in range(Z0.shape[0])])
+
+    X = np.linalg.solve(G, B)
+    np.testing.assert_allclose(tr.lu.solve(mats, B), X, rtol=0, atol=1e-10 * np.abs(X).max())
+    b = rng.standard_normal(G.shape[:2])
+    x = np.linalg.solve(G.transpose(0, 2, 1), b[:, :, None])[:, :, 0]
+    np.testing.assert_allclose(tr.lu.solve_T(mats, b), x, rtol=0, atol=1e-10 * np.abs(x).max())
+    Gp = G[:, tr.lu.rows][:, :, tr.lu.cols]
+    np.testing.assert_allclose(tr.lu.inverse(mats) @ Gp, np.broadcast_to(np.eye(tr.nz), G.shape),
+                               rtol=0, atol=1e-9)  # fmt: skip
+
+
 def _same(a, b) -> None:
     assert a.success and b.success, (a.status, b.status)
     np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)

@@ -34,8 +34,11 @@ residual, the rows and the cost; ``cond_hes``, the Hessian of the weighted sum. 
 chord matrix ``G_Z^{-1}`` is kept from point to point and refreshed at the current
 ``Z`` while the steps do not contract by 10x; the first derivatives are evaluated
 only where they are asked for (a line search's rejected trial points need none).
-The linear algebra of the elimination is batched over the intervals in numpy
-(dense LU of the ``nz x nz`` Jacobian ``G_Z``, ``nz = 18 ns + 6 nd``).
+The linear algebra of the elimination is batched over the intervals in numpy, on
+the structure of the ``nz x nz`` Jacobian ``G_Z`` (``nz = 18 ns + 6 nd``): the
+speeds' accelerations are eliminated in the compiled code, and the rest is solved
+block by block in its block-triangular order (:class:`_IntervalLU`). The mapped
+pieces and their buffers are built once per transcription.
 IPOPT is given the NLP as callbacks with its exact Jacobian and Hessian.
 """
 
@@ -54,7 +57,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX, Q2_BOUND, Transcription
-from sphere_ocp.state import Q2, QUAT, WHEEL_RATES
+from sphere_ocp.state import Q2, QUAT, SPEEDS, WHEEL_RATES
 
 log = logging.getLogger(__name__)
 
@@ -129,16 +132,104 @@ class _BlockLU:
         return x
 
     def inverse(self, Ap: np.ndarray) -> np.ndarray:
-        """The inverse of the permuted matrix, ``Ap^{-1}`` (N, n, n)."""
-        n = self.n
+        """The inverse of the permuted matrix, ``Ap^{-1}`` (N, n, n), block lower
+        triangular as ``Ap`` is."""
         Xp = np.zeros_like(Ap)
         for a, b in self.blocks:
-            rhs = np.zeros((Ap.shape[0], b - a, n))
+            rhs = np.zeros((Ap.shape[0], b - a, b))
             rhs[:, :, a:b] = np.eye(b - a)
             if a:
-                rhs -= Ap[:, a:b, :a] @ Xp[:, :a]
-            Xp[:, a:b] = _lin_solve(Ap[:, a:b, a:b], rhs)
+                rhs[:, :, :a] -= Ap[:, a:b, :a] @ Xp[:, :a, :a]
+            Xp[:, a:b, :b] = _lin_solve(Ap[:, a:b, a:b], rhs)
         return Xp
+
+
+class _IntervalLU:
+    """Solves with the interval's Newton matrix ``G = G_Z``: the speeds' accelerations
+    eliminated first where they enter linearly, then :class:`_BlockLU`.
+
+    With the Radau scheme, the defect rows of the speeds (``E``) read
+    ``V_j - V_k - h sum_l A_jl dv_l``: their block on the accelerations ``dv``
+    (columns ``D``), ``C = G[E, D] = -h (A kron I)``, does not depend on ``Z`` and
+    is inverted in the compiled code (six 3 x 3 blocks). What is left for numpy is the
+    Schur complement on the other rows ``F`` and columns ``W``,
+    ``K = G[F, W] - G[F, D] C^{-1} G[E, W]`` (54 x 54, whose largest diagonal block is
+    27 x 27 where ``G``'s is 45 x 45). The compiled ``cond_der`` writes ``K`` (in its
+    block order), ``P1 = G[F, D] C^{-1}``, ``P2 = C^{-1}`` and
+    ``P3 = C^{-1} G[E, W]``; then ``G x = r`` is ``K x_W = r_F - P1 r_E``,
+    ``x_D = P2 r_E - P3 x_W``. Where ``C`` depends on ``Z`` or is singular (the schemes
+    with the dynamics at the interval's left end, whose ``dv_0`` belongs to ``X_k``),
+    nothing is eliminated and ``G`` itself goes to :class:`_BlockLU`.
+    """
+
+    def __init__(self, G: ca.SX, Z: ca.SX, E: Sequence[int], D: Sequence[int]):
+        n = G.size1()
+        C = G[list(E), list(D)]
+        self.elim = (
+            len(E) == len(D) > 0 and not ca.depends_on(C, Z) and not C.sparsity().is_singular()
+        )
+        if not self.elim:
+            self.blu = _BlockLU(G.sparsity())
+            self.rows, self.cols = self.blu.rows, self.blu.cols
+            self.outputs = [G[list(self.rows), list(self.cols)]]
+            return
+        self.E, self.D = np.asarray(E, int), np.asarray(D, int)
+        self.F = np.setdiff1d(np.arange(n), self.E)
+        self.W = np.setdiff1d(np.arange(n), self.D)
+        F, W, Ei, Di = (list(map(int, v)) for v in (self.F, self.W, self.E, self.D))
+        Cinv = ca.solve(C, ca.SX.eye(len(E)))
+        P3 = ca.mtimes(Cinv, G[Ei, W])
+        P1 = ca.mtimes(G[F, Di], Cinv)
+        K = G[F, W] - ca.mtimes(G[F, Di], P3)
+        self.blu = _BlockLU(K.sparsity())
+        kr, kc = list(self.blu.rows), list(self.blu.cols)
+        self.outputs = [K[kr, kc], P1, Cinv, P3]
+        # the chord matrix's order: rows F (K's order) then E, columns W (K's) then D
+        self.rows = np.r_[self.F[self.blu.rows], self.E]
+        self.cols = np.r_[self.W[self.blu.cols], self.D]
+
+    def solve(self, mats: Sequence[np.ndarray], B: np.ndarray) -> np.ndarray:
+        """``X`` with ``G X = B`` for ``B`` (N, n, m); ``mats`` are ``cond_der``'s."""
+        if not self.elim:
+            return self.blu.solve(mats[0], B)
+        Kp, P1, P2, P3 = mats
+        rE = B[:, self.E]
+        XW = self.blu.solve(Kp, B[:, self.F] - P1 @ rE)
+        X = np.empty_like(B)
+        X[:, self.W] = XW
+        X[:, self.D] = P2 @ rE - P3 @ XW
+        return X
+
+    def solve_T(self, mats: Sequence[np.ndarray], b: np.ndarray) -> np.ndarray:
+        """``x`` with ``G^T x = b`` for ``b`` (N, n)."""
+        if not self.elim:
+            return self.blu.solve_T(mats[0], b)
+        Kp, P1, P2, P3 = mats
+        bD = b[:, self.D, None]
+        mF = self.blu.solve_T(Kp, b[:, self.W] - (P3.transpose(0, 2, 1) @ bD)[:, :, 0])
+        x = np.empty_like(b)
+        x[:, self.F] = mF
+        x[:, self.E] = (P2.transpose(0, 2, 1) @ bD - P1.transpose(0, 2, 1) @ mF[:, :, None])[
+            :, :, 0
+        ]
+        return x
+
+    def inverse(self, mats: Sequence[np.ndarray]) -> np.ndarray:
+        """``G^{-1}`` with its rows in the order ``cols`` and its columns in the order
+        ``rows`` (N, n, n): ``x[cols] = inverse @ r[rows]``."""
+        if not self.elim:
+            return self.blu.inverse(mats[0])
+        Kp, P1, P2, P3 = mats
+        Ki = self.blu.inverse(Kp)
+        P1p, P3p = P1[:, self.blu.rows], P3[:, :, self.blu.cols]
+        nw = Ki.shape[1]
+        out = np.empty((Kp.shape[0], self.rows.size, self.rows.size))
+        KiP1 = Ki @ P1p
+        out[:, :nw, :nw] = Ki
+        out[:, :nw, nw:] = -KiP1
+        out[:, nw:, :nw] = -P3p @ Ki
+        out[:, nw:, nw:] = P2 + P3p @ KiP1
+        return out
 
 
 def _lin_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -149,7 +240,7 @@ def _lin_solve(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 #: Compiled per-interval pieces by structure (see :meth:`Transcription.structure`).
-_PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function, _BlockLU]] = {}
+_PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function, _IntervalLU]] = {}
 
 
 class CondensedTranscription(Transcription):
@@ -182,7 +273,7 @@ class CondensedTranscription(Transcription):
                 ),
                 blu,
             )  # type: ignore[assignment]
-        self.fstep_1, self.fder_1, self.fhes_1, self.blu = _PIECES[key]
+        self.fstep_1, self.fder_1, self.fhes_1, self.lu = _PIECES[key]
         N = lay.N
         self.nco = int(self.fstep_1.size1_out(3))
         self.n_gin = self.n_in_stage
@@ -202,14 +293,14 @@ class CondensedTranscription(Transcription):
         )  # fmt: skip
 
     # ------------------------------------------------------------------ pieces
-    def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function, _BlockLU]:
+    def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function, _IntervalLU]:
         """``fstep``: (Z, y, ref, p, Ainv_T) -> (Z, err, co, J), :data:`NEWTON_STEPS`
         chord Newton steps ``Z <- Z - Ainv G(Z)`` and, at the last ``Z``, ``max |G|``
         (``err``), the constraint rows and the cost; ``fder``: (Z, y, ref, p) -> (G_Z,
         G_y, dco/d(y,Z), dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) ->
-        Hessian (y, Z); and the :class:`_BlockLU` of ``G_Z``'s sparsity. ``G_Z`` and
-        ``G_y`` leave with the rows and columns in its order, and ``Ainv`` is the
-        inverse of the permuted ``G_Z``."""
+        Hessian (y, Z); and the :class:`_IntervalLU` of ``G_Z``. ``cond_der`` writes
+        ``G_Z`` as that class's pieces, and ``Ainv`` is its :meth:`_IntervalLU.inverse`
+        (rows and columns in its order)."""
         sc = self.scheme
         F = self._interval_function()
         Z = ca.SX.sym("Z", self.nz)
@@ -234,12 +325,12 @@ class CondensedTranscription(Transcription):
         geq, co, J = interval(Z)
         yz = ca.vertcat(Y, Z)
         ins, names = [Z, Y, Rf, P], ["Z", "y", "ref", "p"]
-        # The Newton matrix leaves with its rows and columns in the block-triangular
-        # order of _BlockLU; the chord matrix comes back in that order.
-        G_Z = ca.jacobian(geq, Z)
-        blu = _BlockLU(G_Z.sparsity())
-        rp, cp = list(blu.rows), list(blu.cols)
-        back = list(np.argsort(blu.cols))
+        # The Newton matrix leaves as _IntervalLU's pieces; the chord matrix comes back
+        # in its order.
+        speeds = [NX * j + i for j in range(sc.ns) for i in range(SPEEDS.start, SPEEDS.stop)]
+        lu = _IntervalLU(ca.jacobian(geq, Z), Z, speeds, list(range(NX * sc.ns, self.nz)))
+        rp = list(map(int, lu.rows))
+        back = list(map(int, np.argsort(lu.cols)))
         # The chord steps: Ainv comes in as numpy's row-major (N, nz, nz), which is the
         # column-major transpose; the residual is evaluated once per step.
         AiT = ca.SX.sym("Ainv_T", self.nz, self.nz)
@@ -260,9 +351,10 @@ class CondensedTranscription(Transcription):
         # row-major matrix, which numpy reads without a copy.
         fder = ca.Function(
             "cond_der", ins,
-            [_T(G_Z[rp, cp]), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
+            [*map(_T, lu.outputs), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
              ca.gradient(J, yz)],
-            names, ["G_Z_T", "G_y_T", "jac_co_T", "grad_J"],
+            names,
+            [*(f"lu{i}_T" for i in range(len(lu.outputs))), "G_y_T", "jac_co_T", "grad_J"],
         )  # fmt: skip
         lam = ca.SX.sym("lam_co", co.size1())
         sig = ca.SX.sym("sigma")
@@ -270,10 +362,10 @@ class CondensedTranscription(Transcription):
         Lg = ca.dot(lam, co) + sig * J + ca.dot(mu, geq)
         H, _ = ca.hessian(Lg, yz)
         fhes = ca.Function(
-            "cond_hes", [*ins, lam, sig, mu], [_T(H)], [*names, "lam_co", "sigma", "mu"],
-            ["H_T"],
+            "cond_hes", [*ins, lam, sig, mu], [H], [*names, "lam_co", "sigma", "mu"],
+            ["H"],
         )  # fmt: skip
-        return fstep, fder, fhes, blu
+        return fstep, fder, fhes, lu
 
     # ------------------------------------------------------------------ bounds, patterns
     def _build_condensed_bounds(self) -> None:
@@ -522,6 +614,12 @@ class _Buffered:
         self.pattern = [f.sparsity_out(i).get_triplet() for i in range(f.n_out())]
         self.dense = [f.sparsity_out(i).is_dense() for i in range(f.n_out())]
         self.rowmajor = [f.name_out(i).endswith("_T") for i in range(f.n_out())]
+        # A sparse output is scattered into its own dense array, whose other entries
+        # stay zero from call to call.
+        self.scatter: list[np.ndarray | None] = [
+            None if d else np.zeros((N, *(self.shape[i][::-1] if t else self.shape[i])))
+            for i, (d, t) in enumerate(zip(self.dense, self.rowmajor, strict=True))
+        ]
         self._args: list[np.ndarray] = []
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
@@ -530,18 +628,21 @@ class _Buffered:
             self.buf.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
         self.run()
         res = []
-        for o, (n1, n2), (r, c), d, t in zip(
-            self.out, self.shape, self.pattern, self.dense, self.rowmajor, strict=True
+        for o, (n1, n2), (r, c), t, M in zip(
+            self.out, self.shape, self.pattern, self.rowmajor, self.scatter, strict=True
         ):
             v = o.reshape(self.N, -1)
-            if t:  # the dense transpose of the matrix: row-major, as numpy reads it
+            if M is not None:  # sparse: row-major "_T" transposes, as below
+                if t:
+                    M[:, np.asarray(c, int), np.asarray(r, int)] = v
+                    res.append(M)
+                    continue
+                M[:, np.asarray(r, int), np.asarray(c, int)] = v
+            elif t:  # the dense transpose of the matrix: row-major, as numpy reads it
                 res.append(v.reshape(self.N, n2, n1))
                 continue
-            if d:
-                M = v.reshape(self.N, n2, n1).transpose(0, 2, 1)
             else:
-                M = np.zeros((self.N, n1, n2))
-                M[:, np.asarray(r, int), np.asarray(c, int)] = v
+                M = v.reshape(self.N, n2, n1).transpose(0, 2, 1)
             res.append(M[:, :, 0].copy() if n2 == 1 else M)
         return res
 
@@ -563,6 +664,7 @@ class _Evaluator:
         self.P = np.tile(tr.p_values, (N, 1))
         self.R = np.ascontiguousarray(tr.ref.T)
         self.fstep, self.fder, self.fder_chord, self.fhes = tr.kernels
+        self.n_lu = len(tr.lu.outputs)
         self.newton_steps = 0
         #: inverse Newton matrices (N, nz, nz): the chord matrix, kept from point to
         #: point while the steps contract fast (the NLP's points are close)
@@ -578,7 +680,7 @@ class _Evaluator:
 
     def _inv_at(self, Y: np.ndarray, Z: np.ndarray) -> np.ndarray:
         """The inverse permuted Newton matrices (N, nz, nz) at ``(Y, Z)``."""
-        return self.tr.blu.inverse(self.fder_chord(Z, Y, self.R, self.P)[0])
+        return self.tr.lu.inverse(self.fder_chord(Z, Y, self.R, self.P)[: self.n_lu])
 
     def at(self, x: np.ndarray) -> None:
         """Solve the intervals at ``x`` and evaluate the rows and the cost (unless cached).
@@ -654,11 +756,11 @@ class _Evaluator:
         t0 = time.perf_counter()
         ny = self.tr.ny
         # Views of the buffers, valid until the next point's derivatives.
-        A, B, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
-        self.A = A
+        *lu_mats, B, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
+        self.lu_mats = lu_mats
         # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
         # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
-        self.S = -self.tr.blu.solve(A, B)
+        self.S = -self.tr.lu.solve(lu_mats, B)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
@@ -730,7 +832,7 @@ class _Evaluator:
         lam_co = lam_g[tr.gi_co]
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
-        mu = -self.tr.blu.solve_T(self.A, rhs)
+        mu = -self.tr.lu.solve_T(self.lu_mats, rhs)
         return lam_co, mu
 
     def hess_values(self, sigma: float, lam_g: np.ndarray) -> np.ndarray:
