@@ -118,7 +118,8 @@ def test_jacobian_and_hessian_match_finite_differences_free_horizon():
 def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     """The structured solves with G_Z (the speeds' accelerations eliminated, then the
     block-triangular order) against numpy's dense LU of G_Z from CasADi's Jacobian of
-    the interval Function, at a random point: G X = B, G^T x = b and G^{-1}."""
+    the interval Function, at a random point: dZ/dy = -G^{-1} G_y, G X = B, G^T x = b
+    and G^{-1}."""
     import casadi as ca
 
     from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX
@@ -138,7 +139,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     Y = Y.copy()
     Y[:, -1] = 0.05  # h
     out = ev.fder(Z0, Y, ev.R, ev.P)
-    mats, B = out[: ev.n_lu], out[ev.n_lu]
+    mats = out[: ev.n_lu]
 
     sc = tr.scheme
     F = tr._interval_function()
@@ -148,9 +149,13 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     geq = F(Ys[:NX], Ys[NX : NX + NU], Zs[: NX * sc.ns], Zs[NX * sc.ns :],
             Ys[NX + NU : NX + NU + tr.nS], Ys[-1], Rs, Pr, Pd, Pm, Pc)[0]  # fmt: skip
     fG = ca.Function("G", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Zs))])
+    fB = ca.Function("B", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Ys))])
     G = np.stack([np.array(fG(Z0[k], Y[k], ev.R[k], ev.P[k])) for k in range(Z0.shape[0])])
+    B = np.stack([np.array(fB(Z0[k], Y[k], ev.R[k], ev.P[k])) for k in range(Z0.shape[0])])
 
-    X = np.linalg.solve(G, B)
+    X = np.linalg.solve(G, B)  # dZ/dy = -X
+    S = tr.lu.sens(out[: tr.n_lu_out(tr.lu)])
+    np.testing.assert_allclose(S, -X, rtol=0, atol=1e-10 * np.abs(X).max())
     np.testing.assert_allclose(tr.lu.solve(mats, B), X, rtol=0, atol=1e-10 * np.abs(X).max())
     b = rng.standard_normal(G.shape[:2])
     x = np.linalg.solve(G.transpose(0, 2, 1), b[:, :, None])[:, :, 0]

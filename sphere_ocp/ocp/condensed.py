@@ -69,51 +69,77 @@ NEWTON_TOL = 1e-12
 #: Chord Newton steps per call of the compiled step Function (``cond_step``).
 NEWTON_STEPS = 1
 
-#: :class:`_BlockLU` merges consecutive diagonal blocks while they stay this small.
-BLOCK_MERGE = 16
-
 
 class _BlockLU:
-    """Batched solves with the interval's Newton matrix ``G_Z``, by its block structure.
+    """Batched solves with a square matrix by its block-triangular structure.
 
-    ``G_Z`` is structurally block-triangular: with its rows in the order ``rows`` and
-    its columns in the order ``cols`` (the Dulmage-Mendelsohn permutation, CasADi's
-    ``Sparsity.btf``) it is block lower triangular. With one Radau scheme of 3 points
-    and the S-curve's model its 72 x 72 matrix has one 45 x 45 block, one of 12 and
-    15 of 1. Consecutive small blocks are merged (up to :data:`BLOCK_MERGE` rows),
-    and each remaining diagonal block is solved densely with partial pivoting, the
-    rest by substitution. That is the same solution as a dense solve, at a fraction
-    of its flops: the dense LU of the whole matrix grows with 72^3, the blocks' with
-    45^3 + 14^3 + 13^3.
+    With its rows in the order ``rows`` and its columns in the order ``cols`` (the
+    Dulmage-Mendelsohn permutation, CasADi's ``Sparsity.btf``) the matrix is block
+    lower triangular. The diagonal blocks are grouped by level: a block's level is one
+    more than the highest level of the blocks it couples to, so the blocks of one level
+    do not couple to each other and are solved together, the 1 x 1 ones by one
+    division, the others densely with partial pivoting. Within a level the blocks keep
+    their order, so the permuted matrix stays block lower triangular. That is the same
+    solution as a dense solve. For the S-curve's interval (after
+    :class:`_IntervalLU`'s elimination, 54 x 54): one 27 x 27 block on level 1, and
+    on level 2 one of 12 and 15 of 1, all coupled only to the first.
 
     Matrices come in permuted, ``Ap = A[rows][:, cols]`` (the compiled ``cond_der``
     writes them so), as (N, n, n) arrays.
     """
 
     def __init__(self, sp: ca.Sparsity):
-        nb, rows, cols, rowblock, colblock, _, _ = sp.btf()
+        nb, rows_l, cols_l, rowblock, colblock, _, _ = sp.btf()
         if list(rowblock) != list(colblock):
             raise ValueError("the interval's Newton matrix is structurally singular")
-        self.rows = np.asarray(rows, int)
-        self.cols = np.asarray(cols, int)
-        self.n = int(sp.size1())
-        edges = [0]
-        for k in range(nb):
-            if rowblock[k + 1] - edges[-1] > BLOCK_MERGE and rowblock[k] > edges[-1]:
-                edges.append(int(rowblock[k]))
-        edges.append(self.n)
-        self.blocks = [(edges[i], edges[i + 1]) for i in range(len(edges) - 1)]
+        self.n = n = int(sp.size1())
+        rows, cols = np.asarray(rows_l, int), np.asarray(cols_l, int)
+        r, c = (np.asarray(v, int) for v in sp.get_triplet())
+        pattern = np.zeros((n, n), bool)
+        pattern[np.argsort(rows)[r], np.argsort(cols)[c]] = True  # the permuted pattern
+        spans = [(int(rowblock[k]), int(rowblock[k + 1])) for k in range(nb)]
+        level: list[int] = []
+        for k, (a, b) in enumerate(spans):
+            deps = [level[j] for j in range(k) if pattern[a:b, spans[j][0] : spans[j][1]].any()]
+            level.append(1 + max(deps, default=0))
+        order = sorted(range(nb), key=lambda k: level[k])  # stable: topological still
+        perm = np.concatenate([np.arange(*spans[k]) for k in order])
+        self.rows, self.cols = rows[perm], cols[perm]
+        #: per level: its span (a, b), its 1 x 1 blocks (positions) and its larger ones
+        self.levels: list[tuple[int, int, np.ndarray, list[tuple[int, int]]]] = []
+        pos = 0
+        for lv in sorted(set(level)):
+            a = pos
+            ones, big = [], []
+            for k in (k for k in order if level[k] == lv):
+                size = spans[k][1] - spans[k][0]
+                (ones.append(pos) if size == 1 else big.append((pos, pos + size)))
+                pos += size
+            self.levels.append((a, pos, np.asarray(ones, int), big))
+        self.blocks = [blk for *_, ones, big in self.levels for blk in big] + [
+            (int(i), int(i) + 1) for *_, ones, _ in self.levels for i in ones
+        ]
 
-    def solve(self, Ap: np.ndarray, B: np.ndarray) -> np.ndarray:
-        """``X`` with ``A X = B``, for ``B`` (N, n, m) in natural row order; ``X`` in
-        natural order."""
-        Bp = B[:, self.rows]
+    @staticmethod
+    def _diag(Ap: np.ndarray, ones: np.ndarray) -> np.ndarray:
+        d = Ap[:, ones, ones]
+        if not np.all(d):
+            raise RuntimeError("condensed interval: singular Newton matrix (a zero pivot)")
+        return d
+
+    def solve(self, Ap: np.ndarray, B: np.ndarray, permuted: bool = False) -> np.ndarray:
+        """``X`` with ``A X = B``, for ``B`` (N, n, m) in natural row order (in the order
+        ``rows`` if ``permuted``); ``X`` in natural order."""
+        Bp = B if permuted else B[:, self.rows]
         Xp = np.empty_like(Bp)
-        for a, b in self.blocks:
+        for a, b, ones, big in self.levels:
             rhs = Bp[:, a:b]
             if a:
                 rhs = rhs - Ap[:, a:b, :a] @ Xp[:, :a]
-            Xp[:, a:b] = _lin_solve(Ap[:, a:b, a:b], rhs)
+            if ones.size:
+                Xp[:, ones] = rhs[:, ones - a] / self._diag(Ap, ones)[:, :, None]
+            for c, d in big:
+                Xp[:, c:d] = _lin_solve(Ap[:, c:d, c:d], rhs[:, c - a : d - a])
         X = np.empty_like(Xp)
         X[:, self.cols] = Xp
         return X
@@ -122,11 +148,15 @@ class _BlockLU:
         """``x`` with ``A^T x = b``, for ``b`` (N, n) in natural order."""
         bp = b[:, self.cols, None]
         xp = np.empty_like(bp)
-        for a, c in reversed(self.blocks):
+        n = self.n
+        for a, c, ones, big in reversed(self.levels):
             rhs = bp[:, a:c]
-            if c < self.n:
+            if c < n:
                 rhs = rhs - Ap[:, c:, a:c].transpose(0, 2, 1) @ xp[:, c:]
-            xp[:, a:c] = _lin_solve(Ap[:, a:c, a:c].transpose(0, 2, 1), rhs)
+            if ones.size:
+                xp[:, ones] = rhs[:, ones - a] / self._diag(Ap, ones)[:, :, None]
+            for e, f in big:
+                xp[:, e:f] = _lin_solve(Ap[:, e:f, e:f].transpose(0, 2, 1), rhs[:, e - a : f - a])
         x = np.empty_like(xp[:, :, 0])
         x[:, self.rows] = xp[:, :, 0]
         return x
@@ -135,12 +165,15 @@ class _BlockLU:
         """The inverse of the permuted matrix, ``Ap^{-1}`` (N, n, n), block lower
         triangular as ``Ap`` is."""
         Xp = np.zeros_like(Ap)
-        for a, b in self.blocks:
+        for a, b, ones, big in self.levels:
             rhs = np.zeros((Ap.shape[0], b - a, b))
             rhs[:, :, a:b] = np.eye(b - a)
             if a:
                 rhs[:, :, :a] -= Ap[:, a:b, :a] @ Xp[:, :a, :a]
-            Xp[:, a:b, :b] = _lin_solve(Ap[:, a:b, a:b], rhs)
+            if ones.size:
+                Xp[:, ones, :b] = rhs[:, ones - a] / self._diag(Ap, ones)[:, :, None]
+            for c, d in big:
+                Xp[:, c:d, :b] = _lin_solve(Ap[:, c:d, c:d], rhs[:, c - a : d - a])
         return Xp
 
 
@@ -171,7 +204,8 @@ class _IntervalLU:
         if not self.elim:
             self.blu = _BlockLU(G.sparsity())
             self.rows, self.cols = self.blu.rows, self.blu.cols
-            self.outputs = [G[list(self.rows), list(self.cols)]]
+            self.outputs = [G[self.rows.tolist(), self.cols.tolist()]]
+            self.n_mats = 1
             return
         self.E, self.D = np.asarray(E, int), np.asarray(D, int)
         self.F = np.setdiff1d(np.arange(n), self.E)
@@ -182,11 +216,34 @@ class _IntervalLU:
         P1 = ca.mtimes(G[F, Di], Cinv)
         K = G[F, W] - ca.mtimes(G[F, Di], P3)
         self.blu = _BlockLU(K.sparsity())
-        kr, kc = list(self.blu.rows), list(self.blu.cols)
+        kr, kc = self.blu.rows.tolist(), self.blu.cols.tolist()
         self.outputs = [K[kr, kc], P1, Cinv, P3]
+        self.n_mats = 4
+        self._P1, self._Cinv, self._kr = P1, Cinv, kr
         # the chord matrix's order: rows F (K's order) then E, columns W (K's) then D
         self.rows = np.r_[self.F[self.blu.rows], self.E]
         self.cols = np.r_[self.W[self.blu.cols], self.D]
+
+    def rhs_outputs(self, B: ca.SX) -> list[ca.SX]:
+        """What ``cond_der`` writes of the right-hand sides ``B`` for :meth:`sens`:
+        ``B`` itself, or ``(B_F - P1 B_E)`` in ``K``'s row order and ``P2 B_E`` (cheap
+        in the compiled code: ``B_E`` is sparse)."""
+        if not self.elim:
+            return [B]
+        BE = B[list(map(int, self.E)), :]
+        BF = B[list(map(int, self.F)), :]
+        return [(BF - ca.mtimes(self._P1, BE))[self._kr, :], ca.mtimes(self._Cinv, BE)]
+
+    def sens(self, mats: Sequence[np.ndarray]) -> np.ndarray:
+        """``-G^{-1} B`` from ``cond_der``'s outputs (``mats`` and :meth:`rhs_outputs`)."""
+        if not self.elim:
+            return -self.blu.solve(mats[0], mats[1])
+        Kp, _, _, P3, Rp, Q = mats
+        XW = self.blu.solve(Kp, Rp, permuted=True)
+        X = np.empty((Kp.shape[0], self.rows.size, Rp.shape[2]))
+        X[:, self.W] = -XW
+        X[:, self.D] = P3 @ XW - Q
+        return X
 
     def solve(self, mats: Sequence[np.ndarray], B: np.ndarray) -> np.ndarray:
         """``X`` with ``G X = B`` for ``B`` (N, n, m); ``mats`` are ``cond_der``'s."""
@@ -351,10 +408,9 @@ class CondensedTranscription(Transcription):
         # row-major matrix, which numpy reads without a copy.
         fder = ca.Function(
             "cond_der", ins,
-            [*map(_T, lu.outputs), _T(ca.jacobian(geq, Y)), _T(ca.jacobian(co, yz)),
-             ca.gradient(J, yz)],
-            names,
-            [*(f"lu{i}_T" for i in range(len(lu.outputs))), "G_y_T", "jac_co_T", "grad_J"],
+            [*map(_T, lu.outputs + lu.rhs_outputs(ca.jacobian(geq, Y))),
+             _T(ca.jacobian(co, yz)), ca.gradient(J, yz)],
+            names, [*(f"lu{i}_T" for i in range(self.n_lu_out(lu))), "jac_co_T", "grad_J"],
         )  # fmt: skip
         lam = ca.SX.sym("lam_co", co.size1())
         sig = ca.SX.sym("sigma")
@@ -366,6 +422,11 @@ class CondensedTranscription(Transcription):
             ["H"],
         )  # fmt: skip
         return fstep, fder, fhes, lu
+
+    @staticmethod
+    def n_lu_out(lu: _IntervalLU) -> int:
+        """How many of ``cond_der``'s outputs are :class:`_IntervalLU`'s."""
+        return lu.n_mats + (2 if lu.elim else 1)
 
     # ------------------------------------------------------------------ bounds, patterns
     def _build_condensed_bounds(self) -> None:
@@ -620,6 +681,9 @@ class _Buffered:
             None if d else np.zeros((N, *(self.shape[i][::-1] if t else self.shape[i])))
             for i, (d, t) in enumerate(zip(self.dense, self.rowmajor, strict=True))
         ]
+        # Written once here, so that the pages are mapped at build and not in the solve.
+        for a in (*self.out, *(m for m in self.scatter if m is not None)):
+            a.fill(0.0)
         self._args: list[np.ndarray] = []
 
     def __call__(self, *args: np.ndarray) -> list[np.ndarray]:
@@ -664,7 +728,7 @@ class _Evaluator:
         self.P = np.tile(tr.p_values, (N, 1))
         self.R = np.ascontiguousarray(tr.ref.T)
         self.fstep, self.fder, self.fder_chord, self.fhes = tr.kernels
-        self.n_lu = len(tr.lu.outputs)
+        self.n_lu = tr.lu.n_mats
         self.newton_steps = 0
         #: inverse Newton matrices (N, nz, nz): the chord matrix, kept from point to
         #: point while the steps contract fast (the NLP's points are close)
@@ -756,11 +820,11 @@ class _Evaluator:
         t0 = time.perf_counter()
         ny = self.tr.ny
         # Views of the buffers, valid until the next point's derivatives.
-        *lu_mats, B, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
-        self.lu_mats = lu_mats
+        *lu_out, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
+        self.lu_mats = lu_out[: self.n_lu]
         # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
         # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
-        self.S = -self.tr.lu.solve(lu_mats, B)
+        self.S = self.tr.lu.sens(lu_out)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
         self.gJ_y, self.gJ_Z = gJ[:, :ny], gJ[:, ny:]
