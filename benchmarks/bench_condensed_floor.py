@@ -8,17 +8,17 @@ For the S-curve tracking problem at each N it runs, in one process:
    steps, Newton-matrix refreshes, derivative and Hessian evaluations);
 3. each kernel of the condensed evaluations, timed alone at the condensed optimum
    (median of repeats): the compiled Newton step, derivative and Hessian Functions
-   mapped over the N intervals, numpy's batched ``solve`` for ``dZ/dy`` and for the
-   adjoint, the batched inverse of a refresh and the Hessian's products; the same
-   numpy kernels again at ``nz = 54`` (the inner unknowns with the accelerations
-   ``dv`` eliminated, 18 per interval fewer), on random matrices of that size.
+   mapped over the N intervals, and the evaluator's structured solves with the
+   interval's Newton matrix (``dZ/dy``, the adjoint, the inverse of a refresh; see
+   ``_IntervalLU``) and the Hessian's products; beside them numpy's dense batched
+   solves with a 72 x 72 matrix (the interval's Newton matrix as one dense block, as
+   the first versions solved it), on random matrices of that size.
 
 From these it prints the floor of the condensed solve: IPOPT's own time (its linear
 solver and the rest of the algorithm, measured) plus the kernels' time times the
-counts this solve needed, and the same floor with ``dv`` eliminated and one
-factorisation shared by ``dZ/dy`` and the adjoint. The floor leaves out Python's
-overhead around the kernels, so it is below what any implementation of this
-condensed NLP with IPOPT can reach; ``best ratio`` is the lifted solve over it.
+counts this solve needed, and the same floor with the dense solves. The floor leaves
+out Python's overhead around the kernels, so it is below what any implementation of
+this condensed NLP with IPOPT can reach; ``best ratio`` is the lifted solve over it.
 
 With ``--suite [NAME ...]`` the same for cases of the maneuver suite at their own mesh.
 
@@ -89,23 +89,42 @@ def _median_time(fn, repeats: int) -> float:
     return float(np.median(ts))
 
 
-def _la_kernels(A: np.ndarray, B: np.ndarray, H: np.ndarray, repeats: int) -> dict[str, float]:
-    """numpy's batched kernels of one derivative and one Hessian evaluation."""
+def _dense_kernels(A: np.ndarray, B: np.ndarray, H: np.ndarray, repeats: int) -> dict:
+    """numpy's dense batched kernels of one derivative and one Hessian evaluation."""
     N, nz, ny = B.shape
     rhs = np.random.default_rng(0).standard_normal((N, nz, 1))
     S = -np.linalg.solve(A, B)
-    Hyy, HyZ, HZZ = H[:, :ny, :ny], H[:, :ny, ny:], H[:, ny:, ny:]
-
-    def hess_products():
-        HS = HyZ @ S
-        return Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ (HZZ @ S)
-
     return {
         "solve dZ/dy": _median_time(lambda: np.linalg.solve(A, B), repeats),
         "solve adjoint": _median_time(lambda: np.linalg.solve(A.transpose(0, 2, 1), rhs), repeats),
         "inverse (refresh)": _median_time(lambda: np.linalg.inv(A), repeats),
-        "Hessian products": _median_time(hess_products, repeats),
+        "Hessian products": _median_time(lambda: _hess_products(H, S), repeats),
         "Newton step matvec": _median_time(lambda: A @ rhs, repeats),
+    }
+
+
+def _hess_products(H: np.ndarray, S: np.ndarray) -> np.ndarray:
+    ny = S.shape[2]
+    Hyy, HyZ, HZZ = H[:, :ny, :ny], H[:, :ny, ny:], H[:, ny:, ny:]
+    HS = HyZ @ S
+    return Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ (HZZ @ S)
+
+
+def _structured_kernels(tr, lu_out: list, H: np.ndarray, repeats: int) -> dict:
+    """The evaluator's kernels (``_IntervalLU``) of one derivative and one Hessian
+    evaluation."""
+    lu = tr.lu
+    mats = lu_out[: lu.n_mats]
+    N = H.shape[0]
+    b = np.random.default_rng(0).standard_normal((N, tr.nz))
+    S = lu.sens(lu_out)
+    Ai = lu.inverse(mats)
+    return {
+        "solve dZ/dy": _median_time(lambda: lu.sens(lu_out), repeats),
+        "solve adjoint": _median_time(lambda: lu.solve_T(mats, b), repeats),
+        "inverse (refresh)": _median_time(lambda: lu.inverse(mats), repeats),
+        "Hessian products": _median_time(lambda: _hess_products(H, S), repeats),
+        "Newton step matvec": _median_time(lambda: Ai @ b[:, :, None], repeats),
     }
 
 
@@ -151,14 +170,14 @@ def run(path: Path, N: int | None, repeats: int) -> None:
     lam_co = np.zeros((N, tr.nco))
     mu = np.zeros((N, tr.nz))
     sig = np.ones(N)
-    Ainv = np.linalg.inv(ev.A)
+    lu_out = [o.copy() for o in ev.fder(ev.Z, Y, ev.R, ev.P)[: tr.n_lu_out(tr.lu)]]
+    Ainv = tr.lu.inverse(lu_out[: tr.lu.n_mats])
     f_step = _median_time(lambda: ev.fstep(ev.Z, Y, ev.R, ev.P, Ainv), repeats)
     f_der = _median_time(lambda: ev.fder(ev.Z, Y, ev.R, ev.P), repeats)
     f_hes = _median_time(lambda: ev.fhes(ev.Z, Y, ev.R, ev.P, lam_co, sig, mu), repeats)
     (H,) = ev.fhes(ev.Z, Y, ev.R, ev.P, lam_co, sig, mu)
-    B = ev.fder(ev.Z, Y, ev.R, ev.P)[1].copy()
-    la = _la_kernels(ev.A.copy(), B, H.copy(), repeats)
-    la54 = _la_kernels(*_synthetic(N, tr.nz - 18, tr.ny), repeats)
+    la = _structured_kernels(tr, lu_out, H.copy(), repeats)
+    la72 = _dense_kernels(*_synthetic(N, tr.nz, tr.ny), repeats)
 
     n_steps = counters.get("condensed_newton_steps", 0)
     n_ref = counters.get("condensed_refresh", 0)
@@ -169,28 +188,28 @@ def run(path: Path, N: int | None, repeats: int) -> None:
           f"{n_hes} Hessian evaluations")  # fmt: skip
     print(f"  compiled, per interval: Newton step {f_step * us:.1f} us, derivatives "
           f"{f_der * us:.1f} us, Hessian {f_hes * us:.1f} us")  # fmt: skip
-    print(f"  numpy, per interval (nz = {tr.nz} | nz = {tr.nz - 18}, dv eliminated):")
+    print(f"  numpy, per interval (structured, today | dense {tr.nz} x {tr.nz}):")
     for k in la:
-        print(f"    {k:20s} {la[k] * us:7.1f} us | {la54[k] * us:7.1f} us")
+        print(f"    {k:20s} {la[k] * us:7.1f} us | {la72[k] * us:7.1f} us")
 
-    def floor(lk, share: bool) -> float:
+    def floor(lk) -> float:
         der = f_der + lk["solve dZ/dy"]
-        hes = f_hes + lk["Hessian products"] + (0.0 if share else lk["solve adjoint"])
+        hes = f_hes + lk["Hessian products"] + lk["solve adjoint"]
         newton = f_step + lk["Newton step matvec"]
         return n_steps * newton + n_ref * (f_der + lk["inverse (refresh)"]) + n_der * der + \
             n_hes * hes  # fmt: skip
 
-    today = floor(la, share=False)
-    best = floor(la54, share=True)
+    today = floor(la)
+    dense = floor(la72)
     lifted = lres.t_solve_s
     print(f"  kernels of this solve: {today:.3f} s (measured evaluations {csplit['evals']:.3f})")
     print(f"  floor = IPOPT's own {ipopt_own:.3f} + kernels {today:.3f} = "
-          f"{ipopt_own + today:.3f} s; with dv eliminated and the LU shared: "
-          f"{ipopt_own:.3f} + {best:.3f} = {ipopt_own + best:.3f} s")  # fmt: skip
+          f"{ipopt_own + today:.3f} s; with dense solves: "
+          f"{ipopt_own:.3f} + {dense:.3f} = {ipopt_own + dense:.3f} s")  # fmt: skip
     print(f"  lifted solve {lifted:.3f} s, condensed solve {cres.t_solve_s:.3f} s: ratio "
           f"{lifted / cres.t_solve_s:.2f}; best ratio at the floor "
-          f"{lifted / (ipopt_own + today):.2f}, with dv eliminated "
-          f"{lifted / (ipopt_own + best):.2f}")  # fmt: skip
+          f"{lifted / (ipopt_own + today):.2f}, with dense solves "
+          f"{lifted / (ipopt_own + dense):.2f}")  # fmt: skip
     print(f"  the lifted solve's own IPOPT work alone: {lsplit['total'] - lsplit['evals']:.3f} s;"
           f" 3x needs {lifted / 3:.3f} s, 5x {lifted / 5:.3f} s")  # fmt: skip
 

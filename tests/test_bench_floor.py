@@ -33,7 +33,7 @@ def test_floor_benchmark_runs_on_a_coarse_mesh(capsys):
     out = capsys.readouterr().out
     assert "N = 20: s_curve_tracking" in out
     m = re.search(r"floor = IPOPT's own ([\d.]+) \+ kernels ([\d.]+) = ([\d.]+) s; "
-                  r"with dv eliminated and the LU shared: ([\d.]+) \+ ([\d.]+) = ([\d.]+) s",
+                  r"with dense solves: ([\d.]+) \+ ([\d.]+) = ([\d.]+) s",
                   out)  # fmt: skip
     assert m, out
     own, kern, floor, own2, kern2, floor2 = (float(g) for g in m.groups())

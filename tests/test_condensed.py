@@ -239,6 +239,38 @@ def test_condensed_warm_start_from_a_lifted_result():
     np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
 
 
+def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeypatch):
+    """From a guess the first GAUSS_NEWTON_HESSIANS Hessians have no adjoint term (the
+    adjoint is not even solved for), the later ones are exact; a warm start is exact
+    from its first. Either way the optimum is the lifted NLP's."""
+    from sphere_ocp.ocp import condensed
+
+    pb = _limited_circle(20)
+    lifted = solve(_with(pb, "lifted"), verbose=False, certificate=False)
+    tr = make_transcription(_with(pb, "condensed"))
+    g = make_guess(tr.robot, pb)
+    calls: list[bool] = []
+    real = condensed._Evaluator.adjoint
+
+    def spy(self, sigma, lam_g, dynamics=True):
+        calls.append(dynamics)
+        return real(self, sigma, lam_g, dynamics)
+
+    monkeypatch.setattr(condensed._Evaluator, "adjoint", spy)
+    cold = solve_transcription(tr, g, verbose=False, certificate=False)
+    assert cold.success, cold.status
+    n = condensed.GAUSS_NEWTON_HESSIANS
+    hess = calls[:-1]  # the last call lifts the multipliers of the result
+    assert len(hess) > n, "the case must go past the Gauss-Newton Hessians"
+    assert hess == [False] * n + [True] * (len(hess) - n)
+    assert calls[-1] is True
+    np.testing.assert_allclose(cold.objective, lifted.objective, rtol=RTOL_OBJ)
+    calls.clear()
+    warm = solve_transcription(tr, g, verbose=False, certificate=False, warm=lifted)
+    assert warm.success and all(calls), (warm.status, calls)
+    np.testing.assert_allclose(warm.objective, lifted.objective, rtol=RTOL_OBJ)
+
+
 def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
     """The convergence check: with too few Newton steps for the guess's intervals the
     evaluation raises instead of returning unconverged inner states."""

@@ -68,6 +68,19 @@ NEWTON_MAX_STEPS = 30
 NEWTON_TOL = 1e-12
 #: Chord Newton steps per call of the compiled step Function (``cond_step``).
 NEWTON_STEPS = 1
+#: A solve from a guess (not a warm start) gives IPOPT its first this many Hessians
+#: without the interval equations' second derivatives (the adjoint term
+#: ``mu^T G''``), then the exact one. Far from the solution those terms, weighted by
+#: rough multipliers, make the reduced Hessian indefinite, and IPOPT's regularisation
+#: of it halves steps; without them the cost's and the path rows' curvature through
+#: the intervals' sensitivities remains (a Gauss-Newton model for tracking), and the
+#: exact Hessian afterwards keeps the fast local convergence. Measured (iterations,
+#: exact Hessian throughout / these first 8): on the nine cases it was chosen on,
+#: 234 / 205 (the tight and motor S-curves 20 / 20 and 19 / 19, ``figure_eight`` 19 /
+#: 9, ``circle_r05_v04`` 19 / 10, ``circle_r025_v06`` 39 / 62); on nine others,
+#: 191 / 144 (``point_to_point_min_time`` 127 / 88, to the lower optimum). With no
+#: exact Hessian at all the tight S-curve does not converge in 452 iterations.
+GAUSS_NEWTON_HESSIANS = 8
 
 
 class _BlockLU:
@@ -720,8 +733,12 @@ class _Evaluator:
     rejected trial points never need them.
     """
 
-    def __init__(self, tr: CondensedTranscription, Z0: np.ndarray):
+    def __init__(self, tr: CondensedTranscription, Z0: np.ndarray, gauss_newton_hessians: int = 0):
         self.tr = tr
+        #: the first this many Hessians leave out the interval equations' second
+        #: derivatives (:data:`GAUSS_NEWTON_HESSIANS`); 0: exact from the first
+        self.gauss_newton_hessians = gauss_newton_hessians
+        self.n_hess = 0
         self.Z = np.array(Z0, float)  # the last solution: the next Newton start
         self.key: bytes | None = None
         N = tr.layout.N
@@ -887,13 +904,18 @@ class _Evaluator:
             out[tr.ji_quat] = 2.0 * self.x[QUAT]
         return out
 
-    def adjoint(self, sigma: float, lam_g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(lam_co (N, nco), mu (N, nz))`` of the weights (sigma, lam_g)."""
+    def adjoint(
+        self, sigma: float, lam_g: np.ndarray, dynamics: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(lam_co (N, nco), mu (N, nz))`` of the weights (sigma, lam_g); ``mu`` is zero
+        without ``dynamics`` (a Gauss-Newton Hessian, see :data:`GAUSS_NEWTON_HESSIANS`)."""
         tr = self.tr
         ns = tr.ns
         self.derivs()
         lam_c = lam_g[tr.gi_cont]
         lam_co = lam_g[tr.gi_co]
+        if not dynamics:
+            return lam_co, np.zeros((tr.layout.N, tr.nz))
         rhs = sigma * self.gJ_Z + np.einsum("ncz,nc->nz", self.Jco_Z, lam_co)
         rhs[:, NX * (ns - 1) : NX * ns] -= lam_c
         mu = -self.tr.lu.solve_T(self.lu_mats, rhs)
@@ -903,7 +925,9 @@ class _Evaluator:
         tr = self.tr
         t0 = time.perf_counter()
         ny = tr.ny
-        lam_co, mu = self.adjoint(sigma, lam_g)
+        self.n_hess += 1
+        exact = self.n_hess > self.gauss_newton_hessians
+        lam_co, mu = self.adjoint(sigma, lam_g, dynamics=exact)
         N = tr.layout.N
         (H,) = self.fhes(self.Z, self.Y, self.R, self.P, lam_co, np.full(N, sigma), mu)
         Hyy, HyZ, HZZ = H[:, :ny, :ny], H[:, :ny, ny:], H[:, ny:, ny:]
@@ -1031,7 +1055,7 @@ def solve_condensed(
     ``lam_g``, ``lam_x`` in the lifted layout (see the module docstring).
     """
     x0, Z0 = tr.condense(w0)
-    ev = _Evaluator(tr, Z0)
+    ev = _Evaluator(tr, Z0, 0 if duals else GAUSS_NEWTON_HESSIANS)
     t0 = time.perf_counter()
     cbs = [_Cb(f"cond_{k}", ev, k) for k in ("nlp", "grad_f", "jac_g", "hess")]
     cbs[0].grad_cb, cbs[0].jac_cb = cbs[1], cbs[2]
@@ -1066,6 +1090,7 @@ def solve_condensed(
         "condensed_newton_steps": ev.newton_steps, "condensed_newton_calls": ev.n_newton_calls,
         "condensed_t_newton": ev.t_newton, "condensed_t_derivs": ev.t_derivs,
         "condensed_t_hess": ev.t_hess, "condensed_refresh": ev.n_refresh,
+        "condensed_gauss_newton_hessians": min(ev.n_hess, ev.gauss_newton_hessians),
     })  # fmt: skip
     return {
         "x": x, "w": tr.lift(x, ev.Z), "lam_g": lg_l, "lam_x": lx_l, "f": float(sol["f"]),
