@@ -5,7 +5,8 @@ For the S-curve tracking problem at each N it runs, in one process:
 1. the lifted solve (the baseline of issue "solve speed"), with IPOPT's timing
    statistics;
 2. the condensed solve, with IPOPT's timing statistics and its own counters (Newton
-   steps, Newton-matrix refreshes, derivative and Hessian evaluations);
+   steps, Newton-matrix refreshes, derivative and Hessian evaluations, and how many of
+   these needed no adjoint: the Gauss-Newton ones of a cold start);
 3. each kernel of the condensed evaluations, timed alone at the condensed optimum
    (median of repeats): the compiled Newton step, derivative and Hessian Functions
    mapped over the N intervals, and the evaluator's structured solves with the
@@ -183,9 +184,10 @@ def run(path: Path, N: int | None, repeats: int) -> None:
     n_ref = counters.get("condensed_refresh", 0)
     n_der = calls.get("objective gradient", cres.iterations + 1)
     n_hes = calls.get("Lagrangian Hessian", cres.iterations)
+    n_gn = min(n_hes, counters.get("condensed_gauss_newton_hessians", 0))  # no adjoint solve
     us = 1e6 / N
     print(f"  counts: {n_steps} Newton steps, {n_ref} refreshes, {n_der} derivative and "
-          f"{n_hes} Hessian evaluations")  # fmt: skip
+          f"{n_hes} Hessian evaluations ({n_gn} without the adjoint)")  # fmt: skip
     print(f"  compiled, per interval: Newton step {f_step * us:.1f} us, derivatives "
           f"{f_der * us:.1f} us, Hessian {f_hes * us:.1f} us")  # fmt: skip
     print(f"  numpy, per interval (structured, today | dense {tr.nz} x {tr.nz}):")
@@ -194,10 +196,10 @@ def run(path: Path, N: int | None, repeats: int) -> None:
 
     def floor(lk) -> float:
         der = f_der + lk["solve dZ/dy"]
-        hes = f_hes + lk["Hessian products"] + lk["solve adjoint"]
+        hes = f_hes + lk["Hessian products"]
         newton = f_step + lk["Newton step matvec"]
         return n_steps * newton + n_ref * (f_der + lk["inverse (refresh)"]) + n_der * der + \
-            n_hes * hes  # fmt: skip
+            n_hes * hes + (n_hes - n_gn) * lk["solve adjoint"]  # fmt: skip
 
     today = floor(la)
     dense = floor(la72)

@@ -57,6 +57,10 @@ SUITE = PROBLEM.parent / "suite"
 TRANSCRIPTIONS = ("lifted", "condensed")
 
 
+#: Section 5 times the solves at N <= 400 as the median of this many.
+REPEATS = 3
+
+
 def exponent(Ns, per_iter) -> float:
     """Slope of log(time per iteration) against log(N), least squares."""
     return float(np.polyfit(np.log(Ns), np.log(per_iter), 1)[0])
@@ -64,13 +68,15 @@ def exponent(Ns, per_iter) -> float:
 
 def compare(base, robot, guess, Ns) -> list[dict]:
     """Section 5: both transcriptions at each N."""
-    print("\n[5] lifted against condensed (compiled, cached; build after a first warm-up)")
+    print("\n[5] lifted against condensed (compiled, cached; build after a first warm-up; "
+          f"solve: the median of {REPEATS} at N <= 400)")  # fmt: skip
     for t in TRANSCRIPTIONS:  # compile / load each transcription's code once
         ours(base.with_discretisation(N=min(Ns)), robot, guess, t)
     rows = []
     for N in Ns:
         pb = base.with_discretisation(N=N)
-        d = {t: ours(pb, robot, guess, t) for t in TRANSCRIPTIONS}
+        reps = REPEATS if N <= 400 else 1
+        d = {t: ours(pb, robot, guess, t, reps) for t in TRANSCRIPTIONS}
         a, b = d["lifted"], d["condensed"]
         for t in TRANSCRIPTIONS:
             print(_row(f"N = {N:4d} {t}", d[t]), flush=True)
@@ -205,16 +211,22 @@ def _w0(tr: Transcription, guess) -> np.ndarray:
     return tr.pack(guess.T, guess.X_of_t, U0.reshape(n, 3))
 
 
-def ours(problem, robot, guess, transcription: str = "lifted") -> dict:
+def ours(problem, robot, guess, transcription: str = "lifted", repeats: int = 1) -> dict:
+    """Build and solve; with ``repeats`` the solve's time is the median of that many
+    solves of the same transcription (the machine is shared: one solve of 0.1 s can
+    be 50 % off)."""
     problem = problem.replace(
         solver=dataclasses.replace(problem.solver, transcription=transcription)
     )
     t0 = time.perf_counter()
     tr = make_transcription(problem, robot)
     res = solve_transcription(tr, guess, verbose=False, certificate=False)
+    times = [res.t_solve_s]
+    for _ in range(repeats - 1):
+        times.append(solve_transcription(tr, guess, verbose=False, certificate=False).t_solve_s)
     return {
         "build": res.t_build_s,
-        "solve": res.t_solve_s,
+        "solve": float(np.median(times)),
         "iters": res.iterations,
         "status": res.status,
         "obj": res.objective,
