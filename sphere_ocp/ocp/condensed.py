@@ -839,8 +839,8 @@ class _Evaluator:
         # Views of the buffers, valid until the next point's derivatives.
         *lu_out, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
         self.lu_mats = lu_out[: self.n_lu]
-        # Solved, not through an inverse: measured at N = 800, a batched ``inv`` of the
-        # 72 x 72 matrices costs about 3 times a ``solve`` with the 22 right-hand sides.
+        # Solved block by block, not through an inverse (a batched ``inv`` of the dense
+        # 72 x 72 matrices cost about 3 times a ``solve`` with the 22 right-hand sides).
         self.S = self.tr.lu.sens(lu_out)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]
