@@ -171,7 +171,7 @@ def run(path: Path, N: int | None, repeats: int) -> None:
     lam_co = np.zeros((N, tr.nco))
     mu = np.zeros((N, tr.nz))
     sig = np.ones(N)
-    lu_out = [o.copy() for o in ev.fder(ev.Z, Y, ev.R, ev.P)[: tr.n_lu_out(tr.lu)]]
+    lu_out = [o.copy() for o in ev.fder(ev.Z, Y, ev.R, ev.P)[: tr.lu.n_out]]
     Ainv = tr.lu.inverse(lu_out[: tr.lu.n_mats])
     f_step = _median_time(lambda: ev.fstep(ev.Z, Y, ev.R, ev.P, Ainv), repeats)
     f_der = _median_time(lambda: ev.fder(ev.Z, Y, ev.R, ev.P), repeats)

@@ -154,7 +154,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     B = np.stack([np.array(fB(Z0[k], Y[k], ev.R[k], ev.P[k])) for k in range(Z0.shape[0])])
 
     X = np.linalg.solve(G, B)  # dZ/dy = -X
-    S = tr.lu.sens(out[: tr.n_lu_out(tr.lu)])
+    S = tr.lu.sens(out[: tr.lu.n_out])
     np.testing.assert_allclose(S, -X, rtol=0, atol=1e-10 * np.abs(X).max())
     np.testing.assert_allclose(tr.lu.solve(mats, B), X, rtol=0, atol=1e-10 * np.abs(X).max())
     b = rng.standard_normal(G.shape[:2])

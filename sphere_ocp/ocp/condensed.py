@@ -219,6 +219,7 @@ class _IntervalLU:
             self.rows, self.cols = self.blu.rows, self.blu.cols
             self.outputs = [G[self.rows.tolist(), self.cols.tolist()]]
             self.n_mats = 1
+            self.n_out = 2  # and the right-hand sides B
             return
         self.E, self.D = np.asarray(E, int), np.asarray(D, int)
         self.F = np.setdiff1d(np.arange(n), self.E)
@@ -231,7 +232,10 @@ class _IntervalLU:
         self.blu = _BlockLU(K.sparsity())
         kr, kc = self.blu.rows.tolist(), self.blu.cols.tolist()
         self.outputs = [K[kr, kc], P1, Cinv, P3]
+        #: how many of ``cond_der``'s outputs are the matrices, and with the
+        #: right-hand sides' pieces (:meth:`rhs_outputs`)
         self.n_mats = 4
+        self.n_out = 6
         self._P1, self._Cinv, self._kr = P1, Cinv, kr
         # the chord matrix's order: rows F (K's order) then E, columns W (K's) then D
         self.rows = np.r_[self.F[self.blu.rows], self.E]
@@ -366,10 +370,10 @@ class CondensedTranscription(Transcription):
     def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function, _IntervalLU]:
         """``fstep``: (Z, y, ref, p, Ainv_T) -> (Z, err, co, J), :data:`NEWTON_STEPS`
         chord Newton steps ``Z <- Z - Ainv G(Z)`` and, at the last ``Z``, ``max |G|``
-        (``err``), the constraint rows and the cost; ``fder``: (Z, y, ref, p) -> (G_Z,
-        G_y, dco/d(y,Z), dJ/d(y,Z)); ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) ->
-        Hessian (y, Z); and the :class:`_IntervalLU` of ``G_Z``. ``cond_der`` writes
-        ``G_Z`` as that class's pieces, and ``Ainv`` is its :meth:`_IntervalLU.inverse`
+        (``err``), the constraint rows and the cost; ``fder``: (Z, y, ref, p) -> (G_Z
+        and G_y as the pieces of :class:`_IntervalLU`, dco/d(y,Z), dJ/d(y,Z));
+        ``fhes``: (Z, y, ref, p, lam_co, sigma, mu) -> Hessian (y, Z); and the
+        :class:`_IntervalLU` of ``G_Z``. ``Ainv`` is its :meth:`_IntervalLU.inverse`
         (rows and columns in its order)."""
         sc = self.scheme
         F = self._interval_function()
@@ -423,7 +427,7 @@ class CondensedTranscription(Transcription):
             "cond_der", ins,
             [*map(_T, lu.outputs + lu.rhs_outputs(ca.jacobian(geq, Y))),
              _T(ca.jacobian(co, yz)), ca.gradient(J, yz)],
-            names, [*(f"lu{i}_T" for i in range(self.n_lu_out(lu))), "jac_co_T", "grad_J"],
+            names, [*(f"lu{i}_T" for i in range(lu.n_out)), "jac_co_T", "grad_J"],
         )  # fmt: skip
         lam = ca.SX.sym("lam_co", co.size1())
         sig = ca.SX.sym("sigma")
@@ -435,11 +439,6 @@ class CondensedTranscription(Transcription):
             ["H"],
         )  # fmt: skip
         return fstep, fder, fhes, lu
-
-    @staticmethod
-    def n_lu_out(lu: _IntervalLU) -> int:
-        """How many of ``cond_der``'s outputs are :class:`_IntervalLU`'s."""
-        return lu.n_mats + (2 if lu.elim else 1)
 
     # ------------------------------------------------------------------ bounds, patterns
     def _build_condensed_bounds(self) -> None:
