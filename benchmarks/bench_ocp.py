@@ -57,7 +57,7 @@ SUITE = PROBLEM.parent / "suite"
 TRANSCRIPTIONS = ("lifted", "condensed")
 
 
-#: Section 5 times the solves at N <= 400 as the median of this many.
+#: Sections 5 (at N <= 400) and 6 time each solve as the median of this many.
 REPEATS = 3
 
 
@@ -104,7 +104,8 @@ def suite(robot) -> None:
     """Section 6: the maneuver suite, both transcriptions, median solve time."""
     from sphere_ocp.ocp.solver import solve
 
-    print("\n[6] maneuver suite (problems/suite, paper robot), both transcriptions")
+    print("\n[6] maneuver suite (problems/suite, paper robot), both transcriptions "
+          f"(solve: the median of {REPEATS})")  # fmt: skip
     times: dict[str, list[float]] = {t: [] for t in TRANSCRIPTIONS}
     for path in sorted(SUITE.glob("*.yaml")):
         pb = load_suite_problem(path)
@@ -113,10 +114,13 @@ def suite(robot) -> None:
         for t in TRANSCRIPTIONS:
             p = pb.replace(solver=dataclasses.replace(pb.solver, transcription=t))
             r = solve(p, verbose=False)
-            times[t].append(r.t_solve_s)
+            reps = [r.t_solve_s] + [
+                solve(p, verbose=False, certificate=False).t_solve_s for _ in range(REPEATS - 1)
+            ]
+            times[t].append(float(np.median(reps)))
             objs[t] = r.objective
             cert = "cert ok" if r.certificate and r.certificate.passed else "cert FAILED"
-            line += f" | {t} {r.t_solve_s:6.2f} s {r.iterations:4d} it {cert}"
+            line += f" | {t} {times[t][-1]:6.2f} s {r.iterations:4d} it {cert}"
         line += f" | obj rel. diff {abs(objs['condensed'] / objs['lifted'] - 1):.1e}"
         print(line, flush=True)
     med = {t: float(np.median(v)) for t, v in times.items()}
