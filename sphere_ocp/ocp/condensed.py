@@ -129,9 +129,6 @@ class _BlockLU:
                 (ones.append(pos) if size == 1 else big.append((pos, pos + size)))
                 pos += size
             self.levels.append((a, pos, np.asarray(ones, int), big))
-        self.blocks = [blk for *_, ones, big in self.levels for blk in big] + [
-            (int(i), int(i) + 1) for *_, ones, _ in self.levels for i in ones
-        ]
 
     @staticmethod
     def _diag(Ap: np.ndarray, ones: np.ndarray) -> np.ndarray:
