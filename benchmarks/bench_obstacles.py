@@ -14,13 +14,21 @@ the settings of ``two_zones_<kind>.yaml`` (robot, motor, cost, horizon, mesh, li
 with its own zones and target, and the summary adds the median and the largest
 iteration counts.
 
+With ``--variants`` it solves each file also under small changes nothing was tuned on
+(:func:`variants`: 10 and 20 more mesh intervals, the compact robot, tau_max 0.35 N m,
+and the horizon, or the guess's horizon of a free one, 25 % shorter and longer), from
+the default guess, and prints how the iterations spread: how far one count is from the
+planner's typical count on such a case. ``--transcription`` solves everything with
+another transcription (``lifted`` or ``condensed``) than the files'.
+
 With ``--from-optimum`` it also solves each case again from its own default plan,
 the primal trajectory only (duals and barrier cold, as from any guess): the
 iterations then are what a perfect primal guess would still take, a lower bound on
 what a better default guess can give.
 
 Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/bench_obstacles.py [--kind energy|time]
-[--routes 4] [--N 60] [--from-optimum] [--random 10 --seed 7]``. It prints figures and
+[--routes 4] [--N 60] [--from-optimum] [--random 10 --seed 7] [--variants]
+[--transcription condensed]``. It prints figures and
 never fails on them.
 """
 
@@ -85,6 +93,60 @@ def _random_problems(kinds, count: int, seed: int) -> list:
     return out
 
 
+def variants(path: Path) -> dict[str, object]:
+    """The problem of the file ``path`` and its variants, each an :class:`OcpProblem`
+    under its label: ``file``; ``N+10`` and ``N+20`` (more mesh intervals); ``compact``
+    (``problems/robot_compact.yaml``); ``tau_max 0.35`` [N m]; ``horizon x0.75`` and
+    ``horizon x1.25`` (a fixed horizon's duration, or a free one's guess, within its
+    bounds)."""
+    p = Problem.from_yaml(path)
+    ocp = p.ocp
+    N = ocp.discretisation.N
+    h = ocp.horizon
+
+    def timed(f: float) -> Problem:
+        if not h.free:
+            return p.with_horizon(f * h.duration)
+        guess = min(max(f * h.initial, h.t_min), h.t_max)
+        return p.with_horizon(min=h.t_min, max=h.t_max, guess=guess)
+
+    out = {
+        "file": p,
+        "N+10": p.with_N(N + 10),
+        "N+20": p.with_N(N + 20),
+        "compact": p.with_robot(str(SUITE.parent / "robot_compact.yaml")),
+        "tau_max 0.35": p.with_limits(tau_max=0.35),
+        "horizon x0.75": timed(0.75),
+        "horizon x1.25": timed(1.25),
+    }
+    return {label: q.ocp for label, q in out.items()}
+
+
+def _variant_table(paths, transcription: str | None) -> None:
+    """Solve each file's :func:`variants` from the default guess and print a row per
+    case and the spread of the iterations per kind."""
+    print(f"{'case':22s} {'variant':14s} {'status':18s} {'iter':>5s} {'objective':>12s} "
+          f"{'t_f':>6s} {'cert':>5s}")  # fmt: skip
+    counts: dict[str, list[int]] = {}
+    for path in paths:
+        for label, p in variants(path).items():
+            if transcription:
+                p = p.replace(solver=dataclasses.replace(p.solver, transcription=transcription))
+            row = _row(p, 0)
+            ok = row["certified"]
+            kind = "time" if p.horizon.free else "energy"
+            counts.setdefault(kind, []).append(row["iterations"] if ok else -1)
+            print(f"{p.name:22s} {label:14s} {row['status']:18s} {row['iterations']:5d} "
+                  f"{row['objective']:12.6g} {row['tf']:6.3f} {'yes' if ok else 'NO':>5s}",
+                  flush=True)  # fmt: skip
+    for kind, its in counts.items():
+        good = np.array([i for i in its if i >= 0])
+        q = np.percentile(good, [25, 50, 75]) if good.size else [np.nan] * 3
+        print(f"  {kind}: {len(its)} cases, {good.size} certified; iterations median "
+              f"{q[1]:g} (quartiles {q[0]:g}-{q[2]:g}), mean {good.mean():.1f}, "
+              f"within 60 {int(np.sum(good <= 60))}, largest {good.max()}")  # fmt: skip
+
+
 def _row(problem, route: int):
     p = problem.replace(guess=dataclasses.replace(problem.guess, route=route))
     t0 = time.perf_counter()
@@ -128,9 +190,19 @@ def main() -> None:
         help="K layouts drawn at random instead of the suite's files",
     )  # fmt: skip
     ap.add_argument("--seed", type=int, default=7, help="seed of --random (default 7)")
+    ap.add_argument(
+        "--variants", action="store_true",
+        help="solve each file under small changes and print the iterations' spread",
+    )  # fmt: skip
+    ap.add_argument("--transcription", choices=("lifted", "condensed"), default=None,
+                    help="solve with this transcription instead of the files' own")  # fmt: skip
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     kinds = ("energy", "time") if args.kind == "all" else (args.kind,)
+    if args.variants:
+        paths = [f for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml")) if args.only in f.name]
+        _variant_table(paths, args.transcription)
+        return
     if args.random:
         problems = [p for p in _random_problems(kinds, args.random, args.seed)
                     if args.only in p.name]  # fmt: skip
@@ -146,6 +218,8 @@ def main() -> None:
     for p in problems:
         if args.N is not None:
             p = p.with_discretisation(N=args.N)
+        if args.transcription:
+            p = p.replace(solver=dataclasses.replace(p.solver, transcription=args.transcription))
         n_routes = route_count(p)
         rows = [_row(p, k) for k in range(min(args.routes, n_routes))]
         d = rows[0]

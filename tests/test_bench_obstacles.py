@@ -1,10 +1,12 @@
-"""The random layouts of ``benchmarks/bench_obstacles.py --random``.
+"""The random layouts of ``benchmarks/bench_obstacles.py --random`` and the variants of
+``--variants``.
 
 They are the obstacle planner's cases that nobody tuned it on, so the layouts must be
 what the benchmark says: reproducible from the seed, 1-5 zones, the start and the
 target clear of every keep-out radius by 0.1 m, and valid problems with the suite's
 settings. The distances are checked here from the drawn numbers, apart from the
-generator's own test.
+generator's own test. Each variant must differ from its file in what its label says
+and in nothing else.
 """
 
 from __future__ import annotations
@@ -71,3 +73,37 @@ def test_random_problems_take_the_suite_settings(bench):
             (o["x"], o["y"], o["radius"]) for o in lay["obstacles"]
         ]
         assert p.guess.kind == "inverse"
+
+
+def _differences(a, b) -> set[str]:
+    """The top-level fields of two OcpProblems that differ."""
+    import dataclasses
+
+    return {f.name for f in dataclasses.fields(a) if getattr(a, f.name) != getattr(b, f.name)}
+
+
+@pytest.mark.parametrize("name", ["one_zone_time", "five_field_energy"])
+def test_variants_change_what_their_label_says(bench, name):
+    v = bench.variants(bench.SUITE / f"{name}.yaml")
+    base = v["file"]
+    assert list(v) == ["file", "N+10", "N+20", "compact", "tau_max 0.35",
+                       "horizon x0.75", "horizon x1.25"]  # fmt: skip
+    N = base.discretisation.N
+    assert v["N+10"].discretisation.N == N + 10 and v["N+20"].discretisation.N == N + 20
+    assert _differences(base, v["N+10"]) == {"discretisation"}
+    compact = v["compact"]
+    assert _differences(base, compact) == {"robot"}
+    assert compact.robot.L1 == pytest.approx(0.1) and base.robot.L1 == pytest.approx(0.2)
+    assert _differences(base, v["tau_max 0.35"]) == {"limits"}
+    assert v["tau_max 0.35"].limits.tau_max == 0.35
+    assert v["tau_max 0.35"].limits.tilt_max_deg == base.limits.tilt_max_deg
+    h = base.horizon
+    for label, f in (("horizon x0.75", 0.75), ("horizon x1.25", 1.25)):
+        assert _differences(base, v[label]) == {"horizon"}
+        hv = v[label].horizon
+        assert hv.free == h.free
+        if h.free:
+            assert (hv.t_min, hv.t_max) == (h.t_min, h.t_max)
+            assert hv.initial == pytest.approx(f * h.initial)
+        else:
+            assert hv.duration == pytest.approx(f * h.duration)
