@@ -89,6 +89,12 @@ FREE_STAGE_OPTIONS = {
 #: 30 gave 89.9 and 100 75.7; 1000 on the suite 101 / 37 / 44 / 43. The two-stage solve
 #: keeps :data:`FREE_STAGE_OPTIONS`: with the factor 100 added there, the seven cases
 #: took 751 iterations in all against 559.
+#: The other way round, :data:`FREE_STAGE_OPTIONS`' pieces added to this one on the
+#: suite's time files, each from the guess's horizon of its file and at 6, 7 and 10 s
+#: (16 cases; mean / within 60 / largest): 54.1 / 12 / 113 without; the regularisation
+#: factors 65.4 / 8 / 117; the monotone barrier from 0.1 64.4 / 7 / 91. Every case
+#: certified; the counts and the optima (``one_zone`` at 5.506 or 5.670 s, 5.433 s with
+#: the factors) move with the guess's horizon (43-113 iterations on ``one_zone`` alone).
 SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
 
 

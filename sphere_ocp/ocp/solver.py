@@ -101,6 +101,16 @@ MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 #: 6.5) to other local optima, and raised the suite's time files (38-76 to 46-81); in
 #: the fixed-time stage of a minimum-time solve the free stage took 90 iterations
 #: instead of 49, to the other optimum.
+#:
+#: Tried with it and not kept (iterations on the suite's energy files at N, N + 10 and
+#: N + 20, mean / within 60 / largest, against 52.9 / 9 of 12 / 88): a cap on the
+#: adaptive barrier, ``mu_max`` 0.1, 0.03 or 0.01 (48.3 / 11 / 77, the files alone 33 /
+#: 40 / 44 / 44 with 0.03, 47.3 / 11 / 65), but on 20 variants of the files (compact
+#: robot, other N, gear ratio, horizon and torque limit) 0.03 gave 51.9 / 15 / 113
+#: against 46.2 / 18 / 76, and on the random layouts -2.1 per layout (standard error
+#: 2.6, seed 11) and -3.2 (1.9, seed 7): no general gain; the probing oracle 82.0 / 4 /
+#: 173. A smooth positive part (p + sqrt(p^2 + eps^2)) / 2 in place of the slacks:
+#: eps 0.01 W 141.8 / 0 / 358; eps 0.1 W 48.2 / 7 / 109, at energies 2-4 % too high.
 ENERGY_OPTIONS: dict[str, object] = {"ipopt.alpha_for_y": "min-dual-infeas"}
 
 
