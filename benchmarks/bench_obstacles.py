@@ -122,6 +122,13 @@ def variants(path: Path) -> dict[str, object]:
     return {label: q.ocp for label, q in out.items()}
 
 
+def _with_transcription(problem, transcription: str | None):
+    """``problem`` with ``solver.transcription`` set (unchanged for None)."""
+    if transcription is None:
+        return problem
+    return problem.replace(solver=dataclasses.replace(problem.solver, transcription=transcription))
+
+
 def _variant_table(paths, transcription: str | None) -> None:
     """Solve each file's :func:`variants` from the default guess and print a row per
     case and the spread of the iterations per kind."""
@@ -130,9 +137,7 @@ def _variant_table(paths, transcription: str | None) -> None:
     counts: dict[str, list[int]] = {}
     for path in paths:
         for label, p in variants(path).items():
-            if transcription:
-                p = p.replace(solver=dataclasses.replace(p.solver, transcription=transcription))
-            row = _row(p, 0)
+            row = _row(_with_transcription(p, transcription), 0)
             ok = row["certified"]
             kind = "time" if p.horizon.free else "energy"
             counts.setdefault(kind, []).append(row["iterations"] if ok else -1)
@@ -141,7 +146,10 @@ def _variant_table(paths, transcription: str | None) -> None:
                   flush=True)  # fmt: skip
     for kind, its in counts.items():
         good = np.array([i for i in its if i >= 0])
-        q = np.percentile(good, [25, 50, 75]) if good.size else [np.nan] * 3
+        if not good.size:
+            print(f"  {kind}: {len(its)} cases, none certified")
+            continue
+        q = np.percentile(good, [25, 50, 75])
         print(f"  {kind}: {len(its)} cases, {good.size} certified; iterations median "
               f"{q[1]:g} (quartiles {q[0]:g}-{q[2]:g}), mean {good.mean():.1f}, "
               f"within 60 {int(np.sum(good <= 60))}, largest {good.max()}")  # fmt: skip
@@ -218,8 +226,7 @@ def main() -> None:
     for p in problems:
         if args.N is not None:
             p = p.with_discretisation(N=args.N)
-        if args.transcription:
-            p = p.replace(solver=dataclasses.replace(p.solver, transcription=args.transcription))
+        p = _with_transcription(p, args.transcription)
         n_routes = route_count(p)
         rows = [_row(p, k) for k in range(min(args.routes, n_routes))]
         d = rows[0]
