@@ -95,6 +95,10 @@ FREE_STAGE_OPTIONS = {
 #: factors 65.4 / 8 / 117; the monotone barrier from 0.1 64.4 / 7 / 91. Every case
 #: certified; the counts and the optima (``one_zone`` at 5.506 or 5.670 s, 5.433 s with
 #: the factors) move with the guess's horizon (43-113 iterations on ``one_zone`` alone).
+#: On the 28 variants of those files (``bench_obstacles.py --variants --kind time``: 51
+#: / 57.4 / 18 / 102 as median / mean / within 60 / largest): mu-based bound multipliers
+#: 89 / 89.5 / 3 / 174; the LOQO barrier oracle 670.5 / 596.5 / 0, several at 1000;
+#: IPOPT's penalty line search (``cg-penalty``) instead of its filter 55 / 57.4 / 16 / 96.
 SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
 
 
