@@ -126,7 +126,10 @@ class _BlockLU:
             ones, big = [], []
             for k in (k for k in order if level[k] == lv):
                 size = spans[k][1] - spans[k][0]
-                (ones.append(pos) if size == 1 else big.append((pos, pos + size)))
+                if size == 1:
+                    ones.append(pos)
+                else:
+                    big.append((pos, pos + size))
                 pos += size
             self.levels.append((a, pos, np.asarray(ones, int), big))
 
