@@ -207,16 +207,15 @@ def main() -> None:
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     kinds = ("energy", "time") if args.kind == "all" else (args.kind,)
+    files = [f for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml")) if args.only in f.name]
     if args.variants:
-        paths = [f for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml")) if args.only in f.name]
-        _variant_table(paths, args.transcription)
+        _variant_table(files, args.transcription)
         return
     if args.random:
         problems = [p for p in _random_problems(kinds, args.random, args.seed)
                     if args.only in p.name]  # fmt: skip
     else:
-        problems = [load_problem(f) for k in kinds for f in sorted(SUITE.glob(f"*_{k}.yaml"))
-                    if args.only in f.name]  # fmt: skip
+        problems = [load_problem(f) for f in files]
     print(
         f"{'case':22s} {'zones':>5s} {'routes':>6s} {'status':18s} {'iter':>9s} "
         f"{'objective':>12s} {'t_f':>6s} {'clear_mm':>8s} {'cert':>5s} | other routes: "
