@@ -24,7 +24,9 @@ horizon, k < N - 1), the interval Function's path rows ``gin`` at every state
 point (interior ones included), and the state bounds at the interior state points
 (``q2``, and the wheel rates under ``speed_max``) as rows: the lifted
 transcription has them as bounds on ``Xs``. Then ``|quat_0|^2 - 1`` when the
-initial quaternion is free.
+initial quaternion is free, and the via-points' rows ``|(x, y)_k - p_v|^2 <= tol_v^2``
+(k the via-point's mesh point), as in the lifted ``g``: they read mesh states only,
+which are variables here too, so their Jacobian and Hessian are exact and direct.
 
 The per-interval pieces are three small compiled SX Functions, mapped over the
 intervals: ``cond_step``, one chord Newton step ``Z <- Z - G_Z^{-1} G`` with the
@@ -57,7 +59,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX, Q2_BOUND, Transcription
-from sphere_ocp.state import Q2, QUAT, SPEEDS, WHEEL_RATES
+from sphere_ocp.state import INDEX, Q2, QUAT, SPEEDS, WHEEL_RATES
 
 log = logging.getLogger(__name__)
 
@@ -452,8 +454,10 @@ class CondensedTranscription(Transcription):
         ]  # fmt: skip
         self.c_lbx = np.r_[W[0][:, cols].ravel(), self.lbx[N * nb :]]
         self.c_ubx = np.r_[W[1][:, cols].ravel(), self.ubx[N * nb :]]
-        # gin bounds: the last stage's block of the lifted bounds (no T row there).
-        end = self.lbg.size - (1 if self.quat_constraint else 0)
+        # gin bounds: the last stage's block of the lifted bounds (no T row there),
+        # which the quaternion's and the via-points' rows follow.
+        n_tail = (1 if self.quat_constraint else 0) + len(pb.via)
+        end = self.lbg.size - n_tail
         gin_lo = self.lbg[end - self.n_in_stage : end]
         gin_hi = self.ubg[end - self.n_in_stage : end]
         nxb = self.ns - 1
@@ -472,9 +476,9 @@ class CondensedTranscription(Transcription):
             t = 1 if (lay.free_time and k < N - 1) else 0
             lo.append(np.r_[np.zeros(NX + t), co_lo])
             hi.append(np.r_[np.zeros(NX + t), co_hi])
-        if self.quat_constraint:
-            lo.append(np.zeros(1))
-            hi.append(np.zeros(1))
+        # the quaternion's and the via-points' rows: the lifted bounds as they are
+        lo.append(self.lbg[end:])
+        hi.append(self.ubg[end:])
         self.c_lbg, self.c_ubg = np.concatenate(lo), np.concatenate(hi)
         self.co_lo = co_lo
 
@@ -505,27 +509,53 @@ class CondensedTranscription(Transcription):
             rows.append(np.repeat(rr, nv))
             cols.append(np.tile(c0 + np.arange(nv), nco))
             r += nco
+        self.gi_quat = np.arange(r, r + (1 if self.quat_constraint else 0))
         if self.quat_constraint:
             rows.append(np.full(4, r))
             cols.append(np.arange(QUAT.start, QUAT.stop))
+            r += 1
+        # via-points: the row of via-point v reads (x, y) of X_k, which leads V_k (X_N
+        # follows the last block, at N nv)
+        nvia = len(self.via_indices)
+        self.via_cols = (
+            np.asarray(self.via_indices, int)[:, None] * nv + np.array([INDEX["x"], INDEX["y"]])
+        ).reshape(nvia, 2)
+        self.via_xy = np.array([(v.x, v.y) for v in self.problem.via], float).reshape(nvia, 2)
+        self.gi_via = r + np.arange(nvia)
+        for v in range(nvia):
+            rows.append(np.full(2, r))
+            cols.append(self.via_cols[v])
             r += 1
         rj, cj = np.concatenate(rows), np.concatenate(cols)
         self.jac_order = np.lexsort((rj, cj))
         self._build_scatter(rows)
         self.jac_sp = ca.Sparsity.triplet(r, N * nv + NX, rj[self.jac_order].tolist(),
                                           cj[self.jac_order].tolist())  # fmt: skip
-        # Hessian: the upper triangle of each stage's dense block.
+        # Hessian: the upper triangle of each stage's dense block, then the diagonal of
+        # X_N's (x, y) when a via-point is at the last mesh point (nothing else puts
+        # curvature on X_N).
         iu, ju = np.triu_indices(nv)
         self.hes_iu, self.hes_ju = iu, ju
-        rh = (np.arange(N)[:, None] * nv + iu[None, :]).ravel()
-        ch = (np.arange(N)[:, None] * nv + ju[None, :]).ravel()
-        self.hes_order = np.lexsort((rh, ch))
         n = N * nv + NX
+        end_cols = np.unique(self.via_cols[self.via_cols >= N * nv])
+        rh = np.r_[(np.arange(N)[:, None] * nv + iu[None, :]).ravel(), end_cols]
+        ch = np.r_[(np.arange(N)[:, None] * nv + ju[None, :]).ravel(), end_cols]
+        self.hes_order = np.lexsort((rh, ch))
         self.hes_sp = ca.Sparsity.triplet(n, n, rh[self.hes_order].tolist(),
                                           ch[self.hes_order].tolist())  # fmt: skip
+        diag = np.flatnonzero(iu == ju)  # diag[i]: (i, i) in a stage's upper triangle
         # Where the quaternion's Hessian (2 lam I) lands in stage 0's upper triangle.
-        q = np.arange(QUAT.start, QUAT.stop)
-        self.hes_quat = np.array([np.flatnonzero((iu == i) & (ju == i))[0] for i in q])
+        self.hes_quat = diag[np.arange(QUAT.start, QUAT.stop)]
+        # Where each via-point's Hessian (2 lam on x and y) lands in the values as
+        # produced (the stages' triangles, row-major, then X_N's entries).
+        nt = iu.size
+        self.hes_via = np.empty((nvia, 2), int)
+        for v, (k, c) in enumerate(zip(self.via_indices, self.via_cols, strict=True)):
+            if k < N:
+                self.hes_via[v] = k * nt + diag[c - k * nv]
+            else:
+                self.hes_via[v] = N * nt + np.searchsorted(end_cols, c)
+        self.n_hes_end = end_cols.size
 
     def _build_scatter(self, jac_rows: list[np.ndarray]) -> None:
         """Where each stage's values go in ``g`` and in the Jacobian's CCS nonzeros."""
@@ -547,7 +577,12 @@ class CondensedTranscription(Transcription):
         blk = [np.arange(offs[i], offs[i + 1]) for i in range(len(sizes))]
         self.ji_dxl = pos[np.stack([blk[first[k] + 1] for k in range(N)])]
         self.ji_dco = pos[np.stack([blk[first[k] + 2 + tk[k]] for k in range(N)])]
-        self.ji_quat = pos[blk[-1]] if self.quat_constraint else np.zeros(0, int)
+        n_stage = int(np.sum(per))
+        self.ji_quat = pos[blk[n_stage]] if self.quat_constraint else np.zeros(0, int)
+        first_via = n_stage + (1 if self.quat_constraint else 0)
+        self.ji_via = np.array(
+            [pos[blk[first_via + v]] for v in range(self.gi_via.size)], int
+        ).reshape(-1, 2)
         tmpl = np.zeros(self.jac_order.size)
         for k in range(N):
             tmpl[pos[blk[first[k]]]] = 1.0
@@ -622,8 +657,8 @@ class CondensedTranscription(Transcription):
             co = lam_g[r + NX + t : r + NX + t + self.nco]
             out_g.append(np.r_[cont, mu[k], co[: self.n_gin]])
             xb_l[k, xbi] = co[self.n_gin :]
-        if self.quat_constraint:
-            out_g.append(lam_g[-1:])
+        out_g.append(lam_g[self.gi_quat])
+        out_g.append(lam_g[self.gi_via])
         V = lam_x[: N * nv].reshape(N, nv)
         W = np.zeros((N, nb))
         W[:, sl["X"]] = V[:, :NX]
@@ -649,8 +684,7 @@ class CondensedTranscription(Transcription):
             blk = lam_g[r : r + neq + t + self.n_gin]
             out.append(np.r_[blk[: NX + t], blk[neq + t :], W[k, sl["Xs"]][xbi]])
             r += neq + t + self.n_gin
-        if self.quat_constraint:
-            out.append(lam_g[-1:])
+        out.append(np.asarray(lam_g[r:], float))  # the quaternion's and the via-points'
         V = np.hstack([W[:, sl["X"]], W[:, sl["U"]], W[:, sl["s"]], W[:, sl["T"]]])
         return np.concatenate(out), np.r_[V.ravel(), np.asarray(lam_x, float)[N * nb :]]
 
@@ -875,7 +909,9 @@ class _Evaluator:
             out[tr.gi_T] = self.V[1:, -1] - self.V[:-1, -1]
         out[tr.gi_co] = self.co
         if tr.quat_constraint:
-            out[-1] = float(np.sum(self.x[QUAT] ** 2)) - 1.0
+            out[tr.gi_quat] = float(np.sum(self.x[QUAT] ** 2)) - 1.0
+        if tr.gi_via.size:
+            out[tr.gi_via] = np.sum((self.x[tr.via_cols] - tr.via_xy) ** 2, axis=1)
         return out
 
     def grad_f(self) -> np.ndarray:
@@ -901,6 +937,8 @@ class _Evaluator:
         out[tr.ji_dco] = dco.reshape(N, -1)
         if tr.quat_constraint:
             out[tr.ji_quat] = 2.0 * self.x[QUAT]
+        if tr.gi_via.size:
+            out[tr.ji_via] = 2.0 * (self.x[tr.via_cols] - tr.via_xy)
         return out
 
     def adjoint(
@@ -934,11 +972,13 @@ class _Evaluator:
         HS = HyZ @ S
         Hr = Hyy + HS + HS.transpose(0, 2, 1) + S.transpose(0, 2, 1) @ (HZZ @ S)
         Hv = self._to_v(self._to_v(Hr).transpose(0, 2, 1)).transpose(0, 2, 1)
-        vals = Hv[:, tr.hes_iu, tr.hes_ju]
+        vals = np.r_[Hv[:, tr.hes_iu, tr.hes_ju].ravel(), np.zeros(tr.n_hes_end)]
         if tr.quat_constraint:
-            vals[0, tr.hes_quat] += 2.0 * lam_g[-1]
+            vals[tr.hes_quat] += 2.0 * lam_g[tr.gi_quat[0]]
+        if tr.gi_via.size:
+            np.add.at(vals, tr.hes_via, 2.0 * lam_g[tr.gi_via][:, None])
         self.t_hess += time.perf_counter() - t0
-        return vals.ravel()[tr.hes_order]
+        return vals[tr.hes_order]
 
 
 class _Cb(ca.Callback):
