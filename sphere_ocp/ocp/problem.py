@@ -775,12 +775,6 @@ class OcpProblem:
         if self.solver.nlp_solver == "fatrop" and self.via:
             raise ConfigError("fatrop takes no via-points (their rows couple the stages)",
                               key="solver.nlp_solver")  # fmt: skip
-        if self.solver.transcription == "condensed" and self.via:
-            raise ConfigError(
-                "the condensed transcription takes no via-points yet; set "
-                "solver.transcription to lifted",
-                key="solver.transcription",
-            )
         if self.solver.nlp_solver == "fatrop" and self.horizon.free:
             raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
         if self.guess.kind in ("reference", "kinematic") and self.reference is None:
