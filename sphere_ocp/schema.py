@@ -38,18 +38,45 @@ RESULT_CSVS = tuple(RESULT_KINDS)
 """The CSV of a RESULT directory: a solve's, a paper run's or an inverse run's."""
 
 # -------------------------------------------------------------------- certificate
+CERTIFICATE_FIGURES: tuple[str, ...] = (
+    "max_dev_xy_m",
+    "max_dev_q4_rad",
+    "max_dev_platform_rad",
+    "quat_norm_error",
+    "max_dev_shell_rad",
+    "max_dense_dev_xy_m",
+    "max_dense_dev_platform_rad",
+    "max_dense_dev_shell_rad",
+    "max_midpoint_residual",
+    "min_clearance_m",
+)
+"""Every figure of a certificate, in the order of the ``certificate`` entry of a solve's
+``summary.json`` (model-spec, "Interfaces"): the criteria (:data:`CERTIFICATE_THRESHOLDS`)
+and the diagnostics (:data:`CERTIFICATE_DIAGNOSTICS`)."""
+
 CERTIFICATE_THRESHOLDS: dict[str, float] = {
     "max_dev_xy_m": 1e-3,
     "max_dev_q4_rad": 1e-3,
     "max_dev_platform_rad": 1e-3,
-    "max_midpoint_residual": 1e-2,
     "quat_norm_error": 1e-4,
     "max_dev_shell_rad": 1e-3,
+    "max_dense_dev_xy_m": 1e-3,
+    "max_dense_dev_platform_rad": 1e-3,
+    "max_dense_dev_shell_rad": 1e-3,
     "min_clearance_m": 0.0,
 }
 """Every criterion that decides a certificate's ``passed``, with its threshold (why each
 value: :mod:`sphere_ocp.ocp.certificate`). Each is an upper bound, except those of
-:data:`CERTIFICATE_LOWER_BOUNDS`."""
+:data:`CERTIFICATE_LOWER_BOUNDS`. The diagnostics (:data:`CERTIFICATE_DIAGNOSTICS`) have
+none."""
+
+CERTIFICATE_DIAGNOSTICS: tuple[str, ...] = tuple(
+    k for k in CERTIFICATE_FIGURES if k not in CERTIFICATE_THRESHOLDS
+)
+"""The figures that decide nothing: their threshold in ``summary.json`` is null.
+``max_midpoint_residual``, the collocation defect halfway between collocation points
+relative to each derivative's range, says how far the polynomial is from the dynamics
+between points, but not in metres or radians: the dense deviations decide that."""
 
 CERTIFICATE_LOWER_BOUNDS: tuple[str, ...] = ("min_clearance_m",)
 """The criteria whose figure must be at least their threshold: ``min_clearance_m``,
@@ -57,7 +84,8 @@ the re-simulated path's smallest distance to an obstacle's keep-out radius (its 
 R = l + r and its margin) [m], null (deciding nothing) without obstacles."""
 
 CERTIFICATE_CRITERIA: tuple[str, ...] = tuple(CERTIFICATE_THRESHOLDS)
-"""The certificate's criteria, in order."""
+"""The certificate's criteria, in order: the figures that decide ``passed`` (where they
+apply)."""
 
 DEVIATION_CRITERIA: tuple[str, ...] = (
     "max_dev_xy_m",
@@ -65,17 +93,26 @@ DEVIATION_CRITERIA: tuple[str, ...] = (
     "max_dev_platform_rad",
     "max_dev_shell_rad",
 )
-"""The criteria measured against the re-simulation (infinite when it fails)."""
+"""The criteria measured against the re-simulation at the mesh points (infinite when it
+fails)."""
+
+DENSE_DEVIATION_CRITERIA: tuple[str, ...] = (
+    "max_dense_dev_xy_m",
+    "max_dense_dev_platform_rad",
+    "max_dense_dev_shell_rad",
+)
+"""The criteria measured between the collocation polynomial and the re-simulation on the
+dense grid (at least 100 Hz, the mesh points included; infinite when it fails)."""
 
 CERTIFICATE_Q4_MAX_Q5_DEG = 80.0
 """``max_dev_q4_rad`` is null, and decides nothing, where the plan's |q5| exceeds this
 [deg]: q4 is a chart coordinate, undefined at |q5| = 90 deg and ill-conditioned near it
 (model-spec, "Heading")."""
 
-CERTIFICATE_SUMMARY_KEYS: tuple[str, ...] = (*CERTIFICATE_CRITERIA, "thresholds", "passed")
-"""The keys of the ``certificate`` entry of a solve's ``summary.json``: every criterion's
-figure (null where it does not apply), ``thresholds`` (criterion -> threshold, null where
-the criterion decides nothing) and ``passed``."""
+CERTIFICATE_SUMMARY_KEYS: tuple[str, ...] = (*CERTIFICATE_FIGURES, "thresholds", "passed")
+"""The keys of the ``certificate`` entry of a solve's ``summary.json``: every figure (null
+where it does not apply), ``thresholds`` (figure -> threshold, null where it decides
+nothing: a diagnostic, or a criterion that does not apply) and ``passed``."""
 
 # ----------------------------------------------------------------------- summaries
 WHEEL_PEAK_KEYS: tuple[str, ...] = ("max_abs_tau_Nm", "max_abs_speed_rad_s", "max_abs_power_W")
@@ -93,11 +130,13 @@ dt``; null without a motor). Exact on the plan (:mod:`sphere_ocp.ocp.energy`).""
 MESH_SUMMARY_KEYS: tuple[str, ...] = (
     "mesh_rounds", "final_N", "max_error_estimate", "mesh", "tolerance_met",
 )  # fmt: skip
-"""The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``,
-:mod:`sphere_ocp.ocp.mesh`): the number of solves on successive meshes, the final number
-of intervals, the largest error estimate of the final mesh [m, rad], its mesh times [s],
-and whether the tolerance was met (the estimate and the re-simulation's deviations
-within it); all null when the mesh is not refined."""
+"""The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``, or by
+default when a plan fails its certificate; :mod:`sphere_ocp.ocp.mesh`): the number of
+solves on successive meshes, the final number of intervals, the largest error estimate of
+the final mesh [m, rad], its mesh times [s], and whether the tolerance was met (the
+estimate and the re-simulation's deviations within it; under the refinement by default
+the certificate, not this, says whether the plan is good); all null when the mesh is not
+refined."""
 
 SOLVE_SUMMARY_KEYS: tuple[str, ...] = (
     *COMMON_SUMMARY_KEYS,

@@ -1,10 +1,12 @@
 """The certificate names what failed: its criteria, the shell's rotation angle, q4 past the
-gimbal limit, the CLI's exit code and message, and sweeps that size no motor for a failed
-point.
+gimbal limit, the plan between the mesh points (the dense deviations), the CLI's exit code
+and message, results written before the dense figures, and sweeps that size no motor for a
+failed point.
 
-The plan under test is the S-curve at N = 50 (the coarsest of 20, 30, 40, 50 whose
-certificate passes). Failures are injected into that real plan, so each test knows which
-criterion must fail and by how much without reading the code's output first.
+The plan under test is the S-curve at N = 50 (re-simulated within 1e-5 of its mesh points
+and its polynomial, so an injected failure stands out). Failures are injected into that
+real plan, so each test knows which criterion must fail and by how much without reading
+the code's output first.
 """
 
 from __future__ import annotations
@@ -21,11 +23,12 @@ from tests_paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.cli import main
-from sphere_ocp.ocp.certificate import certify, q4_defined, rotation_angle
+from sphere_ocp.ocp.certificate import certify, dense_grid, q4_defined, rotation_angle
+from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.problem import model_of
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.result import Certificate
-from sphere_ocp.state import QUAT
+from sphere_ocp.state import PLATFORM, QUAT, XY
 
 N = 50
 DRIFT = 2.3e-4  # the quaternion norm drift injected: 2.3 times its threshold
@@ -107,12 +110,30 @@ def test_failed_names_each_criterion_and_the_summary_lists_every_one():
     )
     s = cert.summary()
     assert tuple(s) == schema.CERTIFICATE_SUMMARY_KEYS
-    assert set(s["thresholds"]) == set(schema.CERTIFICATE_CRITERIA) and s["passed"] is False
+    assert set(s["thresholds"]) == set(schema.CERTIFICATE_FIGURES) and s["passed"] is False
     # a value exactly at its threshold passes, a NaN fails
     assert Certificate(**_figures(max_dev_xy_m=1e-3)).passed
-    assert Certificate(**_figures(max_midpoint_residual=math.nan)).failed == (
-        "max_midpoint_residual",
+    assert Certificate(**_figures(max_dense_dev_shell_rad=math.nan)).failed == (
+        "max_dense_dev_shell_rad",
     )
+
+
+def test_the_midpoint_residual_is_a_diagnostic_that_decides_nothing():
+    for residual in (0.5 * 1e-2, 1.23e-2, 1e3, math.inf, math.nan):
+        cert = Certificate(**_figures(max_midpoint_residual=residual))
+        assert cert.passed and cert.failed == ()
+        assert cert.summary()["thresholds"]["max_midpoint_residual"] is None
+    assert "max_midpoint_residual" in schema.CERTIFICATE_DIAGNOSTICS
+    assert "max_midpoint_residual" not in schema.CERTIFICATE_THRESHOLDS
+    # every figure with a threshold decides: the dense ones as the mesh points' do
+    for k in schema.CERTIFICATE_THRESHOLDS:
+        if k in schema.CERTIFICATE_LOWER_BOUNDS:
+            continue
+        over = 1.01 * schema.CERTIFICATE_THRESHOLDS[k]
+        assert Certificate(**_figures(**{k: over})).failed == (k,)
+    for k in schema.DENSE_DEVIATION_CRITERIA:  # same quantity, units, threshold
+        mesh = k.replace("max_dense_dev_", "max_dev_")
+        assert schema.CERTIFICATE_THRESHOLDS[k] == schema.CERTIFICATE_THRESHOLDS[mesh]
 
 
 def test_a_null_q4_decides_nothing():
@@ -134,6 +155,35 @@ def test_a_failed_resimulation_keeps_its_error():
     )  # fmt: skip
     assert cert.failed == schema.DEVIATION_CRITERIA
     assert cert.failure_messages()[-1] == "re-simulation failed: CVODES: singular at t = 1.2 s"
+
+
+def test_a_summary_written_before_the_dense_figures_still_reads():
+    """A certificate entry as results before the dense deviations hold it: the residual was
+    a criterion (threshold 1e-2), the dense keys are absent. They read as None and decide
+    nothing; the residual, a diagnostic now, decides nothing either."""
+    old = {
+        "max_dev_xy_m": 2.4e-6, "max_dev_q4_rad": 4.4e-7, "max_dev_platform_rad": 1.6e-5,
+        "max_midpoint_residual": 0.0123, "quat_norm_error": 3e-8, "max_dev_shell_rad": 7.6e-6,
+        "min_clearance_m": None,
+        "thresholds": {"max_dev_xy_m": 1e-3, "max_dev_q4_rad": 1e-3,
+                       "max_dev_platform_rad": 1e-3, "max_midpoint_residual": 1e-2,
+                       "quat_norm_error": 1e-4, "max_dev_shell_rad": 1e-3,
+                       "min_clearance_m": None},
+        "passed": False,
+    }  # fmt: skip
+    cert = Certificate.from_summary(old)
+    for k in schema.DENSE_DEVIATION_CRITERIA:
+        assert cert.figure(k) is None and cert.applied_thresholds()[k] is None
+    assert cert.max_dev_xy_m == 2.4e-6 and cert.max_midpoint_residual == 0.0123
+    assert cert.passed and cert.min_clearance_m is None
+    assert tuple(cert.summary()) == schema.CERTIFICATE_SUMMARY_KEYS
+    # a null deviation under its threshold was an infinite one (JSON has no inf): it fails
+    broken = Certificate.from_summary({**old, "max_dev_shell_rad": None})
+    assert broken.failed == ("max_dev_shell_rad",)
+    # and a new entry reads back as it was written
+    new = Certificate(**_figures(max_midpoint_residual=0.02, max_dev_q4_rad=None))
+    again = Certificate.from_summary(json.loads(json.dumps(new.summary())))
+    assert again.summary() == new.summary()
 
 
 # ------------------------------------------------------------------- a real plan
@@ -215,6 +265,76 @@ def test_past_80_degrees_q4_is_null_and_decides_nothing(plan):
     assert cert.max_dev_shell_rad == pytest.approx(upright.max_dev_shell_rad, rel=1e-3)
 
 
+def _bulged(result, k: int, a: float, component: int):
+    """The plan with ``4 a s (1 - s)`` added to state ``component`` on interval ``k`` (s in
+    [0, 1] across it). The mesh points, the initial state and the torques stay as they
+    were, so the motion (the re-simulation) is the same, and the polynomial is ``a`` off
+    it halfway through interval k. A quadratic is exact for the polynomial: its derivative
+    ``4 a (1 - 2 s) / h`` is linear, and the polynomial's derivative interpolates the
+    dynamics points."""
+    c = make_scheme(result.scheme, result.degree).c_dyn
+    h = result.t[k + 1] - result.t[k]
+    F = result.F.copy()
+    F[k, :, component] += 4.0 * a * (1.0 - 2.0 * c) / h
+    return dataclasses.replace(result, F=F, certificate=None)
+
+
+def test_the_dense_figures_compare_the_polynomial_with_one_dense_run(plan, monkeypatch):
+    """One CVODES run, on a grid of at least 100 Hz that holds the mesh points: the mesh
+    points' figures are taken on it, and the polynomial (as solution.csv samples it) is
+    compared with it everywhere."""
+    import sphere_ocp.ocp.certificate as certificate
+
+    result, _, robot = plan
+    runs = []
+    real = certificate.simulate_sf
+
+    def counted(*args, **kwargs):
+        runs.append(args[2])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(certificate, "simulate_sf", counted)
+    cert = certify(result, robot)
+    assert len(runs) == 1
+    t = np.asarray(runs[0])
+    np.testing.assert_array_equal(t, cert.dense_t)
+    assert np.max(np.diff(t)) <= 0.01 + 1e-12 and len(t) >= 1001
+    at_mesh = np.searchsorted(t, result.t)
+    np.testing.assert_allclose(t[at_mesh], result.t, atol=1e-12)
+    np.testing.assert_array_equal(cert.resim_X, cert.dense_X[at_mesh])
+    P, S = result.sample(t), cert.dense_X
+    assert cert.max_dense_dev_xy_m == pytest.approx(
+        np.max(np.linalg.norm(P[:, XY] - S[:, XY], axis=1)), rel=1e-12
+    )
+    assert cert.max_dense_dev_platform_rad == pytest.approx(
+        np.max(np.abs(P[:, PLATFORM] - S[:, PLATFORM])), rel=1e-12
+    )
+    # between the points the plan can only be further off than at them
+    assert cert.max_dense_dev_xy_m >= cert.max_dev_xy_m
+    assert cert.max_dense_dev_shell_rad >= cert.max_dev_shell_rad
+    assert cert.passed and cert.max_dense_dev_shell_rad < 1e-4
+    # the 100 Hz grid of solution.csv is part of it
+    grid, _ = dense_grid(result.t)
+    assert np.all(np.isin(np.round(np.arange(1001) * 0.01, 9), np.round(grid, 9)))
+
+
+@pytest.mark.parametrize(
+    "component, criterion",
+    [(0, "max_dense_dev_xy_m"), (2, "max_dense_dev_platform_rad")],  # x [m], q1 [rad]
+)
+def test_a_plan_wrong_between_its_points_fails_on_a_dense_figure(plan, component, criterion):
+    """2 mm (or 2 mrad) off the motion halfway through one interval, exact at every mesh
+    point: the mesh points' figures are unchanged, the dense one is 2e-3 and fails."""
+    result, _, robot = plan
+    clean = certify(result, robot)
+    a = 2e-3
+    cert = certify(_bulged(result, 20, a, component), robot)
+    assert cert.failed == (criterion,)
+    assert cert.figure(criterion) == pytest.approx(a, abs=clean.figure(criterion))
+    for k in schema.DEVIATION_CRITERIA:
+        assert cert.figure(k) == pytest.approx(clean.figure(k), rel=1e-9, abs=1e-15)
+
+
 # ------------------------------------------------------------------------ the CLI
 def _patch_solve(monkeypatch, plan, transform):
     """``solve`` returns the fixture's plan, transformed, and certified for real."""
@@ -248,20 +368,24 @@ def test_cli_names_the_failed_criterion_and_exits_1_with_its_files(plan, tmp_pat
     assert rc == 1
     failures = [ln for ln in io.err.splitlines() if "certificate NOT passed" in ln]
     assert failures == ["sphere-ocp: certificate NOT passed: quat_norm_error 2.3e-04 > 1e-04"]
-    assert all(k in io.out for k in schema.CERTIFICATE_CRITERIA)  # every figure printed
+    assert all(k in io.out for k in schema.CERTIFICATE_FIGURES)  # every figure printed
     s = json.loads((out / schema.SUMMARY_FILE).read_text())
     assert s["success"] is True  # the solver converged; the plan did not certify
     cert = s["certificate"]
     assert tuple(cert) == schema.CERTIFICATE_SUMMARY_KEYS and cert["passed"] is False
     assert cert["quat_norm_error"] == pytest.approx(DRIFT, abs=1e-6)
     # without obstacles the clearance decides nothing: null, with a null threshold
-    assert cert["thresholds"] == {**schema.CERTIFICATE_THRESHOLDS, "min_clearance_m": None}
+    assert cert["thresholds"] == {
+        **schema.CERTIFICATE_THRESHOLDS,
+        "min_clearance_m": None,
+        "max_midpoint_residual": None,
+    }
     for name in (schema.SOLUTION_CSV, schema.SOLUTION_NPZ, schema.SOLVE_INFO_FILE, "report.html"):
         assert (out / name).is_file()
     page = (out / "report.html").read_text(encoding="utf-8")
     assert 'id="certificate-verdict">FAILED<' in page
     assert '<p id="certificate-failed">Failed: quat_norm_error</p>' in page
-    for k in schema.CERTIFICATE_CRITERIA:  # every criterion has its row, one failed
+    for k in schema.CERTIFICATE_FIGURES:  # every figure has its row, one failed
         assert f'<tr id="criterion-{k}">' in page
     assert page.count('<td class="failed">FAILED</td>') == 1
 
@@ -278,6 +402,40 @@ def test_cli_past_80_degrees_prints_q4_as_not_applied(plan, tmp_path, capsys, mo
     assert cert["passed"] is True
     page = (out / "report.html").read_text(encoding="utf-8")
     assert "not applied" in page and "FAILED" not in page
+
+
+def test_the_s_curve_on_40_intervals_certifies_from_the_cli(tmp_path, capsys):
+    """Right at its mesh points and between them (its CSV against an independent CVODES
+    run), so it certifies on its own mesh, with no refinement; the midpoint residual is
+    reported with a null threshold."""
+    from sphere_ocp.sim.forward import simulate_sf
+
+    out = tmp_path / "out"
+    rc = main(["solve", str(PROBLEMS / "s_curve_tracking.yaml"), "--N", "40", "--out",
+               str(out), "--quiet", "--no-report"])  # fmt: skip
+    io = capsys.readouterr()
+    assert rc == 0, io.err
+    s = json.loads((out / schema.SUMMARY_FILE).read_text())
+    cert = s["certificate"]
+    assert s["success"] is True and cert["passed"] is True
+    assert s["mesh_rounds"] is None and s["final_N"] is None  # its own mesh
+    for k in schema.DENSE_DEVIATION_CRITERIA:
+        assert cert["thresholds"][k] == 1e-3 and 0.0 < cert[k] < 1e-3, k
+    assert cert["thresholds"]["max_midpoint_residual"] is None
+    assert cert["max_midpoint_residual"] > 0.0
+    # the CSV's 100 Hz rows against the plan's torques re-simulated on the same rows
+    with (out / schema.SOLUTION_CSV).open(newline="") as fh:
+        rows = np.array([[float(v) for v in r] for r in list(csv.reader(fh))[1:]])
+    t, x, y = rows[:, 0], rows[:, 1], rows[:, 2]
+    with np.load(out / schema.SOLUTION_NPZ) as z:
+        mesh, U, X0 = z["t"], z["U"], z["X"][0]
+    # each 0.01 s step under the torque of the interval it starts in (mesh times carry
+    # rounding: 10 * 0.075 is not 0.75)
+    k = np.clip(np.searchsorted(mesh, t[:-1] + 1e-9, side="right") - 1, 0, len(U) - 1)
+    problem = load_problem(PROBLEMS / "s_curve_tracking.yaml")
+    sim = simulate_sf(model_of(problem, None), X0, t, U[k])
+    off = np.max(np.hypot(x - sim.X[:, 0], y - sim.X[:, 1]))
+    assert off <= cert["max_dense_dev_xy_m"] * (1 + 1e-3) + 1e-9
 
 
 # ----------------------------------------------------------------------- sweeps

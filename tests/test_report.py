@@ -77,13 +77,40 @@ def test_solve_report_shows_the_certificate_and_the_problem(tmp_path, passed, ve
     text = report.write_report(res, tmp_path / "out").read_text(encoding="utf-8")
     assert "<th>limits.tau_max_Nm</th><td>0.5</td>" in text  # from solve_info.json
     assert f'id="certificate-verdict">{verdict}<' in text
-    assert "max deviation of (x, y) [m]</th><td>0.00012</td><td>0.001</td>" in text
+    assert (
+        "max deviation of (x, y) at the mesh points [m]</th><td>0.00012</td><td>0.001</td>" in text
+    )
     assert "# fake planning problem" in text and "tau_max: 0.5" in text
     assert "<th>iterations</th><td>42</td>" in text
     assert "<th>t_solve_s</th><td>0.75</td>" in text
     assert "Torque limits: 0.5, 0.5, 0.5 N m" in text
     assert len(_images(text)) == 2  # summary.png and path.png
     assert "No motor catalog given" in text
+
+
+def test_certificate_rows_of_a_result_before_and_after_the_dense_figures(tmp_path):
+    """The fake result's summary is as results were written before the dense deviations
+    (the residual with a threshold, no dense keys): its rows are the keys it has. A
+    summary of today adds the dense rows, and shows the residual as a diagnostic."""
+    from sphere_ocp import schema
+
+    res = make_solve_result(tmp_path / "res")
+    old = report.write_report(res, tmp_path / "old").read_text(encoding="utf-8")
+    assert 'id="criterion-max_dev_xy_m"' in old and "max_dense_dev" not in old
+    summary = json.loads((res / "summary.json").read_text())
+    figures = {k: 1e-4 for k in schema.CERTIFICATE_FIGURES} | {"min_clearance_m": None}
+    thresholds = {k: schema.CERTIFICATE_THRESHOLDS.get(k) for k in schema.CERTIFICATE_FIGURES}
+    summary["certificate"] = {**figures, "thresholds": thresholds | {"min_clearance_m": None},
+                              "passed": True}  # fmt: skip
+    (res / "summary.json").write_text(json.dumps(summary))
+    text = report.write_report(res, tmp_path / "new").read_text(encoding="utf-8")
+    for k in schema.CERTIFICATE_FIGURES:
+        assert f'<tr id="criterion-{k}">' in text
+    row = text.split('<tr id="criterion-max_midpoint_residual">')[1].split("</tr>")[0]
+    assert "(relative; a diagnostic)" in row and row.endswith('<td class="">diagnostic</td>')
+    row = text.split('<tr id="criterion-max_dense_dev_xy_m">')[1].split("</tr>")[0]
+    assert "between the points (100 Hz or finer) [m]" in row and ">pass</td>" in row
+    assert "FAILED" not in text
 
 
 def test_report_into_the_result_directory_does_not_embed_itself(solve_dir):

@@ -1,14 +1,18 @@
 """A-posteriori certificate of a plan (Kelly 2017, section 5).
 
-Two independent checks:
+One re-simulation: CVODES integrates the full model (explicit forward dynamics, not
+the implicit form the planner imposes) from the plan's initial state under the plan's
+piecewise-constant torques, on a dense grid (:func:`dense_grid`: at least
+:data:`DENSE_RATE_HZ` and :data:`MIN_DENSE_STEPS` steps per mesh interval, the mesh
+points included). From that one run:
 
-1. Re-simulation: CVODES integrates the full model (explicit forward dynamics,
-   not the implicit form the planner imposes) from the plan's initial state under
-   the plan's piecewise-constant torques on the plan's mesh. Its states are
-   compared with the plan's at the mesh points.
-2. Residual: the collocation polynomial ``P`` is differentiated and compared with
-   ``f(P, tau)`` halfway between consecutive collocation points, where the NLP
-   imposes nothing.
+1. at the mesh points, its states are compared with the plan's (``max_dev_*``);
+2. on the whole grid, its states are compared with the collocation polynomial ``P``,
+   which is what ``solution.csv`` and :meth:`~sphere_ocp.ocp.result.OcpResult.sample`
+   give between the mesh points (``max_dense_dev_*``): a polynomial that is right at
+   the mesh points but wrong between them (too coarse a mesh for the motion) fails
+   here, in metres and radians;
+3. ``min_clearance_m`` takes its path.
 
 Thresholds (:data:`THRESHOLDS`, owned by :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`)
 and why:
@@ -28,22 +32,26 @@ and why:
   angle, so its deviation would fail plans that are right. ``max_dev_shell_rad``
   covers the shell's orientation there. The threshold map keeps the q4 key (the
   summary's ``thresholds`` shows it as null then), so the set of keys never changes.
-* ``max_midpoint_residual <= 1e-2``: the residual of each state component is
-  taken relative to that component's largest derivative along the plan, so 1e-2
-  means the polynomial's slope is off by at most 1 % of its range between the
-  collocation points; this catches a polynomial that is right at the collocation
-  points but wrong in between (too coarse a mesh), which the mesh-point check
-  above cannot see.
+* ``max_dense_dev_xy_m``, ``max_dense_dev_platform_rad`` and
+  ``max_dense_dev_shell_rad <= 1e-3`` (m, rad): the same quantities as the mesh
+  points' and the same reasons; between the points the plan is what a user reads
+  and executes (the CSV at 100 Hz), so it is held to the same bound. q4 has no dense
+  figure: the shell's rotation angle covers the orientation everywhere.
 * ``quat_norm_error <= 1e-4``: the quaternion's norm is an invariant of the exact
   motion, so its drift measures the discretisation error of the orientation
   directly; 1e-4 is a tenth of the angle thresholds.
-* ``min_clearance_m >= 0`` (only with obstacles; null otherwise): the plan is
-  re-simulated again on a 100 Hz grid that holds the mesh points, and the smallest
-  distance of the shell centre to a zone's centre minus its keep-out radius
-  ``radius + R + margin`` (R = l + r) is taken. Below zero the robot enters a zone's
-  margin between the plan's points or off the plan. The planner keeps a point
-  allowance on top of the keep-out radius at its state points, which covers the chord
-  between points and ``max_dev_xy_m`` (:mod:`sphere_ocp.ocp.obstacles`).
+* ``min_clearance_m >= 0`` (only with obstacles; null otherwise): the smallest
+  distance of the re-simulated shell centre on the dense grid to a zone's centre
+  minus its keep-out radius ``radius + R + margin`` (R = l + r). Below zero the robot
+  enters a zone's margin between the plan's points or off the plan. The planner keeps
+  a point allowance on top of the keep-out radius at its state points, which covers
+  the chord between points and ``max_dev_xy_m`` (:mod:`sphere_ocp.ocp.obstacles`).
+* ``max_midpoint_residual`` has no threshold (a diagnostic, null in ``thresholds``):
+  ``|P' - f(P, tau)|`` halfway between collocation points, each component relative to
+  its largest derivative along the plan. It is dimensionless, and a relative slope
+  error says nothing of how far the plan is from the motion: a 1 % slope error on a
+  component that barely moves is far under a millimetre. The dense deviations measure
+  that in metres and radians.
 """
 
 from __future__ import annotations
@@ -52,6 +60,7 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
+import casadi as ca
 import numpy as np
 
 from sphere_ocp.errors import SphereOcpError
@@ -61,9 +70,10 @@ from sphere_ocp.ocp.obstacles import clearances
 from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.schema import (
-    CERTIFICATE_CRITERIA,
+    CERTIFICATE_FIGURES,
     CERTIFICATE_Q4_MAX_Q5_DEG,
     CERTIFICATE_THRESHOLDS,
+    DENSE_DEVIATION_CRITERIA,
     DEVIATION_CRITERIA,
 )
 from sphere_ocp.sim.forward import simulate_sf, state_derivative
@@ -74,11 +84,17 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: Rate of the re-simulation that measures the clearance to the obstacles [Hz].
-CLEARANCE_RATE_HZ = 100.0
+#: The dense grid's least rate [Hz]: that of ``solution.csv`` (model-spec, "CSV outputs").
+DENSE_RATE_HZ = 100.0
+#: The dense grid's least number of steps per mesh interval, so that every interval is
+#: also seen between its mesh points, however short.
+MIN_DENSE_STEPS = 2
 
 THRESHOLDS = CERTIFICATE_THRESHOLDS
 """Each criterion's threshold (re-exported from :mod:`sphere_ocp.schema`; why: above)."""
+
+_DENSE_NAMES = dict(zip(("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad"),
+                        DENSE_DEVIATION_CRITERIA, strict=True))  # fmt: skip
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -150,46 +166,97 @@ def midpoint_residual(result: OcpResult, robot: SphereRobot) -> float:
     return float(np.max(np.abs(dP - fx) / scale))
 
 
+def dense_grid(t, rate_hz: float = DENSE_RATE_HZ) -> tuple[np.ndarray, np.ndarray]:
+    """The dense grid of mesh times ``t`` (N+1,) [s]: each mesh interval cut into
+    ``max(MIN_DENSE_STEPS, ceil(h rate_hz))`` equal steps. Returns the grid (n,) [s] and
+    the index of each mesh point in it (N+1,)."""
+    t = np.asarray(t, dtype=float)
+    n = np.maximum(MIN_DENSE_STEPS, np.ceil(np.diff(t) * rate_hz - 1e-9)).astype(int)
+    steps = [np.linspace(a, b, m + 1)[:-1] for a, b, m in zip(t[:-1], t[1:], n, strict=True)]
+    mesh_idx = np.r_[0, np.cumsum(n)]
+    return np.r_[np.concatenate(steps), t[-1]], mesh_idx
+
+
 def fine_resimulation(
     result: OcpResult,
     robot: SphereRobot,
     *,
-    rate_hz: float = CLEARANCE_RATE_HZ,
+    rate_hz: float = DENSE_RATE_HZ,
     rtol: float = 1e-10,
     atol: float = 1e-12,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Re-simulate the plan under its torques on a grid of at least ``rate_hz`` that
-    holds the mesh points exactly (each mesh interval cut into equal steps, so that
-    each step takes its own interval's torques): times (n,) [s] and states (n, 18)."""
-    t = np.asarray(result.t, dtype=float)
-    steps = [np.linspace(a, b, max(1, math.ceil((b - a) * rate_hz - 1e-9)) + 1)[:-1]
-             for a, b in zip(t[:-1], t[1:], strict=True)]  # fmt: skip
-    k = np.concatenate([np.full(len(s), i) for i, s in enumerate(steps)])
-    grid = np.r_[np.concatenate(steps), t[-1]]
+    """Re-simulate the plan under its torques on its dense grid (:func:`dense_grid`; each
+    step takes its own interval's torques): times (n,) [s] and states (n, 18)."""
+    grid, mesh_idx = dense_grid(result.t, rate_hz)
+    k = np.repeat(np.arange(result.N), np.diff(mesh_idx))
     sim = simulate_sf(robot, result.X[0], grid, result.U[k], rtol=rtol, atol=atol)
     return grid, sim.X
 
 
-def min_clearance(
+def dense_deviations(plan_X: np.ndarray, sim_X: np.ndarray) -> dict[str, float]:
+    """``max_dense_dev_xy_m``, ``max_dense_dev_platform_rad`` and
+    ``max_dense_dev_shell_rad`` between the polynomial's states and the re-simulation's
+    on the same grid, (n, 18) each."""
+    dev = deviations(plan_X, sim_X)
+    return {name: dev[k] for k, name in _DENSE_NAMES.items()}
+
+
+def interval_deviations(
     result: OcpResult,
     robot: SphereRobot,
-    problem: OcpProblem,
     *,
+    rate_hz: float = DENSE_RATE_HZ,
     rtol: float = 1e-10,
     atol: float = 1e-12,
-) -> float | None:
-    """``min_clearance_m``: smallest ``d - (radius + R + margin)`` over the zones of
-    ``problem`` along the 100 Hz re-simulation [m] (R = l + r of ``robot``); None
-    without obstacles; ``-inf`` if the re-simulation fails."""  # fmt: skip
-    if not problem.obstacles:
+) -> np.ndarray | None:
+    """Each mesh interval's own dense deviation [m, rad], (N,): the interval re-simulated
+    alone, from the plan's state at its first mesh point under its torque, against the
+    collocation polynomial, at ``max(MIN_DENSE_STEPS, ceil(h_max rate_hz))`` equally
+    spaced points of each interval (its end included); the largest of the (x, y)
+    distance [m], the platform angles' differences and the rotation angle between the
+    shell orientations [rad] (the quantities of
+    :data:`~sphere_ocp.schema.DENSE_DEVIATION_CRITERIA`).
+
+    Started from the plan's own state, an interval's figure leaves out what the ones
+    before it left (which the whole run, :func:`certify`, adds up): it says where the
+    mesh is too coarse. One mapped CVODES call integrates every interval. None if
+    CVODES fails (logged).
+    """
+    h = np.diff(np.asarray(result.t, dtype=float))
+    steps = max(MIN_DENSE_STEPS, math.ceil(float(np.max(h)) * rate_hz - 1e-9))
+    s = np.linspace(0.0, 1.0, steps + 1)[1:]
+    X = ca.SX.sym("X", N_STATE)
+    u = ca.SX.sym("u", 3)
+    dt = ca.SX.sym("h")
+    # time scaled to [0, 1] on each interval, so that one integrator serves every length
+    dae = {"x": X, "p": ca.vertcat(u, dt), "ode": dt * state_derivative(robot)(X, u)}
+    opts = {"abstol": atol, "reltol": rtol}
+    try:
+        run = ca.integrator("interval_resimulation", "cvodes", dae, 0.0, s, opts).map(result.N)
+        out = run(x0=result.X[:-1].T, p=np.vstack([result.U.T, h[None, :]]))
+    except RuntimeError as exc:
+        log.warning("certificate: the intervals' re-simulation failed: %s", exc)
+        return None
+    S = np.array(out["xf"]).T  # (N * steps, 18): interval by interval
+    P = result.sample((result.t[:-1, None] + h[:, None] * s[None, :]).ravel())
+    d = P[:, XY] - S[:, XY]
+    dev = np.maximum.reduce([
+        np.hypot(d[:, 0], d[:, 1]),
+        np.max(np.abs(P[:, PLATFORM] - S[:, PLATFORM]), axis=1),
+        rotation_angle(P[:, QUAT], S[:, QUAT]),
+    ])  # fmt: skip
+    dev = np.where(np.isfinite(dev), dev, np.inf)
+    return np.max(dev.reshape(result.N, steps), axis=1)
+
+
+def _clearance(X: np.ndarray, robot: SphereRobot, problem: OcpProblem | None) -> float | None:
+    """``min_clearance_m`` along states ``X`` (n, 18): the smallest ``d - (radius + R +
+    margin)`` over the zones of ``problem`` [m] (R = l + r of ``robot``); None without
+    obstacles."""
+    if problem is None or not problem.obstacles:
         return None
     R = robot.params.l + robot.params.r
     rho = np.array([ob.keep_out(R, problem.obstacle_margin) for ob in problem.obstacles])
-    try:
-        _, X = fine_resimulation(result, robot, rtol=rtol, atol=atol)
-    except (SphereOcpError, RuntimeError) as exc:
-        log.warning("certificate: the 100 Hz re-simulation failed: %s", exc)
-        return float("-inf")
     return float(np.min(clearances(X[:, XY], problem.obstacle_centres(), rho)))
 
 
@@ -199,48 +266,52 @@ def certify(
     *,
     rtol: float = 1e-10,
     atol: float = 1e-12,
-    thresholds: dict[str, float] | None = None,
+    thresholds: dict[str, float | None] | None = None,
     problem: OcpProblem | None = None,
 ) -> Certificate:
-    """Certificate of ``result`` (see the module docstring).
+    """Certificate of ``result`` (see the module docstring): one dense re-simulation.
 
-    A failed re-simulation (e.g. a singular motion) gives infinite deviations,
-    ``passed = False`` and the reason in ``error``. ``max_dev_q4_rad`` is None where
-    the plan (its mesh and collocation points) has |q5| past
-    :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG`. ``thresholds`` replaces
-    :data:`THRESHOLDS` (every criterion needed). ``problem``, if given, supplies the
-    obstacles of ``min_clearance_m`` (None without it or without obstacles).
+    A failed re-simulation (e.g. a singular motion) gives infinite deviations (and
+    ``min_clearance_m`` ``-inf`` with obstacles), ``passed = False`` and the reason in
+    ``error``. ``max_dev_q4_rad`` is None where the plan (its mesh and collocation
+    points) has |q5| past :data:`~sphere_ocp.schema.CERTIFICATE_Q4_MAX_Q5_DEG`.
+    ``thresholds`` replaces :data:`THRESHOLDS` (every criterion needed; None decides
+    nothing). ``problem``, if given, supplies the obstacles of ``min_clearance_m``
+    (None without it or without obstacles).
     """
     th = dict(THRESHOLDS if thresholds is None else thresholds)
     plan_quats = np.concatenate([result.X[:, QUAT], result.Xs.reshape(-1, N_STATE)[:, QUAT]])
     qn = float(np.max(np.abs(np.linalg.norm(result.X[:, QUAT], axis=1) - 1.0)))
     error = ""
+    grid, mesh_idx = dense_grid(result.t)
     try:
-        sim = simulate_sf(robot, result.X[0], result.t, result.U, rtol=rtol, atol=atol)
-        dev = deviations(result.X, sim.X)
-        resim = sim.X
+        _, dense = fine_resimulation(result, robot, rtol=rtol, atol=atol)
     except (SphereOcpError, RuntimeError) as exc:
         error = str(exc)
         log.warning("certificate: re-simulation failed: %s", exc)
-        dev = {k: float("inf") for k in DEVIATION_CRITERIA}
-        resim = np.zeros((0, N_STATE))
-    res = midpoint_residual(result, robot)
+        dense = None
+    if dense is None:
+        dev = {k: math.inf for k in (*DEVIATION_CRITERIA, *DENSE_DEVIATION_CRITERIA)}
+        clearance = None if _clearance(result.X, robot, problem) is None else -math.inf
+        grid, dense, resim = np.zeros(0), np.zeros((0, N_STATE)), np.zeros((0, N_STATE))
+    else:
+        resim = dense[mesh_idx]
+        dev = {**deviations(result.X, resim), **dense_deviations(result.sample(grid), dense)}
+        clearance = _clearance(dense, robot, problem)
     figures: dict[str, float | None] = {
         **dev,
-        "max_midpoint_residual": res,
+        "max_midpoint_residual": midpoint_residual(result, robot),
         "quat_norm_error": qn,
-        "min_clearance_m": (
-            None if problem is None else min_clearance(result, robot, problem, rtol=rtol, atol=atol)
-        ),  # fmt: skip
+        "min_clearance_m": clearance,
     }
     if not q4_defined(plan_quats):
         figures["max_dev_q4_rad"] = None
-    if figures["min_clearance_m"] == float("-inf") and not error:
-        error = "the 100 Hz re-simulation for the clearance failed (see the log)"
     cert = Certificate(
-        **{k: figures[k] for k in CERTIFICATE_CRITERIA},  # type: ignore[arg-type]
+        **{k: figures[k] for k in CERTIFICATE_FIGURES},  # type: ignore[arg-type]
         thresholds=th,
         resim_X=resim,
+        dense_t=grid,
+        dense_X=dense,
         error=error,
     )
     if not cert.passed:

@@ -14,6 +14,7 @@ from numpy.polynomial import polynomial as npoly
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.schema import (
     CERTIFICATE_CRITERIA,
+    CERTIFICATE_FIGURES,
     CERTIFICATE_LOWER_BOUNDS,
     CERTIFICATE_SUMMARY_KEYS,
     CERTIFICATE_THRESHOLDS,
@@ -40,9 +41,12 @@ def _nan_if_none(v: float | None) -> float:
 class Certificate:
     """A-posteriori check of a plan (:func:`sphere_ocp.ocp.certificate.certify`).
 
-    The criteria are :data:`sphere_ocp.schema.CERTIFICATE_CRITERIA`; each is a field
-    here. A criterion decides :attr:`passed` when its figure is not None: then it
-    passes when the figure is finite and at most its threshold.
+    Its figures are :data:`sphere_ocp.schema.CERTIFICATE_FIGURES`; each is a field here.
+    A criterion (:data:`~sphere_ocp.schema.CERTIFICATE_CRITERIA`) decides :attr:`passed`
+    when its figure and its threshold are not None: then it passes when the figure is
+    finite and at most its threshold (at least, for
+    :data:`~sphere_ocp.schema.CERTIFICATE_LOWER_BOUNDS`). The diagnostics
+    (:data:`~sphere_ocp.schema.CERTIFICATE_DIAGNOSTICS`) decide nothing.
 
     Attributes
     ----------
@@ -56,25 +60,36 @@ class Certificate:
         undefined at |q5| = 90 deg.
     max_dev_platform_rad : float
         The same for the platform angles q1, q2, q3 (largest of the three) [rad].
-    max_midpoint_residual : float
-        Largest ``|P'(t) - f(P(t), tau)|`` of the collocation polynomial ``P``
-        halfway between consecutive collocation points, over all 18 components,
-        each relative to its largest ``|f_i|`` along the plan (dimensionless).
     quat_norm_error : float
         Largest ``| |quat| - 1 |`` at the plan's mesh points.
     max_dev_shell_rad : float
         Largest rotation angle between the plan's and the re-simulation's shell
         orientations at the mesh points, ``2 atan2(|vec(q1^-1 q2)|, |w(q1^-1 q2)|)``
         [rad]; defined for every orientation.
+    max_dense_dev_xy_m, max_dense_dev_platform_rad, max_dense_dev_shell_rad : float or None
+        The same three between the collocation polynomial (what
+        :meth:`OcpResult.sample` and ``solution.csv`` give) and the re-simulation on the
+        dense grid (at least 100 Hz, the mesh points included) [m, rad]. None in a
+        certificate read from a result written before they existed (deciding nothing).
+    max_midpoint_residual : float or None
+        Diagnostic: the largest ``|P'(t) - f(P(t), tau)|`` of the collocation
+        polynomial ``P`` halfway between consecutive collocation points, over all 18
+        components, each relative to its largest ``|f_i|`` along the plan
+        (dimensionless). It decides nothing.
     min_clearance_m : float or None
-        Smallest distance of the re-simulated shell centre (at 100 Hz) to an
+        Smallest distance of the re-simulated shell centre (on the dense grid) to an
         obstacle's keep-out radius ``radius + R + margin`` [m]; it must be >= its
         threshold (0). None (deciding nothing) without obstacles.
-    thresholds : mapping of str to float
+    thresholds : mapping of str to float or None
         Each criterion's threshold (default
-        :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`).
+        :data:`sphere_ocp.schema.CERTIFICATE_THRESHOLDS`), every criterion's key
+        needed; None decides nothing.
     resim_X : (N+1, 18) array
         The re-simulated states at the mesh points (empty if it failed).
+    dense_t : (n,) array
+        The dense grid [s] (empty if the re-simulation failed or is not kept).
+    dense_X : (n, 18) array
+        The re-simulated states on it.
     error : str
         Why the re-simulation failed, or "" (the deviations are then infinite).
     """
@@ -82,32 +97,45 @@ class Certificate:
     max_dev_xy_m: float
     max_dev_q4_rad: float | None
     max_dev_platform_rad: float
-    max_midpoint_residual: float
     quat_norm_error: float
     max_dev_shell_rad: float
+    max_dense_dev_xy_m: float | None = None
+    max_dense_dev_platform_rad: float | None = None
+    max_dense_dev_shell_rad: float | None = None
+    max_midpoint_residual: float | None = None
     min_clearance_m: float | None = None
-    thresholds: Mapping[str, float] = field(default_factory=lambda: dict(CERTIFICATE_THRESHOLDS))
+    thresholds: Mapping[str, float | None] = field(
+        default_factory=lambda: dict(CERTIFICATE_THRESHOLDS)
+    )
     resim_X: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
+    dense_t: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    dense_X: np.ndarray = field(default_factory=lambda: np.zeros((0, N_STATE)), repr=False)
     error: str = ""
 
     def __post_init__(self) -> None:
         missing = [k for k in CERTIFICATE_CRITERIA if k not in self.thresholds]
         if missing:
-            raise ValueError(f"certificate thresholds lack {', '.join(missing)}")
+            raise ValueError(
+                f"certificate thresholds lack {', '.join(missing)} (None: decides nothing)"
+            )
 
     def figure(self, name: str) -> float | None:
-        """The figure of criterion ``name`` (None where it does not apply)."""
-        if name not in CERTIFICATE_CRITERIA:
-            raise KeyError(f"{name!r} is not a certificate criterion {CERTIFICATE_CRITERIA}")
+        """The figure ``name`` (None where it does not apply)."""
+        if name not in CERTIFICATE_FIGURES:
+            raise KeyError(f"{name!r} is not a certificate figure {CERTIFICATE_FIGURES}")
         value = getattr(self, name)
         return None if value is None else float(value)
 
+    def threshold(self, name: str) -> float | None:
+        """The threshold of figure ``name`` as given (None: it decides nothing)."""
+        value = self.thresholds.get(name) if name in CERTIFICATE_CRITERIA else None
+        return None if value is None else float(value)
+
     def applied_thresholds(self) -> dict[str, float | None]:
-        """Criterion -> threshold, in the criteria's order; None for a criterion that
-        decides nothing (its figure is None)."""
+        """Figure -> threshold, in the figures' order; None for a figure that decides
+        nothing (a diagnostic, or a criterion whose figure is None)."""
         return {
-            k: None if self.figure(k) is None else float(self.thresholds[k])
-            for k in CERTIFICATE_CRITERIA
+            k: None if self.figure(k) is None else self.threshold(k) for k in CERTIFICATE_FIGURES
         }
 
     @property
@@ -134,7 +162,8 @@ class Certificate:
         then ``"re-simulation failed: ..."`` if it did."""
         lines = [
             f"{k} {_sci(_nan_if_none(self.figure(k)))} "
-            f"{'<' if k in CERTIFICATE_LOWER_BOUNDS else '>'} {_sci(float(self.thresholds[k]))}"
+            f"{'<' if k in CERTIFICATE_LOWER_BOUNDS else '>'} "
+            f"{_sci(_nan_if_none(self.threshold(k)))}"
             for k in self.failed
         ]
         if self.error:
@@ -144,10 +173,33 @@ class Certificate:
     def summary(self) -> dict[str, Any]:
         """The ``certificate`` entry of ``summary.json``: the keys
         :data:`sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS`, in that order."""
-        out: dict[str, Any] = {k: self.figure(k) for k in CERTIFICATE_CRITERIA}
+        out: dict[str, Any] = {k: self.figure(k) for k in CERTIFICATE_FIGURES}
         out["thresholds"] = self.applied_thresholds()
         out["passed"] = self.passed
         return {k: out[k] for k in CERTIFICATE_SUMMARY_KEYS}
+
+    @classmethod
+    def from_summary(cls, entry: Mapping[str, Any]) -> Certificate:
+        """The certificate of a ``summary.json``'s ``certificate`` entry.
+
+        A figure the entry lacks (a result written before it existed, such as the
+        ``max_dense_dev_*`` keys) reads as None and decides nothing. A null figure under
+        a non-null threshold of the entry's own ``thresholds`` could not be measured
+        (JSON holds a failed re-simulation's infinite deviations as null): it reads as
+        infinite, so it fails. The entry's own thresholds are kept (the schema's where it
+        has none); ``passed`` is not read but follows from them under today's criteria
+        (``max_midpoint_residual``, a criterion once, decides nothing).
+        """
+        own = entry.get("thresholds")
+        given = own if isinstance(own, Mapping) else CERTIFICATE_THRESHOLDS
+        thresholds = {k: given.get(k) if k in entry else None for k in CERTIFICATE_CRITERIA}
+        figures: dict[str, float | None] = {}
+        for k in CERTIFICATE_FIGURES:
+            v = entry.get(k)
+            if v is None and isinstance(own, Mapping) and own.get(k) is not None:
+                v = -math.inf if k in CERTIFICATE_LOWER_BOUNDS else math.inf
+            figures[k] = None if v is None else float(v)
+        return cls(**figures, thresholds=thresholds)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -180,8 +232,10 @@ class OcpResult:
         their sum is ``iterations``); empty for a single solve.
     mesh_refinement : dict
         What a refined solve reports (:mod:`sphere_ocp.ocp.mesh`): ``mesh_rounds``,
-        ``final_N``, ``max_error_estimate``, ``mesh`` [s], ``tolerance``, ``history``;
-        empty without ``discretisation.tolerance``.
+        ``final_N``, ``max_error_estimate``, ``mesh`` [s], ``tolerance``, ``history``,
+        ``tolerance_met``; after a refinement by default also ``automatic`` (true) and
+        ``triggers`` (the certificate's failed criteria that set it off); empty when
+        the mesh was not refined.
     """
 
     success: bool

@@ -76,16 +76,23 @@ _SOLVER_KEYS: tuple[str, ...] = (
 )
 
 _CERT_LABELS = {
-    "max_dev_xy_m": "max deviation of (x, y) [m]",
-    "max_dev_q4_rad": "max deviation of q4 [rad]",
-    "max_dev_platform_rad": "max deviation of the platform angles [rad]",
-    "max_midpoint_residual": "max midpoint residual",
+    "max_dev_xy_m": "max deviation of (x, y) at the mesh points [m]",
+    "max_dev_q4_rad": "max deviation of q4 at the mesh points [rad]",
+    "max_dev_platform_rad": "max deviation of the platform angles at the mesh points [rad]",
     "quat_norm_error": "max | |quat| - 1 |",
-    "max_dev_shell_rad": "max rotation between planned and re-simulated shell [rad]",
-    "min_clearance_m": "min clearance to the obstacles' keep-out radii, at 100 Hz [m] (>= 0)",
+    "max_dev_shell_rad": "max rotation between planned and re-simulated shell at the mesh "
+    "points [rad]",
+    "max_dense_dev_xy_m": "max deviation of (x, y) between the points (100 Hz or finer) [m]",
+    "max_dense_dev_platform_rad": "max deviation of the platform angles between the points "
+    "(100 Hz or finer) [rad]",
+    "max_dense_dev_shell_rad": "max rotation between planned and re-simulated shell between "
+    "the points (100 Hz or finer) [rad]",
+    "max_midpoint_residual": "max midpoint residual (relative; a diagnostic)",
+    "min_clearance_m": "min clearance to the obstacles' keep-out radii, 100 Hz or finer [m] "
+    "(at least 0)",
 }
 """Labels of the certificate's figures (any other key is shown by its name)."""
-_CERT_KEYS = tuple((k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_CRITERIA)
+_CERT_KEYS = tuple((k, _CERT_LABELS.get(k, k)) for k in schema.CERTIFICATE_FIGURES)
 
 _CSS = """
 body { font-family: sans-serif; max-width: 1100px; margin: 1em auto; padding: 0 1em;
@@ -234,25 +241,28 @@ def _cert_thresholds(cert: Mapping[str, Any], fallback: Any) -> Mapping[str, Any
 def criterion_verdicts(
     cert: Mapping[str, Any], thresholds: Mapping[str, Any] | None = None
 ) -> dict[str, str]:
-    """Each criterion of a summary's ``certificate`` entry -> ``"pass"``, ``"FAILED"``,
-    ``"not applied"`` or ``""`` (no threshold known).
+    """Each figure of a summary's ``certificate`` entry -> ``"pass"``, ``"FAILED"``,
+    ``"not applied"``, ``"diagnostic"`` or ``""`` (no threshold known).
 
     The thresholds are the entry's own ``thresholds`` (a result written before it had
-    them: ``thresholds``, from ``solve_info.json``). A null threshold means the
-    criterion decided nothing (``max_dev_q4_rad`` past the gimbal limit,
-    ``min_clearance_m`` without obstacles); ``min_clearance_m`` passes at or above its
-    threshold, every other criterion at or below; a null figure under a threshold
+    them: ``thresholds``, from ``solve_info.json``). A null threshold means the figure
+    decided nothing: ``"diagnostic"`` for the diagnostics (``max_midpoint_residual``),
+    ``"not applied"`` for a criterion that did not apply (``max_dev_q4_rad`` past the
+    gimbal limit, ``min_clearance_m`` without obstacles). A result written while the
+    residual was a criterion gives it a threshold, and it is shown as judged then.
+    ``min_clearance_m`` passes at or above its threshold, every other figure at or
+    below; a null figure under a threshold
     means it could not be measured (a failed re-simulation writes inf, which JSON
     stores as null), which fails.
     """
     thr = _cert_thresholds(cert, thresholds)
-    keys = [k for k in schema.CERTIFICATE_CRITERIA if k in cert]
+    keys = [k for k in schema.CERTIFICATE_FIGURES if k in cert]
     keys += [k for k in cert if k not in keys and k not in ("thresholds", "passed")]
     out = {}
     for k in keys:
         value, limit = cert.get(k), thr.get(k, "")
         if limit is None:
-            out[k] = "not applied"
+            out[k] = "diagnostic" if k in schema.CERTIFICATE_DIAGNOSTICS else "not applied"
         elif not isinstance(limit, (int, float)) or isinstance(limit, bool):
             out[k] = ""
         elif (
@@ -297,9 +307,11 @@ def _certificate_section(res: ResultFiles) -> str:
         if res.info.get("certificate_error"):
             body += f"<p>Certificate error: {_esc(res.info['certificate_error'])}</p>"
         body += (
-            '<p class="note">Two checks of the plan: the full model re-simulated under the '
-            "planned torques (deviations at the mesh points), and the collocation residual "
-            "halfway between collocation points.</p>"
+            '<p class="note">One re-simulation of the full model under the planned torques, '
+            "on a grid of at least 100 Hz that holds the mesh points: its deviations from the "
+            "plan at the mesh points, and from the collocation polynomial (what solution.csv "
+            "holds) on the whole grid. The collocation residual halfway between collocation "
+            "points is a diagnostic: it decides nothing.</p>"
         )
     else:
         why = {
