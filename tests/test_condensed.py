@@ -18,7 +18,7 @@ from sphere_ocp.config import load_problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator, make_transcription
 from sphere_ocp.ocp.guess import make_guess
-from sphere_ocp.ocp.problem import SolverOptions
+from sphere_ocp.ocp.problem import Guess, SolverOptions
 from sphere_ocp.ocp.solver import solve, solve_transcription
 
 RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only
@@ -45,11 +45,11 @@ def test_unknown_transcription_is_refused_naming_the_key():
     with pytest.raises(ConfigError, match="lifted, condensed") as e:
         SolverOptions(transcription="shooting")
     assert "solver.transcription" in str(e.value)
-    with pytest.raises(ConfigError, match="IPOPT only"):
-        SolverOptions(transcription="condensed", nlp_solver="fatrop")
 
 
-def _fd_check(pb, seed: int) -> None:
+def _fd_check(pb, seed: int, columns=()) -> CondensedTranscription:
+    """Central differences of g, grad f and the Lagrangian's gradient against the
+    condensed Jacobian and Hessian, in 12 random columns and ``columns``."""
     tr = CondensedTranscription(pb)
     g0 = make_guess(tr.robot, pb)
     n = tr.layout.N
@@ -80,7 +80,7 @@ def _fd_check(pb, seed: int) -> None:
     Hd = np.triu(Hd) + np.triu(Hd, 1).T
     gf = ev.grad_f()
     eps = 1e-5
-    for i in rng.choice(x0.size, size=12, replace=False):
+    for i in np.r_[rng.choice(x0.size, size=12, replace=False), np.asarray(columns, int)]:
         e = np.zeros(x0.size)
         e[i] = eps
         fp, gp, dp = at(x0 + e)
@@ -100,6 +100,7 @@ def _fd_check(pb, seed: int) -> None:
         scale_f = 1e-5 * max(1.0, np.max(np.abs(gf)))
         np.testing.assert_allclose(gf[i], (fp - fm) / (2 * eps), rtol=1e-5, atol=scale_f)
         np.testing.assert_allclose(Hd[:, i], (Lp - Lm) / (2 * eps), rtol=1e-4, atol=scale_h)
+    return tr
 
 
 def test_jacobian_and_hessian_match_finite_differences_with_every_row_kind():
@@ -107,8 +108,33 @@ def test_jacobian_and_hessian_match_finite_differences_with_every_row_kind():
 
 
 def test_jacobian_and_hessian_match_finite_differences_free_horizon():
+    # The straight guess at 8 s, set here (not the file's defaults): on N = 3 intervals
+    # of 1.5 s from the inverse guess at the 4.5 s horizon derived from the route,
+    # Newton does not converge in the intervals at all.
     pb = load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=3)
+    pb = pb.replace(guess=Guess(kind="straight"),
+                    horizon=dataclasses.replace(pb.horizon, guess=8.0))  # fmt: skip
     _fd_check(pb, seed=2)
+
+
+def test_jacobian_and_hessian_match_finite_differences_with_via_points():
+    """A timed via-point, an untimed one and one at the S-curve's end, whose mesh
+    point is the last, X_N: the columns of their (x, y) are all checked."""
+    from sphere_ocp.ocp.obstacles import ViaPoint
+
+    pb = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=3)
+    via = (
+        ViaPoint(x=1.0, y=0.05, tolerance=0.01, time=5.0),
+        ViaPoint(x=0.6, y=0.0, tolerance=0.02),
+        ViaPoint(x=2.0, y=0.03, tolerance=0.01),
+    )
+    pb = _with(pb.replace(via=via), "condensed")
+    probe = CondensedTranscription(pb)
+    assert probe.via_indices[-1] == probe.layout.N
+    tr = _fd_check(pb, seed=4, columns=probe.via_cols.ravel())
+    # the rows are the squared distances, after the quaternion's row (as in the lifted g)
+    assert tr.c_lbg.size == tr.gi_via[-1] + 1
+    np.testing.assert_array_equal(tr.c_ubg[tr.gi_via], [v.tolerance**2 for v in via])
 
 
 @pytest.mark.parametrize(
@@ -122,7 +148,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     and G^{-1}."""
     import casadi as ca
 
-    from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX
+    from sphere_ocp.ocp.transcription import _P_SLICES, N_P, NU, NX
 
     pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=6)
     pb = pb.replace(
@@ -147,7 +173,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     Ps, Rs = ca.SX.sym("p", tr.p_values.size), ca.SX.sym("r", 3 * sc.nd)
     Pr, Pd, Pm, Pc = (Ps[o : o + n] for o, n in _P_SLICES)
     geq = F(Ys[:NX], Ys[NX : NX + NU], Zs[: NX * sc.ns], Zs[NX * sc.ns :],
-            Ys[NX + NU : NX + NU + tr.nS], Ys[-1], Rs, Pr, Pd, Pm, Pc)[0]  # fmt: skip
+            Ys[NX + NU : NX + NU + tr.nS], Ys[-1], Rs, Pr, Pd, Pm, Pc, Ps[N_P:])[0]  # fmt: skip
     fG = ca.Function("G", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Zs))])
     fB = ca.Function("B", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Ys))])
     G = np.stack([np.array(fG(Z0[k], Y[k], ev.R[k], ev.P[k])) for k in range(Z0.shape[0])])

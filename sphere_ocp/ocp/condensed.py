@@ -58,7 +58,7 @@ from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
 from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.transcription import _P_SLICES, NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.ocp.transcription import _P_SLICES, N_P, NU, NX, Q2_BOUND, Transcription
 from sphere_ocp.state import INDEX, Q2, QUAT, SPEEDS, WHEEL_RATES
 
 log = logging.getLogger(__name__)
@@ -386,10 +386,11 @@ class CondensedTranscription(Transcription):
         Xk, U = Y[:NX], Y[NX : NX + NU]
         S, h = Y[NX + NU : NX + NU + self.nS], Y[self.ny - 1]
         Pr, Pd, Pm, Pc = (P[o : o + n] for o, n in _P_SLICES)
+        Pz = P[N_P:]
 
         def interval(Zv: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
             Xs, DV = Zv[: NX * sc.ns], Zv[NX * sc.ns :]
-            geq, gin, J = F(Xk, U, Xs, DV, S, h, Rf, Pr, Pd, Pm, Pc)
+            geq, gin, J = F(Xk, U, Xs, DV, S, h, Rf, Pr, Pd, Pm, Pc, Pz)
             rows = [gin]
             for j in range(sc.ns - 1):  # interior state points: the bounds of X as rows
                 Xj = Xs[NX * j : NX * (j + 1)]

@@ -55,23 +55,25 @@ Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
     g = [g_0, ..., g_{N-1}, |quat_0|^2 - 1 (only if quat_0 is not fixed),
          |(x, y)_k - p_v|^2 (one per via-point v, <= tol_v^2 [m^2]; k its mesh point)]
 
-Obstacles and via-points are constants of the code (the zones' centres and radii are
-part of :meth:`Transcription.structure`, the key of the compiled Functions); the
-robot's ``R = l + r`` stays a parameter. See :mod:`sphere_ocp.ocp.obstacles`.
+Via-points are constants of the code; the zones' number is part of
+:meth:`Transcription.structure`, the key of the compiled Functions, and their centres
+and radii are parameters (``p_zones``), so one compiled library serves every layout
+with as many zones. See :mod:`sphere_ocp.ocp.obstacles`.
 
-Parameter ``p`` of the NLP (28), the numbers the compiled per-interval Function
+Parameter ``p`` of the NLP (28 + 3 n_o), the numbers the compiled per-interval Function
 takes as inputs, so that one compiled library serves every robot, drive and motor::
 
     p = [ p_robot (18)   sphere_ocp.model.params.PARAM_NAMES
           p_drive (2)    (G, J_rotor); (1, 0) without rotors (the plain model)
           p_motor (3)    (c, b, R_m / (G eta k_t)^2) of the motor; (0, 1, 0) without
-          p_cost  (5)    weights (tracking, effort, work, copper_loss, heading) ]
+          p_cost  (5)    weights (tracking, effort, work, copper_loss, heading)
+          p_zones (3 n_o) (x_o, y_o, radius + margin + allowance) of each zone [m] ]
 
 With a motor, the torque bound is also ``|tau| <= G eta k_t I_max``.
 
 Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for that last
-quaternion row, nothing couples a stage to another but the continuity rows, as
-fatrop's structure detection requires.
+quaternion row (and the via-points' rows), nothing couples a stage to another but the
+continuity rows.
 """
 
 from __future__ import annotations
@@ -221,7 +223,20 @@ def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
     )
     cw = problem.cost
     p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss, problem.heading_weight]
-    return np.r_[robot.p_robot, drive_vector(robot), p_motor, p_cost].astype(float)
+    parts = (robot.p_robot, drive_vector(robot), p_motor, p_cost, zone_vector(problem))
+    return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
+
+
+def zone_vector(problem: OcpProblem) -> np.ndarray:
+    """``p_zones``: ``(x_o, y_o, radius + margin + allowance)`` of each zone o [m],
+    flattened, (3 n_o,); ``R = l + r`` is added from ``p_robot``."""
+    return np.array(
+        [
+            (ob.x, ob.y, ob.keep_out(0.0, problem.obstacle_margin) + POINT_ALLOWANCE_M)
+            for ob in problem.obstacles
+        ],
+        dtype=float,
+    ).reshape(-1)
 
 
 #: Compiled (or VM) per-interval Functions by their structure: the numbers of the
@@ -332,17 +347,8 @@ class Transcription:
             self.scheme.name, self.scheme.degree if self.scheme.name == "radau" else 0,
             lim.tilt_max_deg is not None, lim.power_max is not None, pb.motor is not None,
             cw.tracking > 0, cw.effort > 0, cw.work > 0, cw.copper_loss > 0,
-            self.heading_kind, self.obstacle_constants(),
+            self.heading_kind, len(self.problem.obstacles),
         )  # fmt: skip
-
-    def obstacle_constants(self) -> tuple[tuple[float, float, float], ...]:
-        """``(x_o, y_o, radius + margin + allowance)`` of each zone [m], constants of
-        the per-interval code (``R = l + r`` is added from ``p_robot``)."""
-        pb = self.problem
-        return tuple(
-            (ob.x, ob.y, ob.keep_out(0.0, pb.obstacle_margin) + POINT_ALLOWANCE_M)
-            for ob in pb.obstacles
-        )
 
     @property
     def heading_kind(self) -> str | None:
@@ -372,6 +378,7 @@ class Transcription:
         Pd = ca.SX.sym("p_drive", N_DRIVE)
         Pm = ca.SX.sym("p_motor", N_MOTOR)
         Pc = ca.SX.sym("p_cost", N_COST)
+        Pz = ca.SX.sym("p_zones", 3 * len(pb.obstacles))
         xs = [Xs[NX * j : NX * (j + 1)] for j in range(sc.ns)]
         dyn_states = ([Xk] + xs) if sc.left_is_dyn else xs
         Qtau = ca.vertcat(0, 0, 0, U)
@@ -405,9 +412,9 @@ class Transcription:
             for Xp in path_states:
                 w = Xp[WHEEL_RATES]
                 gin_rows += [(U + c * w) / b, (U - c * w) / b]
-        zones = self.obstacle_constants()
-        if zones:
+        if pb.obstacles:
             R = P[_P_R] + P[_P_L]
+            zones = [(Pz[3 * o], Pz[3 * o + 1], Pz[3 * o + 2]) for o in range(len(pb.obstacles))]
             for Xp in path_states:
                 xy = Xp[XY]
                 for cx, cy, rho0 in zones:
@@ -432,15 +439,16 @@ class Transcription:
         if cw.copper_loss > 0:
             # tau is constant on the interval: the integral is exact.
             J = J + h * Pc[3] * Pm[2] * ca.sumsqr(U)
+        names = "Xk U Xs dv s h ref p_robot p_drive p_motor p_cost p_zones".split()
         return ca.Function(
             "ocp_interval",
-            [Xk, U, Xs, DV, S, h, Rf, P, Pd, Pm, Pc],
+            [Xk, U, Xs, DV, S, h, Rf, P, Pd, Pm, Pc, Pz],
             [geq, gin, J],
-            ["Xk", "U", "Xs", "dv", "s", "h", "ref", "p_robot", "p_drive", "p_motor", "p_cost"],
+            names,
             ["geq", "gin", "J"],
             # The solver differentiates with respect to w only: no derivative code for the
             # numbers (measured: it doubled the compile time and cost 17 % of the solve).
-            {"is_diff_in": [True] * 7 + [False] * 4},
+            {"is_diff_in": [True] * 7 + [False] * 5},
         )
 
     def _build_nlp(self) -> None:
@@ -463,13 +471,15 @@ class Transcription:
             T = self._fixed_duration()
             h = T * ca.DM(self.dtau).T
         ref = ca.DM(self.reference_values())
-        p = ca.MX.sym("p", N_P)
+        p = ca.MX.sym("p", int(self.p_values.size))
         self.p = p
         Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in _P_SLICES)
+        Pz = p[N_P:]
         Fm = self.interval.map(N)
         geq, gin, J = Fm(
             Xk, W[sl["U"], :], Xs, W[sl["dv"], :], W[sl["s"], :], h, ref,
             ca.repmat(Pr, 1, N), ca.repmat(Pd, 1, N), ca.repmat(Pm, 1, N), ca.repmat(Pc, 1, N),
+            ca.repmat(Pz, 1, N),
         )  # fmt: skip
         Xnext = ca.horzcat(Xk[:, 1:], XN) if N > 1 else XN
         cont = Xnext - Xs[NX * (sc.ns - 1) :, :]
