@@ -373,7 +373,13 @@ class Result:
         return paths
 
 
-def solve(problem: Problem | OcpProblem, *, verbose: bool = False, **options: Any) -> Result:
+def solve(
+    problem: Problem | OcpProblem,
+    *,
+    verbose: bool = False,
+    refine: bool | None = None,
+    **options: Any,
+) -> Result:
     """Plan ``problem``; quiet unless ``verbose`` (then IPOPT prints its log).
 
     Parameters
@@ -381,6 +387,11 @@ def solve(problem: Problem | OcpProblem, *, verbose: bool = False, **options: An
     problem : Problem or OcpProblem
     verbose : bool
         Show IPOPT's iteration log (stdout). Default False.
+    refine : bool, optional
+        Replaces the problem's ``discretisation.refine``: whether a converged plan that
+        fails its certificate's deviations or quaternion norm on its mesh is refined
+        (:func:`sphere_ocp.ocp.mesh.refine_uncertified`; by default it is). The result's
+        ``mesh_refinement`` says what happened.
     **options
         Passed to :func:`sphere_ocp.ocp.solver.solve` (``robot``, ``certificate``,
         ``guess``).
@@ -394,5 +405,7 @@ def solve(problem: Problem | OcpProblem, *, verbose: bool = False, **options: An
 
     src = problem if isinstance(problem, Problem) else None
     ocp = problem.ocp if isinstance(problem, Problem) else problem
+    if refine is not None:
+        ocp = ocp.with_discretisation(refine=bool(refine))
     raw = _solve(ocp, verbose=verbose, **options)
     return Result(raw, ocp, src)

@@ -1,10 +1,11 @@
-"""Mesh refinement: the estimate's order, the refined plan against its re-simulation,
-the refinement rule, bad input and the summary's keys.
+"""Mesh refinement: the estimate's order, the intervals' own dense deviations, the refined
+plan against its re-simulation, the refinement rule, bad input and the summary's keys.
 
 The refined plans are checked by the certificate (a CVODES re-simulation under the
-plan's torques and the defect between collocation points), not by the estimate that
-drove the refinement. Cases: ``problems/suite/lane_change.yaml`` (the estimate was
-developed on the S-curve).
+plan's torques, compared with the plan at the mesh points and with its polynomial
+between them), not by the estimate that drove the refinement. Cases:
+``problems/suite/lane_change.yaml`` (the estimate was developed on the S-curve). The
+refinement by default has its own tests (``tests/test_refine_default.py``).
 """
 
 from __future__ import annotations
@@ -21,11 +22,14 @@ from sphere_ocp import schema
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp import model_of, solve
+from sphere_ocp.ocp.certificate import certify, interval_deviations
+from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh, torque_jumps
 from sphere_ocp.ocp.problem import CostWeights
 from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.outputs.solve import solve_summary
+from sphere_ocp.state import PLATFORM, QUAT, XY
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 LANE = PROBLEMS / "suite" / "lane_change.yaml"
@@ -36,44 +40,46 @@ DEVIATIONS = ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad")
 # ------------------------------------------------------------------ the rule (no solve)
 def _est(ratio, nd=3) -> ErrorEstimate:
     r = np.asarray(ratio, dtype=float)
-    return ErrorEstimate(error=r * 1e-6, residual=np.zeros_like(r), order=nd + 1, nd=nd)
+    return ErrorEstimate(error=r * 1e-6, order=nd + 1, nd=nd)
 
 
 def test_within_tolerance_gives_no_new_mesh():
     fr = np.linspace(0, 1, 5)
-    assert next_mesh(fr, "radau", 3, _est([0.5, 0.9, 1.0, 0.1]), 1e-6, 5e-3) is None
+    assert next_mesh(fr, "radau", 3, _est([0.5, 0.9, 1.0, 0.1]), 1e-6) is None
 
 
 def test_h_splits_only_the_intervals_over_by_the_order():
     fr = np.linspace(0, 1, 6)
     # ratio 10, order 4: ceil(10^(1/4)) = 2 parts; ratio 1e6: 32 parts, clipped; 2 of
     # 5 intervals over: not spread, so h
-    new, deg = next_mesh(fr, "radau", 3, _est([0.5, 10.0, 0.2, 1e6, 0.3]), 1e-6, 5e-3)
+    new, deg = next_mesh(fr, "radau", 3, _est([0.5, 10.0, 0.2, 1e6, 0.3]), 1e-6)
     assert deg == 3
     split = 0.6 + 0.2 * np.arange(1, MAX_SPLIT) / MAX_SPLIT
     np.testing.assert_allclose(new, np.r_[0, 0.2, 0.3, 0.4, 0.6, split, 0.8, 1.0])
 
 
-def test_the_defect_alone_also_refines():
+def test_the_dense_deviation_alone_also_refines():
     fr = np.linspace(0, 1, 3)
-    est = ErrorEstimate(error=np.zeros(2), residual=np.array([1e-2, 1e-4]), order=4, nd=3)
-    new, _ = next_mesh(fr, "radau", 3, est, 1e-6, 5e-3, strategy="h")
-    np.testing.assert_allclose(new, [0, 0.25, 0.5, 1.0])  # 2 = ceil((1e-2 / 5e-3)^(1/4))
+    est = ErrorEstimate(error=np.zeros(2), order=4, nd=3)
+    dev = np.array([1e-5, 1e-7])  # [m, rad], against a tolerance of 1e-6
+    new, _ = next_mesh(fr, "radau", 3, est, 1e-6, deviation=dev, strategy="h")
+    np.testing.assert_allclose(new, [0, 0.25, 0.5, 1.0])  # 2 = ceil((1e-5 / 1e-6)^(1/4))
+    assert next_mesh(fr, "radau", 3, est, 1e-6, deviation=dev / 100) is None
 
 
 def test_p_where_the_error_is_spread_and_h_otherwise():
     fr = np.linspace(0, 1, 5)
     spread = _est([20.0, 30.0, 50.0, 0.5])  # 3 of 4 over
-    new, deg = next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3)
+    new, deg = next_mesh(fr, "radau", 3, spread, 1e-6)
     # Patterson and Rao: raise by ceil(log(50) / log(3)) = 4, at most to degree 5
     assert deg == 5 and np.array_equal(new, fr)
-    new, deg = next_mesh(fr, "radau", 3, _est([2.0, 2.0, 2.0, 0.5]), 1e-6, 5e-3)
+    new, deg = next_mesh(fr, "radau", 3, _est([2.0, 2.0, 2.0, 0.5]), 1e-6)
     assert deg == 3 + math.ceil(math.log(2.0) / math.log(3)) and np.array_equal(new, fr)
-    assert next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3, strategy="h")[1] == 3
-    assert next_mesh(fr, "radau", 5, spread, 1e-6, 5e-3)[1] == 5  # highest degree: h
-    assert next_mesh(fr, "trapezoidal", 3, spread, 1e-6, 5e-3)[0].size > fr.size
+    assert next_mesh(fr, "radau", 3, spread, 1e-6, strategy="h")[1] == 3
+    assert next_mesh(fr, "radau", 5, spread, 1e-6)[1] == 5  # highest degree: h
+    assert next_mesh(fr, "trapezoidal", 3, spread, 1e-6)[0].size > fr.size
     with pytest.raises(ValueError, match="strategy"):
-        next_mesh(fr, "radau", 3, spread, 1e-6, 5e-3, strategy="p")
+        next_mesh(fr, "radau", 3, spread, 1e-6, strategy="p")
 
 
 def test_a_torque_step_halves_both_intervals_beside_it():
@@ -83,7 +89,7 @@ def test_a_torque_step_halves_both_intervals_beside_it():
     jumps = torque_jumps(Plan(), 1.0)  # type: ignore[arg-type]
     np.testing.assert_allclose(jumps, [0.0, 1.0, 1.0, 0.1])
     fr = np.linspace(0, 1, 5)
-    new, deg = next_mesh(fr, "radau", 3, _est([0.1] * 4), 1e-6, 5e-3, halve=jumps > 0.5)
+    new, deg = next_mesh(fr, "radau", 3, _est([0.1] * 4), 1e-6, halve=jumps > 0.5)
     np.testing.assert_allclose(new, [0, 0.25, 0.375, 0.5, 0.625, 0.75, 1.0])
     assert deg == 3
 
@@ -111,7 +117,9 @@ def _write(tmp_path: Path, disc: dict) -> Path:
         ({"tolerance": 1e-5, "max_rounds": True}, "discretisation.max_rounds"),
         ({"tolerance": 1e-5, "max_rounds": 21}, "discretisation.max_rounds"),
         ({"tolerence": 1e-5}, "discretisation.tolerence"),
-        ({"max_rounds": 3}, "discretisation.max_rounds"),  # rounds of no refinement
+        ({"max_rounds": 3, "refine": False}, "discretisation.max_rounds"),  # no refinement
+        ({"refine": "no"}, "discretisation.refine"),
+        ({"refine": 0}, "discretisation.refine"),
     ],
 )
 def test_bad_tolerance_names_file_and_key(tmp_path, disc, key):
@@ -123,9 +131,14 @@ def test_bad_tolerance_names_file_and_key(tmp_path, disc, key):
 
 
 def test_tolerance_is_read_and_off_by_default(tmp_path):
-    assert load_problem(PROBLEMS / "s_curve_tracking.yaml").discretisation.tolerance is None
+    d = load_problem(PROBLEMS / "s_curve_tracking.yaml").discretisation
+    assert d.tolerance is None and d.refine is True
     d = load_problem(_write(tmp_path, {"tolerance": 1e-5, "max_rounds": 3})).discretisation
     assert (d.tolerance, d.max_rounds) == (1e-5, 3)
+    d = load_problem(_write(tmp_path, {"refine": False})).discretisation
+    assert d.refine is False and d.tolerance is None
+    # without a tolerance, max_rounds bounds the refinement by default
+    assert load_problem(_write(tmp_path, {"max_rounds": 2})).discretisation.max_rounds == 2
 
 
 def test_cli_bad_tolerance_exits_2(tmp_path, capsys):
@@ -146,12 +159,71 @@ def lane():
 @pytest.fixture(scope="module")
 def coarse(lane):
     """The lane change on a uniform 0.4 s mesh (no refinement)."""
-    return solve(lane.with_discretisation(N=20), verbose=False)
+    return solve(lane.with_discretisation(N=20, refine=False), verbose=False)
 
 
 @pytest.fixture(scope="module")
 def refined(lane):
     return solve(lane.with_discretisation(N=20, tolerance=TOL), verbose=False)
+
+
+def _bulged(result, k: int, a: float, component: int = 0):
+    """The plan with ``4 a s (1 - s)`` added to state ``component`` on interval ``k``
+    (s in [0, 1] across it): the same mesh points, initial state and torques, so the
+    same motion, but a polynomial ``a`` off it halfway through interval k. (A quadratic
+    is exact for the collocation polynomial: its derivative ``4 a (1 - 2 s) / h`` is
+    linear, and the polynomial's derivative interpolates the dynamics points.)"""
+    import dataclasses
+
+    c = make_scheme(result.scheme, result.degree).c_dyn
+    h = result.t[k + 1] - result.t[k]
+    F = result.F.copy()
+    F[k, :, component] += 4.0 * a * (1.0 - 2.0 * c) / h
+    return dataclasses.replace(result, F=F, certificate=None)
+
+
+@pytest.mark.slow
+def test_the_first_intervals_own_deviation_is_the_whole_runs(coarse, lane):
+    # Interval 0's own re-simulation and the certificate's whole run both start from the
+    # plan's initial state under the same torque: on it, they are the same motion.
+    d = interval_deviations(coarse, model_of(lane))
+    cert = coarse.certificate
+    first = cert.dense_t <= coarse.t[1] + 1e-12
+    P, S = coarse.sample(cert.dense_t[first]), cert.dense_X[first]
+    p, q = P[:, QUAT], S[:, QUAT]
+    w = np.sum(p * q, axis=1) / (np.linalg.norm(p, axis=1) * np.linalg.norm(q, axis=1))
+    whole = max(
+        np.max(np.hypot(*(P[:, XY] - S[:, XY]).T)),  # [m]
+        np.max(np.abs(P[:, PLATFORM] - S[:, PLATFORM])),  # [rad]
+        np.max(2.0 * np.arccos(np.clip(np.abs(w), 0.0, 1.0))),  # |<p, q>| = cos(angle / 2)
+    )
+    assert d.shape == (coarse.N,) and np.all(np.isfinite(d))
+    assert d[0] == pytest.approx(whole, rel=1e-3, abs=1e-8)
+
+
+@pytest.mark.slow
+def test_a_bulge_between_points_marks_its_interval_alone(coarse, lane):
+    # 5 mm off the motion halfway through interval 7, exact at every mesh point: the
+    # interval's own deviation is 5 mm (within what it was before), the others' are as
+    # they were, and the refinement splits interval 7 alone.
+    model = model_of(lane)
+    before = interval_deviations(coarse, model)
+    a, k = 5e-3, 7
+    bulged = _bulged(coarse, k, a)
+    np.testing.assert_array_equal(bulged.sample(coarse.t), coarse.sample(coarse.t))
+    after = interval_deviations(bulged, model)
+    assert abs(after[k] - a) <= before[k] + 1e-9
+    np.testing.assert_allclose(np.delete(after, k), np.delete(before, k), rtol=1e-12)
+    tol = 0.6 * a
+    assert np.max(np.delete(before, k)) < tol  # so that only interval 7 is over
+    fr = coarse.t / coarse.final_time
+    none = ErrorEstimate(error=np.zeros(coarse.N), order=4, nd=3)
+    new, _ = next_mesh(fr, "radau", 3, none, tol, deviation=after, strategy="h")
+    assert len(new) == len(fr) + 1 and np.isclose(new[k + 1], 0.5 * (fr[k] + fr[k + 1]))
+    # the certificate sees it too, between the points only
+    cert = certify(bulged, model, problem=lane)
+    assert cert.max_dense_dev_xy_m == pytest.approx(a, abs=coarse.certificate.max_dense_dev_xy_m)
+    assert cert.max_dev_xy_m == pytest.approx(coarse.certificate.max_dev_xy_m, rel=1e-6)
 
 
 @pytest.mark.slow
@@ -160,8 +232,8 @@ def test_estimate_decreases_at_order_nd_plus_one(lane):
     # over the interval, the local error is O(h^4): halving h divides it by 16. In the
     # asymptotic range: 0.2 s against 0.1 s intervals (the 8 s lane change).
     model = model_of(lane)
-    e1 = error_estimate(solve(lane.with_discretisation(N=40), verbose=False), model)
-    e2 = error_estimate(solve(lane.with_discretisation(N=80), verbose=False), model)
+    e1 = error_estimate(solve(lane.with_discretisation(N=40, refine=False), verbose=False), model)
+    e2 = error_estimate(solve(lane.with_discretisation(N=80, refine=False), verbose=False), model)
     assert e1.order == 4
     slope = math.log2(e1.max_error / e2.max_error)
     assert 3.3 < slope < 4.7, slope

@@ -35,10 +35,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="refine the mesh until its error estimate is at most this [m, rad] "
         "(discretisation.tolerance)",
     )  # fmt: skip
-    p.add_argument("--linear-solver", choices=("mumps", "spral"), help="IPOPT's linear solver")
     p.add_argument(
-        "--nlp-solver", choices=("ipopt", "fatrop"), help="NLP solver (fatrop: fixed horizon)"
-    )
+        "--no-refine", action="store_true",
+        help="keep the mesh of a plan that fails its certificate, instead of refining it "
+        "(discretisation.refine: false)",
+    )  # fmt: skip
+    p.add_argument("--linear-solver", choices=("mumps", "spral"), help="IPOPT's linear solver")
     add_no_compile_option(p)
     p.add_argument("--quiet", action="store_true",
                    help="hide IPOPT's iteration log and the compile progress")  # fmt: skip
@@ -57,6 +59,8 @@ def _problem(args: argparse.Namespace):
     robot = None if args.robot is None else load_robot(args.robot)
     problem = load_problem(args.problem, robot=robot)
     changes = {k: getattr(args, k) for k in _DISCRETISATION if getattr(args, k) is not None}
+    if args.no_refine:
+        changes["refine"] = False
     if changes:
         try:
             problem = problem.with_discretisation(**changes)
@@ -67,8 +71,6 @@ def _problem(args: argparse.Namespace):
         sopt["compile"] = False
     if args.linear_solver:
         sopt["linear_solver"] = args.linear_solver
-    if args.nlp_solver:
-        sopt["nlp_solver"] = args.nlp_solver
     if sopt:
         try:
             problem = problem.replace(solver=dataclasses.replace(problem.solver, **sopt))
@@ -90,8 +92,10 @@ def run(args: argparse.Namespace) -> int:
     problem = _problem(args)
     src = Path(args.problem).resolve()
     overrides = [f"--{k.replace('_', '-')} {getattr(args, k)}"
-                 for k in (*_DISCRETISATION, "robot", "linear_solver", "nlp_solver")
+                 for k in (*_DISCRETISATION, "robot", "linear_solver")
                  if getattr(args, k, None) is not None]  # fmt: skip
+    if args.no_refine:
+        overrides.append("--no-refine")
     if args.no_compile:
         overrides.append("--no-compile")
     with staged_output(args.out, "solve", force=args.force) as stage:
@@ -127,9 +131,14 @@ def run(args: argparse.Namespace) -> int:
         f"solve {result.t_solve_s:.2f} s); certificate {_certificate_text(cert)}"
     )
     mr = result.mesh_refinement
+    automatic = bool(mr.get("automatic"))
     if mr:
+        why = (
+            f" (the first mesh failed {', '.join(mr.get('triggers', []))}; --no-refine keeps it)"
+            if automatic else ""
+        )  # fmt: skip
         print(
-            f"mesh refined in {mr['mesh_rounds']} rounds: N = {mr['final_N']}, degree "
+            f"mesh refined in {mr['mesh_rounds']} rounds{why}: N = {mr['final_N']}, degree "
             f"{result.degree}, largest error estimate {mr['max_error_estimate']:.2e} "
             f"(tolerance {mr['tolerance']:.2e})"
         )
@@ -140,7 +149,8 @@ def run(args: argparse.Namespace) -> int:
         print("sphere-ocp: failed: the plan did not certify; refine the mesh (--N, or "
               f"--tolerance) and see {args.out}/summary.json", file=sys.stderr)  # fmt: skip
         return EXIT_FAILED
-    if mr and not mr.get("tolerance_met", True):
+    # Under the refinement by default only the certificate sets the exit code.
+    if mr and not automatic and not mr.get("tolerance_met", True):
         print(f"sphere-ocp: failed: the mesh refinement stopped after {mr['mesh_rounds']} "
               f"rounds without meeting the tolerance {mr['tolerance']:.2e} (raise "
               f"discretisation.max_rounds or N); see {args.out}/summary.json",
@@ -150,19 +160,26 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _certificate_text(cert) -> str:
-    """The verdict and every criterion's figure (``n/a`` where it decides nothing)."""
-    from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_Q4_MAX_Q5_DEG
+    """The verdict and every figure (``n/a`` where it decides nothing; a diagnostic is
+    marked so)."""
+    from sphere_ocp.schema import (
+        CERTIFICATE_DIAGNOSTICS,
+        CERTIFICATE_FIGURES,
+        CERTIFICATE_Q4_MAX_Q5_DEG,
+    )
 
     if cert is None:
         return "not available"
+    why_not = {
+        "min_clearance_m": "no obstacles",
+        "max_dev_q4_rad": f"|q5| > {CERTIFICATE_Q4_MAX_Q5_DEG:g} deg",
+    }
     figures = []
-    for k in CERTIFICATE_CRITERIA:
+    for k in CERTIFICATE_FIGURES:
         v = cert.figure(k)
-        why = (
-            "no obstacles"
-            if k == "min_clearance_m"
-            else f"|q5| > {CERTIFICATE_Q4_MAX_Q5_DEG:g} deg"
-        )
-        shown = f"n/a ({why})" if v is None else f"{v:.2e}"
+        if v is None:
+            shown = f"n/a ({why_not[k]})" if k in why_not else "n/a"
+        else:
+            shown = f"{v:.2e}" + (" (diagnostic)" if k in CERTIFICATE_DIAGNOSTICS else "")
         figures.append(f"{k} {shown}")
     return f"{'passed' if cert.passed else 'NOT passed'}: {', '.join(figures)}"

@@ -20,8 +20,7 @@ configuration's components::
 ``C`` is the configuration the certificate's re-simulation compares (x, y, the
 platform angles q1..q3, the quaternion); their paper divides by ``1 + max |x_i|``, a
 relative error. Kept absolute here, so the tolerance is in m and rad, the units of the
-certificate's deviations. The speeds enter through the configuration they move, and
-pointwise through the defect criterion below (which covers all 18 components).
+certificate's deviations. The speeds enter through the configuration they move.
 The wheel angles are left out: nothing depends on them.
 
 All intervals are evaluated in one mapped call of the dynamics. With ``nd``
@@ -29,15 +28,21 @@ collocation points ``eps = O(h^nd)`` on a smooth plan, so ``e_k = O(h^(nd + 1))`
 (Radau degree 3: halving ``h`` divides ``e_k`` by 16); measured on
 ``problems/s_curve_tracking.yaml``, N = 25 -> 200: ratios 11.9, 12.9, 15.6.
 
-The certificate also bounds the relative defect halfway between collocation points
-(``max_midpoint_residual``, :mod:`sphere_ocp.ocp.certificate`), a pointwise criterion
-where the estimate integrates. So an interval is also refined where its own relative
-defect (at the same points and the certificate's midpoints, on the certificate's
-scale) exceeds :data:`RESIDUAL_SHARE` of that threshold.
+The estimate is taken at the quadrature's points; the certificate also holds the plan
+between them, where a user reads it (``max_dense_dev_*``: the collocation polynomial
+against the re-simulation on a grid of at least 100 Hz). So an interval is also
+refined where its own dense deviation ``d_k`` exceeds the tolerance: the interval
+re-simulated alone from the plan's state at its start, against the polynomial, at
+dense points of the interval (:func:`~sphere_ocp.ocp.certificate.interval_deviations`:
+x, y [m], the platform angles and the shell's rotation angle [rad]; one mapped CVODES
+call for all intervals). It is in the units of ``e_k``, and measures between the points
+what the estimate extrapolates from its own. Started from the plan's state, it leaves
+out what the intervals before left: a deviation of the whole run inherited from an
+earlier interval would mark every later one.
 
 Refinement (ph)
 ---------------
-An interval over either bound (``ratio = max(e_k / tol, r_k / r_max) > 1``) is refined:
+An interval over either bound (``ratio = max(e_k, d_k) / tol > 1``) is refined:
 
 * p, when the error is spread (at least :data:`P_SPREAD` of the intervals are over)
   and the Radau degree is below 5: the degree of the whole mesh is raised by
@@ -63,15 +68,28 @@ N = 20: without it, t_f stays 0.19 % above the fine-mesh value.
 
 The estimate is local: the errors the intervals leave add up along the plan (and the
 motion can amplify them: on a tight circle a heading error becomes a position error
-that grows with the distance rolled). So when every interval is within, the plan is
-re-simulated (the certificate's CVODES run) and, if its deviation from the plan
-(x, y, platform angles, shell orientation) exceeds the tolerance, the intervals'
-tolerance is set to ``min(it, the largest estimate)`` times ``min(0.5, 0.8 tol /
-deviation)`` and refinement goes on.
-The tolerance is thus a bound on the certificate's deviations at the mesh points;
-``max_error_estimate`` reports the local estimate. Measured on the suite
+that grows with the distance rolled). So when every interval is within, the
+certificate's deviations from the plan (x, y, platform angles, shell orientation, at
+the mesh points and on the dense grid) are compared with the tolerance and, if they
+exceed it, the intervals' tolerance is set to ``min(it, the largest of e_k and d_k)``
+times ``min(0.5, 0.8 tol / deviation)`` and refinement goes on.
+The tolerance is thus a bound on the certificate's deviations, at the mesh points and
+between them; ``max_error_estimate`` reports the local estimate. Measured on the suite
 (``benchmarks/bench_mesh.py``): without this step ``circle_r025_v06`` ended at a
 local estimate of 1.7e-5 with the re-simulation 4.5e-4 away, for a tolerance of 1e-4.
+
+Refinement by default
+---------------------
+A converged plan on a mesh the problem did not ask to refine (no
+``discretisation.tolerance``) whose certificate fails a deviation or the quaternion's
+norm (:data:`REFINE_CRITERIA`) is refined by the same rounds
+(:func:`refine_uncertified`, unless ``discretisation.refine`` is false), from that plan,
+to :data:`AUTO_TOLERANCE_SHARE` of the smallest threshold among the failed criteria:
+half of it, so that the refined plan's figures, which the rounds bound by the
+tolerance, are within the threshold with room for what the bound leaves out
+(``max_dev_q4_rad``, and the norm of a quaternion within the tolerance).
+The certificate alone then says whether the plan is good; ``mesh_refinement`` has
+``automatic`` true and the criteria that set it off.
 
 Each round solves again from the previous plan's collocation polynomial sampled on the
 new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with the
@@ -95,21 +113,18 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.certificate import certify
+from sphere_ocp.ocp.certificate import certify, interval_deviations
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.condensed import make_transcription
 from sphere_ocp.ocp.guess import Trajectory, from_result
 from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.result import Certificate, OcpResult
-from sphere_ocp.schema import CERTIFICATE_THRESHOLDS
+from sphere_ocp.schema import DENSE_DEVIATION_CRITERIA, DEVIATION_CRITERIA
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
 
 log = logging.getLogger(__name__)
 
-#: An interval is refined where its relative defect exceeds this share of the
-#: certificate's ``max_midpoint_residual`` threshold (a margin for the points between).
-RESIDUAL_SHARE = 0.5
 #: Raise the degree (p) when at least this share of the intervals is over.
 P_SPREAD = 0.5
 #: The highest Radau degree p refinement goes to (the problem file's limit).
@@ -122,8 +137,16 @@ JUMP_SHARE = 0.5
 JUMP_LEVELS = 2
 #: The most parts one interval is split into in one round.
 MAX_SPLIT = 4
-#: The certificate's deviations the tolerance bounds.
-TOLERANCE_CRITERIA = ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad")
+#: The certificate's deviations the tolerance bounds (at the mesh points and between).
+TOLERANCE_CRITERIA = (
+    "max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad", *DENSE_DEVIATION_CRITERIA,
+)  # fmt: skip
+#: The certificate's criteria whose failure on a converged plan refines its mesh by
+#: default (:func:`refine_uncertified`): the deviations and the quaternion's norm.
+REFINE_CRITERIA = (*DEVIATION_CRITERIA, *DENSE_DEVIATION_CRITERIA, "quat_norm_error")
+#: The tolerance of a refinement by default, as a share of the smallest threshold among
+#: the failed criteria (see the module docstring).
+AUTO_TOLERANCE_SHARE = 0.5
 #: The most intervals a refined mesh may have.
 MAX_INTERVALS = 4000
 #: Further IPOPT options of a round started from the previous round's plan (see the
@@ -142,9 +165,6 @@ class ErrorEstimate:
     ----------
     error : (N,) array
         ``e_k``, the local error of each interval [m, rad].
-    residual : (N,) array
-        The largest relative defect ``|eps_i| / max(max_t |f_i|, 1e-3)`` on each
-        interval (the certificate's scale, all 18 components), dimensionless.
     order : int
         The order of ``e_k`` in ``h`` on a smooth plan (``nd + 1``).
     nd : int
@@ -152,7 +172,6 @@ class ErrorEstimate:
     """
 
     error: np.ndarray
-    residual: np.ndarray
     order: int
     nd: int
 
@@ -179,8 +198,7 @@ def error_estimate(result: OcpResult, robot: SphereRobot) -> ErrorEstimate:
     hi = make_scheme("radau", sc.nd + 1)  # the higher-degree quadrature
     N = result.N
     h = np.diff(result.t)
-    s = np.r_[hi.c_dyn, sc.midpoints()]  # P&R's points, then the certificate's
-    m = hi.nd
+    s = hi.c_dyn  # P&R's points
     # Each interval's own polynomial, also at its right end s = 1 (where the next
     # interval's would be sampled): P = X_k + h sum_l I_l(s) F_kl, P' = sum_l L_l(s) F_kl
     Ib = np.array([npoly.polyval(s, c) for c in sc.integrated_basis()])  # (nd, ns)
@@ -192,16 +210,15 @@ def error_estimate(result: OcpResult, robot: SphereRobot) -> ErrorEstimate:
     fx = np.array(state_derivative(robot).map(n)(P.reshape(n, N_STATE).T, U.T)).T
     eps = dP - fx.reshape(N, len(s), N_STATE)
     # X_hat(s_j) - P(s_j) = -h sum_l A'[j, l] eps(s_l)
-    diff = h[:, None, None] * np.einsum("jl,kli->kji", hi.A, eps[:, :m, CONFIGURATION])
+    diff = h[:, None, None] * np.einsum("jl,kli->kji", hi.A, eps[:, :, CONFIGURATION])
     error = np.max(np.abs(diff), axis=(1, 2))
-    fscale = np.maximum(np.max(np.abs(fx), axis=0), 1e-3)
-    residual = np.max(np.abs(eps) / fscale, axis=(1, 2))
-    return ErrorEstimate(error=error, residual=residual, order=sc.nd + 1, nd=sc.nd)
+    return ErrorEstimate(error=error, order=sc.nd + 1, nd=sc.nd)
 
 
-def _ratio(est: ErrorEstimate, tolerance: float, residual_max: float) -> np.ndarray:
-    """``max(e_k / tol, r_k / r_max)`` per interval (non-finite: infinite)."""
-    r = np.maximum(est.error / tolerance, est.residual / residual_max)
+def _ratio(est: ErrorEstimate, tolerance: float, deviation: np.ndarray | None) -> np.ndarray:
+    """``max(e_k, d_k) / tol`` per interval (non-finite: infinite)."""
+    worst = est.error if deviation is None else np.maximum(est.error, deviation)
+    r = worst / tolerance
     return np.where(np.isfinite(r), r, np.inf)
 
 
@@ -221,20 +238,23 @@ def next_mesh(
     degree: int,
     est: ErrorEstimate,
     tolerance: float,
-    residual_max: float,
     *,
+    deviation: np.ndarray | None = None,
     strategy: str = "ph",
     halve: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int] | None:
     """The next mesh and Radau degree, or None if every interval is within.
 
-    ``strategy`` ``"ph"`` raises the degree where the error is spread (module
-    docstring), ``"h"`` only splits intervals. ``halve`` (N,) marks intervals to split
-    in two in any case (a torque step to resolve).
+    ``deviation`` (N,) is each interval's own dense deviation ``d_k`` [m, rad]
+    (:func:`~sphere_ocp.ocp.certificate.interval_deviations`), held to ``tolerance``
+    as the estimate is; None: the estimate alone. ``strategy`` ``"ph"`` raises the
+    degree where the error is spread (module docstring), ``"h"`` only splits intervals.
+    ``halve`` (N,) marks intervals to split in two in any case (a torque step to
+    resolve).
     """
     if strategy not in ("ph", "h"):
         raise ValueError(f"unknown refinement strategy {strategy!r}; expected 'ph' or 'h'")
-    ratio = _ratio(est, tolerance, residual_max)
+    ratio = _ratio(est, tolerance, deviation)
     over = ratio > 1.0
     halve = np.zeros(len(ratio), bool) if halve is None else np.asarray(halve, bool)
     if not np.any(over) and not np.any(halve):
@@ -283,6 +303,7 @@ def solve_refined(
     certificate: bool = True,
     guess: Trajectory | None = None,
     strategy: str = "ph",
+    first: OcpResult | None = None,
 ) -> OcpResult:
     """Solve ``problem`` and refine its mesh until the estimate meets its tolerance.
 
@@ -306,6 +327,9 @@ def solve_refined(
         As for :func:`sphere_ocp.ocp.solver.solve`.
     strategy : {"ph", "h"}
         Raise the degree where the error is spread, or split intervals only.
+    first : OcpResult, optional
+        The first round's plan, already solved on the problem's mesh (and certified or
+        not): it is not solved again.
 
     Returns
     -------
@@ -313,19 +337,18 @@ def solve_refined(
         The last round's plan (certified if asked); ``iterations``, ``t_build_s`` and
         ``t_solve_s`` summed over the rounds; ``stage_iterations`` with the later
         rounds' iterations as ``"refinement"``; ``mesh_refinement``
-        (:func:`refinement_summary`, each round's ``N``, ``degree``, estimate and
-        iterations in ``history``).
+        (:func:`refinement_summary`, each round's ``N``, ``degree``, estimate, largest
+        interval deviation and iterations in ``history``).
     """
     disc = problem.discretisation
     tol = disc.tolerance
     if tol is None:
         raise ValueError("solve_refined needs discretisation.tolerance")
     model = model_of(problem, robot)
-    r_max = RESIDUAL_SHARE * CERTIFICATE_THRESHOLDS["max_midpoint_residual"]
     base = problem.replace(discretisation=dataclasses.replace(disc, tolerance=None))
     src = None if guess is None else guess.source
     if (
-        src is not None and guess is not None and not problem.horizon.free
+        first is None and src is not None and guess is not None and not problem.horizon.free
         and src.scheme == disc.scheme and abs(src.final_time - guess.T) < 1e-12
     ):  # fmt: skip
         fr = src.t / src.final_time
@@ -337,7 +360,11 @@ def solve_refined(
         lim.tau_max, problem.motor.current_limit_torque
     )  # fmt: skip
     t0 = time.perf_counter()
-    result = solve_one(base, model, verbose=verbose, certificate=False, guess=guess)
+    if first is None:
+        result = solve_one(base, model, verbose=verbose, certificate=False, guess=guess)
+    else:
+        result = first
+    cert = result.certificate  # always the certificate of ``result`` (None: not yet)
     first_stages = dict(result.stage_iterations)
     first_iterations = result.iterations
     history: list[dict[str, Any]] = []
@@ -345,37 +372,38 @@ def solve_refined(
     est: ErrorEstimate | None = None
     totals = [result.t_build_s, result.t_solve_s]
     local_tol = tol
-    cert = None
     while True:
         est = error_estimate(result, model) if np.all(np.isfinite(result.w)) else None
+        dev_k = interval_deviations(result, model) if est is not None else None
         history.append({
             "N": result.N, "degree": degree, "iterations": result.iterations,
             "status": result.status,
             "max_error_estimate": None if est is None else est.max_error,
-            "max_residual": None if est is None else float(np.max(est.residual)),
+            "max_interval_deviation": None if dev_k is None else float(np.max(dev_k)),
         })  # fmt: skip
         log.info(
-            "mesh round %d: N = %d, degree %d, %s, largest estimate %.3g (tolerance %.3g)",
-            len(history), result.N, degree, result.status,
-            np.nan if est is None else est.max_error, tol,
+            "mesh round %d: N = %d, degree %d, %s, largest estimate %.3g, largest dense "
+            "deviation %.3g (tolerance %.3g)", len(history), result.N, degree, result.status,
+            np.nan if est is None else est.max_error,
+            np.nan if dev_k is None else np.max(dev_k), tol,
         )  # fmt: skip
-        cert = None
         if est is None or not result.success or len(history) > disc.max_rounds:
             break
         fr = result.t / result.final_time
         halve = (torque_jumps(result, tau_bound) > JUMP_SHARE) & (np.diff(fr) > 1.01 * h_min)
-        step = next_mesh(fr, disc.scheme, degree, est, local_tol, r_max, strategy=strategy,
-                         halve=halve)  # fmt: skip
+        step = next_mesh(fr, disc.scheme, degree, est, local_tol, deviation=dev_k,
+                         strategy=strategy, halve=halve)  # fmt: skip
         if step is None:
             # Every interval is within: the errors they leave add up along the plan, so
             # check the whole against the re-simulation, and tighten if it is over.
-            cert = certify(result, model, problem=problem)
+            cert = cert if cert is not None else certify(result, model, problem=problem)
             dev = configuration_deviation(cert)
             history[-1]["resim_deviation"] = dev
             if not math.isfinite(dev) or dev <= tol:
                 break
-            local_tol = min(local_tol, est.max_error) * min(0.5, 0.8 * tol / dev)
-            step = next_mesh(fr, disc.scheme, degree, est, local_tol, r_max,
+            worst = est.max_error if dev_k is None else max(est.max_error, float(np.max(dev_k)))
+            local_tol = min(local_tol, worst) * min(0.5, 0.8 * tol / dev)
+            step = next_mesh(fr, disc.scheme, degree, est, local_tol, deviation=dev_k,
                              strategy=strategy, halve=halve)  # fmt: skip
         if step is None or len(step[0]) - 1 > MAX_INTERVALS:
             break
@@ -391,16 +419,15 @@ def solve_refined(
             # Keep the last converged plan: a round that fails loses nothing.
             history.append({
                 "N": new.N, "degree": new_degree, "iterations": new.iterations,
-                "status": new.status, "max_error_estimate": None, "max_residual": None,
-                "discarded": True,
+                "status": new.status, "max_error_estimate": None,
+                "max_interval_deviation": None, "discarded": True,
             })  # fmt: skip
             log.warning(
                 "mesh round %d failed (%s); keeping the plan of round %d",
                 len(history), new.status, len(history) - 1,
             )  # fmt: skip
-            cert = None
             break
-        result, degree = new, new_degree
+        result, degree, cert = new, new_degree, None
     rounds = len(history)
     later = sum(h["iterations"] for h in history[1:])
     stages = {**first_stages, "refinement": later} if rounds > 1 else first_stages
@@ -416,6 +443,7 @@ def solve_refined(
         t_build_s=totals[0],
         t_solve_s=totals[1],
         mesh_refinement=info,
+        certificate=None,
     )
     if cert is None and (certificate or est is not None):
         cert = certify(result, model, problem=problem)
@@ -435,7 +463,56 @@ def solve_refined(
     return result
 
 
+def refine_triggers(result: OcpResult) -> tuple[str, ...]:
+    """The criteria of :data:`REFINE_CRITERIA` that the certificate of a converged
+    ``result`` fails, in order (empty: no refinement by default)."""
+    cert = result.certificate
+    if not result.success or cert is None:
+        return ()
+    return tuple(k for k in cert.failed if k in REFINE_CRITERIA)
+
+
+def refine_uncertified(
+    problem: OcpProblem,
+    robot: SphereRobot | None,
+    first: OcpResult,
+    solve_one: Callable[..., OcpResult],
+    solve_mesh: Callable[..., OcpResult],
+    *,
+    verbose: bool = True,
+    guess: Trajectory | None = None,
+) -> OcpResult:
+    """Refinement by default: ``first``, solved and certified on the mesh of
+    ``problem`` (which sets no tolerance), as it is if it converged and certifies (or
+    fails none of :data:`REFINE_CRITERIA`); otherwise refined from it
+    (:func:`solve_refined`) to :data:`AUTO_TOLERANCE_SHARE` of the smallest threshold
+    among the criteria it fails.
+
+    The refined result's ``mesh_refinement`` also has ``automatic`` (true) and
+    ``triggers`` (the failed criteria). Its certificate alone says whether the plan is
+    good (its ``tolerance_met`` is the rounds' own account).
+    """
+    failed = refine_triggers(first)
+    if not failed or first.certificate is None:
+        return first
+    limits = [v for v in map(first.certificate.threshold, failed) if v is not None and v > 0]
+    if not limits:
+        return first
+    tol = AUTO_TOLERANCE_SHARE * min(limits)
+    log.info(
+        "the plan on %d intervals fails %s: refining its mesh to %.2g (m, rad; "
+        "discretisation.refine: false or --no-refine keeps the mesh)",
+        first.N, ", ".join(failed), tol,
+    )  # fmt: skip
+    pb = problem.with_discretisation(tolerance=tol)
+    result = solve_refined(pb, robot, solve_one, solve_mesh, verbose=verbose,
+                           certificate=True, guess=guess, first=first)  # fmt: skip
+    result.mesh_refinement.update(automatic=True, triggers=list(failed))
+    return result
+
+
 def configuration_deviation(cert: Certificate) -> float:
     """The largest of the re-simulation's deviations of x, y [m], the platform angles
-    and the shell's orientation [rad] (what the tolerance bounds)."""
+    and the shell's orientation [rad], at the mesh points and on the dense grid (what
+    the tolerance bounds)."""
     return max(float(cert.figure(k) or 0.0) for k in TOLERANCE_CRITERIA)

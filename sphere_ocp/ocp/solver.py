@@ -24,6 +24,7 @@ from sphere_ocp.ocp.min_time import (
 )
 from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.routes import guess_horizon
 from sphere_ocp.ocp.transcription import Transcription, heading_chart_error
 
 log = logging.getLogger(__name__)
@@ -139,26 +140,8 @@ def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any
 
 
 def _status(stats: dict) -> str:
-    """IPOPT's return status; fatrop reports an integer code (0 = converged)."""
-    rs = stats.get("return_status", "unknown")
-    if isinstance(rs, (int, np.integer)):
-        return f"fatrop code {int(rs)} ({'converged' if stats.get('success') else 'failed'})"
-    return str(rs)
-
-
-def fatrop_options(tr: Transcription, *, verbose: bool = True) -> dict[str, Any]:
-    """nlpsol options for fatrop on the stage-wise transcription."""
-    so = tr.problem.solver
-    return {
-        "structure_detection": "auto",
-        "equality": [bool(v) for v in (tr.lbg == tr.ubg)],
-        "expand": True,
-        "print_time": False,
-        "record_time": True,
-        "fatrop.print_level": 10 if verbose else 0,
-        "fatrop.max_iter": so.max_iter,
-        "fatrop.tol": so.tol,
-    }
+    """IPOPT's return status."""
+    return str(stats.get("return_status", "unknown"))
 
 
 def solve_transcription(
@@ -171,7 +154,7 @@ def solve_transcription(
     warm_options: dict | None = None,
     options: dict | None = None,
 ) -> OcpResult:
-    """Run IPOPT (or fatrop, per ``problem.solver.nlp_solver``) on a built transcription.
+    """Run IPOPT on a built transcription.
 
     The start is ``guess``; ``warm``, an earlier result of the same layout, gives
     the primal and dual starting point instead (IPOPT's warm start, with
@@ -197,11 +180,7 @@ def solve_transcription(
         st, t_make, w = sol["stats"], sol["t_make"], sol["w"]
     else:
         t0 = time.perf_counter()
-        if pb.solver.nlp_solver == "fatrop":
-            solver = ca.nlpsol("planner", "fatrop", tr.nlp_p, fatrop_options(tr, verbose=verbose))
-            duals = {}
-        else:
-            solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
+        solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
         t_make = time.perf_counter() - t0
         sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
         st = solver.stats()
@@ -248,6 +227,28 @@ def warm_startable(tr: Transcription, earlier: OcpResult) -> bool:
     )
 
 
+def _solve_refining(
+    problem: OcpProblem,
+    robot: SphereRobot | None,
+    *,
+    verbose: bool,
+    certificate: bool,
+    guess: Trajectory | None,
+) -> OcpResult:
+    """:func:`solve` with mesh refinement: to ``discretisation.tolerance`` if set,
+    else (certified, ``discretisation.refine``) on the problem's mesh, refined only if
+    the plan fails its certificate (:func:`sphere_ocp.ocp.mesh.refine_uncertified`)."""
+    from sphere_ocp.ocp import mesh  # refines by calling this module's solves
+
+    if problem.discretisation.tolerance is not None:
+        return mesh.solve_refined(problem, robot, solve, solve_transcription, verbose=verbose,
+                                  certificate=certificate, guess=guess)  # fmt: skip
+    on_mesh = problem.with_discretisation(refine=False)
+    first = solve(on_mesh, robot, verbose=verbose, certificate=True, guess=guess)
+    return mesh.refine_uncertified(problem, robot, first, solve, solve_transcription,
+                                   verbose=verbose, guess=guess)  # fmt: skip
+
+
 def solve(
     problem: OcpProblem,
     robot: SphereRobot | None = None,
@@ -265,7 +266,9 @@ def solve(
 
     With ``discretisation.tolerance``, the mesh is refined until the error estimate
     meets it (:func:`sphere_ocp.ocp.mesh.solve_refined`, which calls this function
-    once per mesh).
+    once per mesh). Without, a certified plan that fails a deviation or the
+    quaternion's norm on its mesh is refined (unless ``discretisation.refine`` is
+    false; :func:`sphere_ocp.ocp.mesh.refine_uncertified`).
 
     Parameters
     ----------
@@ -292,11 +295,10 @@ def solve(
         each: ``{"fixed_time": n1, "free_horizon": n2}``; ``stats["warm_start_s"]``
         the first stage's build and solve time [s].
     """
-    if problem.discretisation.tolerance is not None:
-        from sphere_ocp.ocp.mesh import solve_refined  # refines by calling this solve
-
-        return solve_refined(problem, robot, solve, solve_transcription, verbose=verbose,
-                             certificate=certificate, guess=guess)  # fmt: skip
+    disc = problem.discretisation
+    if disc.tolerance is not None or (certificate and disc.refine):
+        return _solve_refining(problem, robot, verbose=verbose, certificate=certificate,
+                               guess=guess)  # fmt: skip
     robot = model_of(problem, robot)
     given = guess is not None
     guess = make_guess(robot, problem) if guess is None else guess
@@ -311,7 +313,7 @@ def solve(
     free_options = None
     if problem.horizon.free and problem.solver.warm_start_fixed_time and not given:
         fixed = problem.replace(
-            horizon=Horizon(duration=problem.horizon.initial),
+            horizon=Horizon(duration=guess_horizon(problem)),
             cost=CostWeights(effort=problem.cost.effort or 1.0),
             name=problem.name + " (fixed-time warm start)",
         )

@@ -17,7 +17,7 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.energy import wheel_energy
 from sphere_ocp.ocp.motor import motor_summary
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem import Discretisation, OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.sampling import reference_heading, sampled, tracking_errors
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
@@ -46,13 +46,16 @@ def solve_summary(result: OcpResult, problem: OcpProblem) -> dict:
     """``summary.json``: exactly :data:`sphere_ocp.schema.SOLVE_SUMMARY_KEYS`, in order
     (model-spec, "Interfaces"); its ``certificate`` has
     :data:`~sphere_ocp.schema.CERTIFICATE_SUMMARY_KEYS` (:meth:`Certificate.summary`;
-    without a certificate: null figures, the schema's thresholds, ``passed`` false)."""
+    without a certificate: null figures, the schema's thresholds (null for the
+    diagnostics), ``passed`` false)."""
     s = sampled(result, problem)
     rms, mx = tracking_errors(result, problem)
     cert = result.certificate
     if cert is None:
-        certificate: dict = {k: None for k in schema.CERTIFICATE_CRITERIA}
-        certificate["thresholds"] = dict(schema.CERTIFICATE_THRESHOLDS)
+        certificate: dict = {k: None for k in schema.CERTIFICATE_FIGURES}
+        certificate["thresholds"] = {
+            k: schema.CERTIFICATE_THRESHOLDS.get(k) for k in schema.CERTIFICATE_FIGURES
+        }
         certificate["passed"] = False
     else:
         certificate = cert.summary()
@@ -165,8 +168,8 @@ def problem_mapping(
     The robot is inline (``robot``: the numbers of ``problem.robot``), the
     discretisation and the solver options are those of ``problem`` (the command
     line's ``--N``, ``--degree``, ``--scheme``, ``--robot``, ``--linear-solver``,
-    ``--nlp-solver`` and ``--no-compile`` applied), and every file the problem names
-    (``reference.file``, ``motor.catalog``, ``guess.file``) is copied into
+    ``--no-refine`` and ``--no-compile`` applied), and every file the
+    problem names (``reference.file``, ``motor.catalog``, ``guess.file``) is copied into
     ``out_dir/inputs/`` and named relative to ``out_dir`` (with ``out_dir`` None,
     they are named by their absolute paths).
     """
@@ -178,6 +181,10 @@ def problem_mapping(
         disc["mesh"] = list(d.mesh)
     if d.tolerance is not None:
         disc.update(tolerance=d.tolerance, max_rounds=d.max_rounds)
+    elif d.refine and d.max_rounds != Discretisation().max_rounds:
+        disc["max_rounds"] = d.max_rounds  # it bounds the refinement by default
+    if not d.refine:
+        disc["refine"] = False
     data["discretisation"] = disc
     data["solver"] = dataclasses.asdict(problem.solver)
     used: set[str] = set()

@@ -219,6 +219,9 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
         "tracking_max_m": worst,
         "certificate_passed": None if cert is None else cert.passed,
         FAILED_CRITERIA: "" if cert is None else " ".join(cert.failed),
+        # a plan that failed its certificate is refined by default: say how far
+        "mesh_rounds": result.mesh_refinement.get("mesh_rounds"),
+        "final_N": result.mesh_refinement.get("final_N"),
     }
     traj_data = _trajectory(result, problem)
     traj = load_trajectory(traj_data)

@@ -136,7 +136,7 @@ class SweepPoint:
 
 # ------------------------------------------------------------------------ the sweep file
 _SWEEP_KEYS = ("name", "problem", "motors", "axes", "discretisation")
-_SWEEP_DISC_KEYS = ("N", "degree", "scheme")
+_SWEEP_DISC_KEYS = ("N", "degree", "scheme", "refine")
 
 
 def _axis_values(spec: Any, file: str, key: str) -> tuple[float, ...]:
@@ -166,7 +166,8 @@ def load_sweep(path: str | Path) -> SweepSpec:
     Keys: ``name``, ``problem`` (the base problem file, relative to this file),
     ``motors`` (optional catalog), ``axes`` (a list of ``{name, values}``; the first
     is the warm-start chain direction) and ``discretisation`` (``N``, ``degree``,
-    ``scheme`` overrides for every point).
+    ``scheme`` and ``refine`` overrides for every point; ``refine: false`` keeps the
+    mesh of a point whose plan fails its certificate, which is refined by default).
 
     Raises
     ------
