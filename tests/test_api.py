@@ -87,7 +87,11 @@ def test_with_methods_return_new_problems():
     free = Problem.from_yaml(PROBLEMS / "point_to_point_min_time.yaml")
     fixed = free.replace(horizon={"duration": 6.0}, cost={"effort": 1.0})
     assert fixed.ocp.horizon.duration == 6.0 and not fixed.ocp.horizon.free
-    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.guess == 5.5
+    # no guess given: the planner derives one (routes.guess_horizon); the horizon alone
+    # falls back to the middle of its bounds
+    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.guess is None
+    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.initial == 5.5
+    assert free.with_horizon(min=2.0, max=9.0, guess=3.0).ocp.horizon.initial == 3.0
     # a new problem is validated as a whole, as a file would be
     with pytest.raises(ConfigError) as exc:
         free.with_horizon(6.0)  # the time cost needs a free horizon

@@ -1,5 +1,4 @@
-"""``benchmarks/bench_condensed_floor.py`` and ``bench_fatrop_condensed.py`` run against
-today's condensed evaluator.
+"""``benchmarks/bench_condensed_floor.py`` runs against today's condensed evaluator.
 
 The floor benchmark reaches into :class:`sphere_ocp.ocp.condensed._Evaluator` to time its
 kernels alone; this runs it on a coarse S-curve so that a change of the evaluator
@@ -44,24 +43,3 @@ def test_floor_benchmark_runs_on_a_coarse_mesh(capsys):
         assert re.search(rf"{re.escape(kernel)}\s+[\d.]+ us \|\s+[\d.]+ us", out), kernel
     counts = r"counts: \d+ Newton steps, \d+ refreshes, \d+ derivative and \d+ Hessian"
     assert re.search(counts, out)
-
-
-def test_fatrop_benchmark_runs_on_a_coarse_mesh(capsys):
-    """``benchmarks/bench_fatrop_condensed.py`` on a coarse S-curve: fatrop on the
-    condensed NLP (the evaluator behind CasADi's derivative hooks) reaches the optimum
-    IPOPT finds on the same NLP."""
-    spec = importlib.util.spec_from_file_location(
-        "bench_fatrop_condensed_check", ROOT / "benchmarks" / "bench_fatrop_condensed.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert capsys.readouterr().out == ""
-    base = module.load_problem(module.PROBLEM)
-    robot = module.SphereRobot(base.robot)
-    row = module.run(base, robot, module.make_guess(robot, base), 20, False)
-    out = capsys.readouterr().out
-    assert "fatrop callbacks" in out and "split: fatrop's own" in out
-    m = re.search(r"fatrop callbacks .* objective rel\. diff ([0-9.e+-]+)", out)
-    assert m, out
-    assert float(m.group(1)) < 1e-8
-    assert row["fatrop"]["solve"] > 0

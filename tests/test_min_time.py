@@ -24,7 +24,21 @@ RTOL_T_F = 2e-3
 
 @pytest.fixture(scope="module")
 def problem():
-    return load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=40)
+    """The file at N = 40 in two stages (``solver.warm_start_fixed_time: true``, which
+    stays selectable; the default is one stage, :func:`test_the_default_one_stage_solve`)."""
+    p = load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=40)
+    return p.replace(solver=dataclasses.replace(p.solver, warm_start_fixed_time=True))
+
+
+def test_the_default_one_stage_solve_finds_the_known_minimum():
+    """The file as shipped, from the defaults: one free-horizon solve from the guess over
+    the estimated horizon, to the same minimum as the two stages."""
+    p = load_problem(PROBLEMS / "point_to_point_min_time.yaml").with_discretisation(N=40)
+    assert not p.solver.warm_start_fixed_time and p.horizon.guess is None
+    r = solve(p, verbose=False)
+    assert r.success and r.certificate.passed, (r.status, r.certificate)
+    assert r.stage_iterations in ({}, None)
+    np.testing.assert_allclose(r.final_time, T_F_N40, rtol=RTOL_T_F)
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +150,47 @@ def test_one_stage_free_horizon_scales_t_f_and_returns_the_unscaled_multipliers(
                        [ca.gradient(nlp["f"] + ca.dot(lam, nlp["g"]), nlp["x"])])  # fmt: skip
     stationarity = np.asarray(grad(raw.w, tr.p_values, raw.lam_g)).ravel() + raw.lam_x
     assert np.max(np.abs(stationarity)) < 1e-6
+
+
+@pytest.mark.parametrize("robot_file", ["robot_paper.yaml", "robot_compact.yaml"])
+def test_acceleration_limit_follows_from_the_models_energy_and_wheel_rates(robot_file):
+    """The torque bound of :func:`acceleration_limit`, derived apart from its formula: roll
+    the robot straight at speed v (platform upright, not turning) in each heading, take
+    its kinetic energy from the model (``energy_sf``) and its wheel rates from the
+    contact constraint; the motors' largest power tau_max sum |q_j'| accelerates the
+    energy 0.5 M_eff v^2, so A(heading) = tau_max sum |q_j'| / (M_eff v). The estimate is
+    the worst heading's. With no tilt limit only the torque bound counts."""
+    from sphere_ocp.model import SphereRobot
+    from sphere_ocp.ocp.min_time import acceleration_limit
+    from sphere_ocp.ocp.problem_yaml import load_robot
+    from sphere_ocp.sim.paper import initial_wheel_rates
+
+    params = load_robot(PROBLEMS / robot_file)
+    base = load_problem(PROBLEMS / "point_to_point_min_time.yaml")
+    problem = base.replace(robot=params, limits=dataclasses.replace(base.limits, tilt_max_deg=None))
+    robot = SphereRobot(params)
+    v = 0.7
+    A = []
+    for th in np.linspace(0.0, 2 * np.pi, 721):
+        vxy = (v * np.cos(th), v * np.sin(th))
+        w = initial_wheel_rates(robot, vxy, 0.0)
+        speeds = [vxy[0], vxy[1], 0.0, *w]
+        T = float(robot.energy_sf([0.0, 0.0, 0.0], speeds)[0])
+        M_eff = 2.0 * T / v**2
+        A.append(problem.limits.tau_max * np.sum(np.abs(w)) / (M_eff * v))
+    assert acceleration_limit(problem) == pytest.approx(min(A), rel=1e-4)
+
+
+def test_the_guess_horizon_of_a_free_horizon_is_the_robots_minimum_time_estimate():
+    """Without ``horizon.guess``: the estimate over the straight distance (no zones),
+    within [min, max]; a given guess is kept."""
+    from sphere_ocp.ocp.min_time import minimum_time_estimate
+    from sphere_ocp.ocp.routes import guess_horizon
+
+    p = load_problem(PROBLEMS / "point_to_point_min_time.yaml")
+    assert p.horizon.guess is None
+    assert guess_horizon(p) == pytest.approx(minimum_time_estimate(p, np.hypot(2.0, 1.0)))
+    given = p.replace(horizon=dataclasses.replace(p.horizon, guess=7.0))
+    assert guess_horizon(given) == 7.0
+    short = p.replace(horizon=dataclasses.replace(p.horizon, t_max=3.0))
+    assert guess_horizon(short) == 3.0

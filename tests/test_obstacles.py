@@ -84,11 +84,6 @@ def test_obstacles_are_read_with_their_margins():
         ({"via": [{"x": 1, "y": -0.8, "tolerance": 0}]}, "via[0].tolerance"),
         ({"via": [{"y": 0}]}, "via[0].x"),
         ({"via": [{"x": 1.5, "y": 0.3}]}, "via[0]"),  # inside the file's zone
-        # the condensed form does not carry the via rows: refused, not dropped
-        (
-            {"via": [{"x": 1, "y": -0.8}], "solver": {"transcription": "condensed"}},
-            "solver.transcription",
-        ),
     ],
 )
 def test_bad_obstacles_and_via_points_name_their_key(changes, key):
@@ -270,7 +265,7 @@ def test_obstacle_rows_are_the_distance_ratio_at_every_state_point():
     args = [rng.normal(size=NX), rng.normal(size=3), rng.normal(size=NX * ns),
             rng.normal(size=6 * nd), rng.normal(size=3 * nd), 0.1, np.zeros(3 * nd)]  # fmt: skip
     gin = np.array(f(*args, tr.p_values[:18], [1.0, 0.0], [0.0, 1.0, 0.0],
-                     tr.p_values[23:])[1]).ravel()  # fmt: skip
+                     tr.p_values[23:28], tr.p_values[28:])[1]).ravel()  # fmt: skip
     n0 = plain.n_in_stage
     rows = gin[n0:].reshape(1 + ns, 2)
     pts = np.vstack([args[0][None, :2], np.asarray(args[2]).reshape(ns, NX)[:, :2]])
@@ -394,7 +389,7 @@ def test_battery_energy_plan_around_a_zone_from_its_file():
     from sphere_ocp.ocp.solver import solve
 
     p = load_problem(ONE)
-    assert p.guess.kind == "inverse" and p.motor is not None
+    assert p.guess_kind == "inverse" and p.motor is not None  # the default without a reference
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     assert r.certificate.min_clearance_m >= 0.0
@@ -410,11 +405,12 @@ def test_minimum_time_around_a_zone_from_its_file():
     coarse mesh: certified, out of the zone, no faster than the rest-to-rest bound over
     the straight distance at the plan's own peaks, and faster than its guess."""
     from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.routes import guess_horizon
     from sphere_ocp.ocp.solver import solve
     from sphere_ocp.state import XY_RATES
 
     p = load_problem(SUITE / "one_zone_time.yaml").with_discretisation(N=30)
-    assert p.guess.kind == "inverse" and not p.solver.warm_start_fixed_time
+    assert p.guess_kind == "inverse" and not p.solver.warm_start_fixed_time  # the defaults
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     assert r.certificate.min_clearance_m >= 0.0
@@ -424,7 +420,9 @@ def test_minimum_time_around_a_zone_from_its_file():
     V = max(np.max(np.linalg.norm(r.X[:, XY_RATES], axis=-1)),
             np.max(np.linalg.norm(r.Xs[:, :, XY_RATES], axis=-1)))  # fmt: skip
     assert r.final_time >= 0.98 * max(2.0 * np.sqrt(D / A), D / V)
-    assert r.final_time < p.horizon.initial
+    # the guess's horizon, estimated from the robot's limits along the route, is near
+    # the optimum (a bang-bang estimate that leaves out the turn and the pendulum)
+    assert abs(r.final_time / guess_horizon(p) - 1.0) < 0.1
 
 
 @pytest.mark.slow

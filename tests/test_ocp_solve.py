@@ -198,21 +198,6 @@ def test_power_limit_and_work_cost(paper_robot):
     assert _positive_work(wk)[0] < 0.8 * w_free
 
 
-def test_fatrop_agrees_with_ipopt(paper_robot):
-    """The stage-wise transcription is accepted by fatrop; same optimum as IPOPT."""
-    import dataclasses
-
-    from sphere_ocp.ocp.solver import solve
-
-    pb = _short_s_curve(paper_robot)
-    ip = solve(pb, paper_robot, verbose=False, certificate=False)
-    fpb = pb.replace(solver=dataclasses.replace(pb.solver, nlp_solver="fatrop"))
-    fa = solve(fpb, paper_robot, verbose=False, certificate=False)
-    assert ip.success and fa.success
-    assert fa.objective == pytest.approx(ip.objective, rel=1e-6)
-    np.testing.assert_allclose(fa.U, ip.U, atol=1e-5)
-
-
 def test_user_mesh(paper_robot):
     """A graded mesh (finer at the start) solves, and its time grid is the user's."""
     import dataclasses

@@ -12,7 +12,7 @@ import numpy as np
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.problem import OcpProblem, Reference
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.routes import route, timed_route
+from sphere_ocp.ocp.routes import guess_horizon, route, timed_route
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.sim.paths import TablePath
 from sphere_ocp.state import (
@@ -99,7 +99,7 @@ def from_paper_run(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """The paper's under-actuated inverse dynamics along an S-curve reference."""
     from sphere_ocp.sim.paper import run_paper
 
-    T = float(problem.horizon.initial)
+    T = guess_horizon(problem)
     ref = _reference(problem)
     run = run_paper(robot, duration=round(T * 100) / 100, reference=ref.s_curve)
     q = run.q_full
@@ -167,7 +167,7 @@ def _spin_reference(problem: OcpProblem, t: np.ndarray) -> np.ndarray:
 def kinematic_from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """``kinematic`` along the reference (``guess.kind: kinematic``)."""
     ref = _reference(problem)
-    T = float(problem.horizon.initial)
+    T = guess_horizon(problem)
     t = _samples(T)
     hd = problem.heading_term
     if hd is not None and hd.kind == "shell_q4":
@@ -190,7 +190,7 @@ def around_obstacles(
     sphere_ocp.ocp.obstacles.NoPathError
         When no path leads around the zones.
     """
-    T = float(problem.horizon.initial)
+    T = guess_horizon(problem)
     t = _samples(T)
     pos = timed_route(problem, t, choice)[0]
     return along_path(robot, problem, t, pos, inverse=inverse)
@@ -231,7 +231,7 @@ def straight(robot: SphereRobot, problem: OcpProblem, *, inverse: bool = False) 
             robot, problem)  # fmt: skip
     if problem.obstacles or problem.via:
         return around_obstacles(robot, problem, problem.guess.route, inverse=inverse)
-    T = float(problem.horizon.initial)
+    T = guess_horizon(problem)
     ini, fin = problem.initial, problem.final
     p0 = np.array([_boundary(ini, n, 0.0) for n in ("x", "y")])
     v0 = np.array([_boundary(ini, n, 0.0) for n in ("dx", "dy")])
@@ -297,7 +297,7 @@ def from_inverse(robot: SphereRobot, problem: OcpProblem) -> InverseRun:
     its reference (:func:`inverse_spin`, :func:`sphere_ocp.sim.inverse.run_inverse`);
     it stops at the tilt of :func:`inverse_domain_deg`."""
     ref = _reference(problem)
-    T = float(problem.horizon.initial)
+    T = guess_horizon(problem)
     return run_inverse(
         robot, ref.symbolic, round(T * 100) / 100, spin=inverse_spin(problem),
         tilt_limit_deg=inverse_domain_deg(problem), compile=problem.solver.compile,
@@ -323,7 +323,7 @@ def from_reference(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
         return kinematic_from_reference(robot, problem)
     run = from_inverse(robot, problem)
     if run.success:
-        T = float(problem.horizon.initial)
+        T = guess_horizon(problem)
         return Trajectory(T, _interpolator(run.t, run.X), _interpolator(run.t, run.tau))
     log.info("guess: the inverse dynamics stopped (%s); a kinematic guess instead", run.error)
     return kinematic_from_reference(robot, problem)
@@ -353,22 +353,23 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
 
 
 def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
-    """The guess the problem asks for.
+    """The guess the problem asks for (:attr:`OcpProblem.guess_kind`), over
+    :func:`sphere_ocp.ocp.routes.guess_horizon`.
 
     Raises
     ------
     sphere_ocp.ocp.obstacles.NoPathError
         With obstacles, when no path leads from the start to the goal around them.
     """
-    g = problem.guess
+    g, kind = problem.guess, problem.guess_kind
     if problem.obstacles:
         route(problem)  # a walled-in goal fails here, before any solve
-    if g.kind == "file":
+    if kind == "file":
         if g.file is None:
             raise ValueError("a guess of kind 'file' needs its file")
-        return from_result(OcpResult.load(g.file), problem.horizon.initial)
-    if g.kind == "reference":
+        return from_result(OcpResult.load(g.file), guess_horizon(problem))
+    if kind == "reference":
         return from_reference(robot, problem)
-    if g.kind == "kinematic":
+    if kind == "kinematic":
         return kinematic_from_reference(robot, problem)
-    return straight(robot, problem, inverse=g.kind == "inverse")
+    return straight(robot, problem, inverse=kind == "inverse")

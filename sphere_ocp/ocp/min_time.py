@@ -108,6 +108,73 @@ def torque_bound(problem: OcpProblem) -> float:
     return tau_max if problem.motor is None else min(tau_max, problem.motor.tau_peak)
 
 
+def acceleration_limit(problem: OcpProblem) -> float:
+    """The shell's largest sustained acceleration on level ground [m/s^2], an estimate.
+
+    Two bounds, the lower one taken:
+
+    * the torques: rolling at speed ``v`` with the platform not turning, wheel j turns
+      at ``q' = (v / r) sin(alpha) |cos(psi_j - heading)|`` (the contact constraint), so
+      the three motors deliver at most ``tau_max (v / r) sin(alpha) sqrt(3)`` (the sum of
+      the three cosines is at least ``sqrt(3)``). That power accelerates the rolling
+      robot, whose kinetic energy is ``M_eff v^2 / 2`` with ``M_eff = m1 + m2 + 3 m3 +
+      J_B2 / R^2 + 1.5 J_w (sin(alpha) / r)^2`` (``J_w`` the wheel's axial inertia, plus
+      the rotors' ``G^2 J_rotor`` with a modelled drive; R = l + r);
+    * the tilt: the pendulum's offset ``L1 sin(tilt_max)`` gives the gravity torque
+      ``m1 g L1 sin(tilt_max)`` about the shell's centre, which turns the shell with
+      ``M_eff R``.
+
+    Parameters
+    ----------
+    problem : OcpProblem
+        Its robot, torque bound (:func:`torque_bound`), tilt limit and motor.
+
+    Returns
+    -------
+    float
+        A [m/s^2] (> 0).
+    """
+    p = problem.robot
+    R = p.l + p.r
+    sa = math.sin(math.radians(p.alpha_deg))
+    J_w = float(p.J_B3[1])
+    m = problem.motor
+    if m is not None and m.rotor_dynamics:
+        J_w += m.ratio**2 * m.rotor_inertia
+    M_eff = p.m1 + p.m2 + 3.0 * p.m3 + float(p.J_B2) / R**2 + 1.5 * J_w * (sa / p.r) ** 2
+    a_tau = torque_bound(problem) * sa * math.sqrt(3.0) / (p.r * M_eff)
+    tilt = problem.limits.tilt_max_deg
+    if tilt is None:
+        return a_tau
+    a_tilt = p.m1 * p.g * p.L1 * math.sin(math.radians(tilt)) / (M_eff * R)
+    return min(a_tau, a_tilt)
+
+
+def speed_limit(problem: OcpProblem) -> float | None:
+    """The shell's largest speed that keeps every wheel within its speed bound [m/s]:
+    ``w_max r / sin(alpha)`` (the fastest wheel of a straight roll turns at most at
+    ``(v / r) sin(alpha)``), ``w_max`` the smaller of ``limits.speed_max`` and the
+    motor's no-load speed; None without either."""
+    bounds = [problem.limits.speed_max]
+    if problem.motor is not None:
+        bounds.append(problem.motor.no_load_speed)
+    w = [b for b in bounds if b is not None and b > 0]
+    if not w:
+        return None
+    p = problem.robot
+    return min(w) * p.r / math.sin(math.radians(p.alpha_deg))
+
+
+def minimum_time_estimate(problem: OcpProblem, distance: float) -> float:
+    """The robot's minimum time over ``distance`` [m] from rest to rest [s]:
+    ``max(2 sqrt(D / A), D / V)`` with A :func:`acceleration_limit` and V
+    :func:`speed_limit` (bang-bang acceleration, or cruising at the speed bound)."""
+    D = max(float(distance), 0.0)
+    t = 2.0 * math.sqrt(D / acceleration_limit(problem))
+    V = speed_limit(problem)
+    return t if V is None else max(t, D / V)
+
+
 def torque_limited_horizon(first: OcpResult, problem: OcpProblem) -> float:
     """The horizon at which the plan ``first``, stretched in time, meets the torque bound [s].
 

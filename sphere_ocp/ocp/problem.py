@@ -34,9 +34,8 @@ from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number, optional_positive
 
 SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
-GUESS_KINDS: tuple[str, ...] = ("reference", "file", "straight", "kinematic", "inverse")
+GUESS_KINDS: tuple[str, ...] = ("auto", "reference", "file", "straight", "kinematic", "inverse")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
-NLP_SOLVERS: tuple[str, ...] = ("ipopt", "fatrop")
 TRANSCRIPTIONS: tuple[str, ...] = ("lifted", "condensed")
 
 
@@ -236,7 +235,9 @@ class Reference:
 class Horizon:
     """Fixed horizon (``duration``) or free between ``t_min`` and ``t_max`` [s].
 
-    ``guess`` is the horizon of the initial guess when the horizon is free.
+    ``guess`` is the horizon of the initial guess when the horizon is free; without
+    it the planner derives one from the route and the robot's limits
+    (:func:`sphere_ocp.ocp.routes.guess_horizon`).
     """
 
     duration: float | None = 10.0
@@ -254,8 +255,7 @@ class Horizon:
                 raise ConfigError("give either duration or both min and max", key="horizon")
             if not lo < hi:
                 raise ConfigError(f"expected min < max, got {lo} and {hi}", key="horizon")
-            gs = 0.5 * (lo + hi) if gs is None else gs
-            if not lo <= gs <= hi:
+            if gs is not None and not lo <= gs <= hi:
                 raise ConfigError(f"guess {gs} outside [{lo}, {hi}]", key="horizon.guess")
         elif lo is not None or hi is not None:
             raise ConfigError("duration excludes min and max", key="horizon")
@@ -269,11 +269,15 @@ class Horizon:
 
     @property
     def initial(self) -> float:
-        """Horizon of the initial guess [s]."""
+        """The duration, or a free horizon's ``guess`` (the middle of ``[min, max]``
+        without one) [s]. The planner's guess horizon, which knows the route and the
+        robot, is :func:`sphere_ocp.ocp.routes.guess_horizon`."""
         if self.duration is not None:
             return self.duration
-        assert self.guess is not None  # set in __post_init__ when the horizon is free
-        return self.guess
+        if self.guess is not None:
+            return self.guess
+        assert self.t_min is not None and self.t_max is not None  # checked when built
+        return 0.5 * (self.t_min + self.t_max)
 
 
 @dataclass(frozen=True)
@@ -292,9 +296,13 @@ class Discretisation:
     tolerance : float or None
         Refine the mesh until the error estimate of every interval is at most this
         (:mod:`sphere_ocp.ocp.mesh`; m and rad); None (the default) solves on the mesh
-        as given.
+        as given, and refines it only if the plan fails its certificate (``refine``).
     max_rounds : int
         Largest number of refinements (re-solves) after the first solve, 1..20.
+    refine : bool
+        Without a ``tolerance``: refine the mesh of a converged plan whose certificate
+        fails a deviation or the quaternion's norm
+        (:func:`sphere_ocp.ocp.mesh.refine_uncertified`); False keeps the mesh.
     """
 
     scheme: str = "radau"
@@ -303,6 +311,7 @@ class Discretisation:
     mesh: tuple[float, ...] | None = None
     tolerance: float | None = None
     max_rounds: int = 5
+    refine: bool = True
 
     def __post_init__(self) -> None:
         if self.scheme not in SCHEMES:
@@ -340,6 +349,9 @@ class Discretisation:
         if isinstance(mr, bool) or not isinstance(mr, (int, np.integer)) or not 1 <= mr <= 20:
             raise ConfigError(f"expected an integer in 1..20, got {mr!r}", key="max_rounds")
         object.__setattr__(self, "max_rounds", int(mr))
+        if not isinstance(self.refine, (bool, np.bool_)):
+            raise ConfigError(f"expected true or false, got {self.refine!r}", key="refine")
+        object.__setattr__(self, "refine", bool(self.refine))
 
     def fractions(self) -> np.ndarray:
         """The mesh as fractions of the horizon, (N + 1,)."""
@@ -591,6 +603,8 @@ class StateConstraint:
 class Guess:
     """Initial guess (:mod:`sphere_ocp.ocp.guess`).
 
+    ``auto`` (the default): ``reference`` with a reference, else ``inverse``
+    (:attr:`OcpProblem.guess_kind`).
     ``reference``: the under-actuated inverse dynamics along the reference (the
     paper's for the S-curve under ``shell_q4``), falling back to ``kinematic`` where it
     leaves its domain; ``kinematic``: the shell rolling along the reference with the
@@ -605,18 +619,10 @@ class Guess:
     reference): the platform swings and the torques are those that roll the shell
     along it, where ``straight``'s are zero; over a fixed horizon among obstacles the
     route is timed to slow down in its turns
-    (:func:`sphere_ocp.ocp.obstacles.turn_limited_timing`). Measured on the obstacle
-    suite's minimum-energy cases (positive work and copper loss with a motor), 36-64
-    iterations from it (53-88 with IPOPT's primal step for the multipliers, a mean of 62
-    over four resamplings of the route) against 64-110 from ``straight``; on its
-    minimum-time cases, as the start of one free-horizon solve
-    (``solver.warm_start_fixed_time: false``), 38-76 against 265-346 from ``straight``
-    and the fixed-time stage (257-779 with that stage). Without zones it is no better:
-    ``point_to_point_min_energy`` 45 against 43 (75 against 47 with the primal
-    multiplier step); ``point_to_point_min_time`` in one solve 51, and 48 from
-    ``straight``, against 6 + 49 in two; so it is not the default."""
+    (:func:`sphere_ocp.ocp.obstacles.turn_limited_timing`). The measurements behind
+    the default are in ``docs/benchmarks.md``."""
 
-    kind: str = "reference"
+    kind: str = "auto"
     file: str | None = None
     route: int = 0
 
@@ -639,8 +645,6 @@ class SolverOptions:
 
     Parameters
     ----------
-    nlp_solver : {"ipopt", "fatrop"}
-        fatrop (bundled with CasADi) exploits the stage-wise structure; fixed horizon only.
     linear_solver : {"mumps", "spral"}
         IPOPT's linear solver.
     max_iter : int
@@ -650,35 +654,28 @@ class SolverOptions:
         Compile the per-interval Functions (when :mod:`sphere_ocp.codegen` provides it).
     warm_start_fixed_time : bool
         With a free horizon, first solve the effort problem at the guessed horizon
-        and start the free-time solve from it.
+        and start the free-time solve from it (the default, False, solves the free
+        horizon once, from the guess).
     transcription : {"lifted", "condensed"}
         The NLP of the collocation: every collocation state a variable (lifted,
         :mod:`sphere_ocp.ocp.transcription`) or only the mesh states and torques,
         the interval's inner states solved per interval (condensed,
-        :mod:`sphere_ocp.ocp.condensed`; IPOPT only). Same discretisation, same optimum.
+        :mod:`sphere_ocp.ocp.condensed`; IPOPT only, the default). Same discretisation,
+        same optimum.
     """
 
     linear_solver: str = "mumps"
-    nlp_solver: str = "ipopt"
     max_iter: int = 1000
     tol: float = 1e-8
     compile: bool = True
-    warm_start_fixed_time: bool = True
-    transcription: str = "lifted"
+    warm_start_fixed_time: bool = False
+    transcription: str = "condensed"
 
     def __post_init__(self) -> None:
         if self.transcription not in TRANSCRIPTIONS:
             raise ConfigError(
                 f"expected one of {', '.join(TRANSCRIPTIONS)}", key="solver.transcription"
             )
-        if self.transcription == "condensed" and self.nlp_solver != "ipopt":
-            raise ConfigError(
-                "the condensed transcription is solved by IPOPT only; set solver.nlp_solver "
-                "to ipopt or solver.transcription to lifted",
-                key="solver.transcription",
-            )
-        if self.nlp_solver not in NLP_SOLVERS:
-            raise ConfigError(f"expected one of {', '.join(NLP_SOLVERS)}", key="solver.nlp_solver")
         if self.linear_solver not in LINEAR_SOLVERS:
             raise ConfigError(
                 f"expected one of {', '.join(LINEAR_SOLVERS)}", key="solver.linear_solver"
@@ -772,11 +769,6 @@ class OcpProblem:
             raise ConfigError("a tracking cost needs a fixed horizon", key="horizon")
         if self.cost.time > 0 and not self.horizon.free:
             raise ConfigError("a time cost needs a free horizon (min and max)", key="cost.time")
-        if self.solver.nlp_solver == "fatrop" and self.via:
-            raise ConfigError("fatrop takes no via-points (their rows couple the stages)",
-                              key="solver.nlp_solver")  # fmt: skip
-        if self.solver.nlp_solver == "fatrop" and self.horizon.free:
-            raise ConfigError("fatrop needs a fixed horizon", key="solver.nlp_solver")
         if self.guess.kind in ("reference", "kinematic") and self.reference is None:
             raise ConfigError(f"guess kind {self.guess.kind!r} needs a reference",
                               key="guess.kind")  # fmt: skip
@@ -854,6 +846,14 @@ class OcpProblem:
     def obstacle_centres(self) -> np.ndarray:
         """The zones' centres [m], (n_obstacles, 2)."""
         return np.array([(ob.x, ob.y) for ob in self.obstacles], dtype=float).reshape(-1, 2)
+
+    @property
+    def guess_kind(self) -> str:
+        """The guess in force: ``guess.kind``, where ``auto`` is ``reference`` with a
+        reference and ``inverse`` without one."""
+        if self.guess.kind != "auto":
+            return self.guess.kind
+        return "reference" if self.reference is not None else "inverse"
 
     @property
     def heading_term(self) -> Heading | None:

@@ -56,13 +56,12 @@ PROBLEM_KEYS: tuple[str, ...] = (
 _PROBLEM_KEYS = PROBLEM_KEYS
 _SECTION_KEYS = {
     "horizon": ("duration", "min", "max", "guess"),
-    "discretisation": ("scheme", "N", "degree", "mesh", "tolerance", "max_rounds"),
+    "discretisation": ("scheme", "N", "degree", "mesh", "tolerance", "max_rounds", "refine"),
     "cost": ("tracking", "effort", "work", "time", "copper_loss"),
     "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
     "guess": ("kind", "file", "route"),
     "heading": ("kind", "weight", "value"),
     "solver": (
-        "nlp_solver",
         "linear_solver",
         "max_iter",
         "tol",
@@ -526,9 +525,10 @@ def problem_from_mapping(
         horizon = _waypoint_horizon(h, horizon, reference.path, fname)
     d = secs["discretisation"]
     mesh = d.get("mesh")
-    if "max_rounds" in d and d.get("tolerance") is None:
-        raise ConfigError("max_rounds bounds the mesh refinement: give a tolerance with it",
-                          file=file, key="discretisation.max_rounds")  # fmt: skip
+    if "max_rounds" in d and d.get("tolerance") is None and d.get("refine") is False:
+        raise ConfigError("max_rounds bounds the mesh refinement: give a tolerance with it, "
+                          "or leave refine on", file=file,
+                          key="discretisation.max_rounds")  # fmt: skip
     disc = build(
         "discretisation",
         Discretisation,
@@ -538,6 +538,7 @@ def problem_from_mapping(
         mesh=None if mesh is None else tuple(mesh),
         tolerance=d.get("tolerance"),
         max_rounds=d.get("max_rounds", 5),
+        refine=d.get("refine", True),
     )
     limits = build("limits", Limits, **secs["limits"])
     cost = build("cost", CostWeights, **secs["cost"])

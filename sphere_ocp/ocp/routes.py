@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sphere_ocp.ocp.min_time import minimum_time_estimate
 from sphere_ocp.ocp.obstacles import (
     GUESS_CLEARANCE_M,
     arclength_law,
@@ -14,6 +15,10 @@ from sphere_ocp.ocp.obstacles import (
     turn_limited_timing,
 )
 from sphere_ocp.ocp.problem import OcpProblem
+
+#: A free horizon's guess, without ``horizon.guess``: this many times the robot's
+#: minimum-time estimate along the route (:func:`guess_horizon`).
+GUESS_HORIZON_FACTOR = 1.0
 
 
 def _boundary_xy(cons, default: np.ndarray) -> np.ndarray:
@@ -79,6 +84,32 @@ def guess_path(problem: OcpProblem, choice: int = 0, n: int = 400) -> tuple[np.n
     return np.vstack(parts), np.array(stops[:-1], dtype=int)
 
 
+def route_length(problem: OcpProblem) -> float:
+    """The length [m] of :func:`route`: the shortest route from the start through the
+    via-points to the goal around the zones (the straight distance without either)."""
+    pts = route(problem)
+    return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+
+
+def guess_horizon(problem: OcpProblem) -> float:
+    """The horizon of a problem's guess [s].
+
+    A fixed horizon's duration; a free horizon's ``horizon.guess`` if the file gives
+    one, else :data:`GUESS_HORIZON_FACTOR` times the robot's minimum time along the
+    route (:func:`sphere_ocp.ocp.min_time.minimum_time_estimate` of
+    :func:`route_length`), within ``[min, max]``. A free horizon without a goal
+    position has no route: the middle of ``[min, max]``.
+    """
+    hz = problem.horizon
+    if not hz.free or hz.guess is not None:
+        return float(hz.initial)
+    assert hz.t_min is not None and hz.t_max is not None  # a free horizon has both
+    if not any(c.name in ("x", "y") for c in problem.final) and not problem.via:
+        return 0.5 * (hz.t_min + hz.t_max)
+    T = GUESS_HORIZON_FACTOR * minimum_time_estimate(problem, route_length(problem))
+    return float(np.clip(T, hz.t_min, hz.t_max))
+
+
 def route_count(problem: OcpProblem) -> int:
     """How many side words the single leg of a problem without via-points has."""
     p0, p1 = problem_ends(problem)
@@ -98,7 +129,7 @@ def _warp(problem: OcpProblem, s_stops: np.ndarray, L: float) -> tuple[np.ndarra
     to each timed via-point at its time (those out of order in time are left free)."""
     grid = np.linspace(0.0, 1.0, 4001)
     law = arclength_law(grid, guess_ramp(problem))
-    T = problem.horizon.initial
+    T = guess_horizon(problem)
     ku, kp = [0.0], [0.0]
     for v, sv in zip(problem.via, s_stops, strict=True):
         if v.time is None or L <= 0:
@@ -122,12 +153,12 @@ def timed_route(
     arclength follows :func:`turn_limited_timing` (slowed in turns; the module
     docstring of :mod:`sphere_ocp.ocp.obstacles` says why and what it gives); otherwise
     :func:`arclength_law`, warped to reach each timed via-point at its time."""
-    T = problem.horizon.initial
+    T = guess_horizon(problem)
     path, stops = guess_path(problem, choice)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]
     L = float(s[-1])
     if (
-        problem.guess.kind == "inverse"
+        problem.guess_kind == "inverse"
         and not problem.horizon.free
         and all(v.time is None for v in problem.via)
     ):
@@ -156,7 +187,7 @@ def via_mesh_indices(problem: OcpProblem, fractions: np.ndarray) -> list[int]:
     mesh point nearest the time :func:`timed_route` reaches it. Never the first mesh
     point."""
     f = np.asarray(fractions, float)
-    T = problem.horizon.initial
+    T = guess_horizon(problem)
     out = []
     times = None
     for i, v in enumerate(problem.via):
