@@ -25,5 +25,3 @@ final:
   preset: rest
   x: 1.5
   y: 0.5
-guess:
-  kind: straight

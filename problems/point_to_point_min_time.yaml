@@ -6,7 +6,6 @@ robot: robot_paper.yaml
 horizon:
   min: 1.0                       # [s]
   max: 30.0
-  guess: 8.0                     # horizon of the fixed-time effort solve that starts it
 discretisation:
   scheme: radau
   N: 80
@@ -24,7 +23,3 @@ final:
   preset: rest
   x: 2.0
   y: 1.0
-guess:
-  kind: straight
-solver:
-  warm_start_fixed_time: true

@@ -32,7 +32,3 @@ motor:
   rotor_dynamics: true           # model the rotors (spinning at G times the wheel rate)
 initial:
   preset: reference_start        # x = y = 0, angles 0, quat (1,0,0,0), w1 = 0, rolling at x_r'(0)
-guess:
-  kind: reference                # the paper's under-actuated inverse dynamics along the curve
-solver:
-  linear_solver: mumps

@@ -22,7 +22,3 @@ limits:
   tau_max: 0.1                   # |tau_j| <= 0.1 N m: the limit binds
 initial:
   preset: reference_start        # x = y = 0, angles 0, quat (1,0,0,0), w1 = 0, rolling at x_r'(0)
-guess:
-  kind: reference                # the paper's under-actuated inverse dynamics along the curve
-solver:
-  linear_solver: mumps

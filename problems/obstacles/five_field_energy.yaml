@@ -36,5 +36,3 @@ final:
   preset: rest
   x: 5.0
   y: 0.5
-guess:
-  kind: inverse                  # the inverse dynamics along the shortest route around the zones

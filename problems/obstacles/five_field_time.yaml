@@ -5,7 +5,6 @@ robot: ../robot_paper.yaml
 horizon:
   min: 1.0                       # [s]
   max: 30.0
-  guess: 12.0                    # the guess's horizon [s] (the energy case's)
 cost:
   time: 1.0                      # J = t_f (+ effort * int sum tau^2 dt)
   effort: 0.0001
@@ -30,9 +29,3 @@ final:
   preset: rest
   x: 5.0
   y: 0.5
-guess:
-  kind: inverse                  # the inverse dynamics along the shortest route around the zones
-solver:
-  warm_start_fixed_time: false   # one free-horizon solve from that guess (t_f scaled by 100
-                                 # inside IPOPT): 38-76 iterations against 265-346 from
-                                 # the fixed-time effort stage

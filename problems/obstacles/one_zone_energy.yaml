@@ -32,5 +32,3 @@ final:
   preset: rest
   x: 3.0
   y: 0.0
-guess:
-  kind: inverse                  # the inverse dynamics along the shortest route around the zones

@@ -33,5 +33,3 @@ final:
   preset: rest
   x: 4.0
   y: 1.0
-guess:
-  kind: inverse                  # the inverse dynamics along the shortest route around the zones

@@ -18,5 +18,3 @@ limits:
   tau_max: 1.0                   # [N m]
 initial:
   preset: reference_start
-guess:
-  kind: reference
