@@ -7,23 +7,21 @@
 3. Baseline in the same run: the same NLP as ONE SX expression (the MX NLP
    expanded, every map inlined) with no compilation; its build and solve times
    beside ours, with the ratio.
-4. fatrop (bundled with CasADi) on the same transcription, whose variables and
-   constraints are ordered stage-wise (see :mod:`sphere_ocp.ocp.transcription`).
-5. The two transcriptions (``solver.transcription: lifted | condensed``, see
+4. The two transcriptions (``solver.transcription: lifted | condensed``, see
    :mod:`sphere_ocp.ocp.condensed`) side by side at every N: build, solve,
    iterations, time per iteration, the ratio lifted / condensed and the relative
    difference of the objectives; then the exponent of the time per iteration in N
    (least squares on log-log) for each.
-6. With ``--suite``: every problem of ``problems/suite/`` (paper robot) with both
+5. With ``--suite``: every problem of ``problems/suite/`` (paper robot) with both
    transcriptions, and the median solve time of each.
-7. With ``--profile N [N ...]``: where the time goes, from IPOPT's timing statistics
+6. With ``--profile N [N ...]``: where the time goes, from IPOPT's timing statistics
    (wall clock: the whole algorithm, the function evaluations, the linear solver) and,
    for the condensed form, its own split of the evaluations (Newton on the intervals,
    first derivatives, Hessian), for both transcriptions at each N.
 
 Figures are printed, nothing is asserted on time.
 
-    python benchmarks/bench_ocp.py [--Ns 100 200 400 800 1600] [--no-fatrop] [--no-baseline]
+    python benchmarks/bench_ocp.py [--Ns 100 200 400 800 1600] [--no-baseline]
                                    [--suite] [--only-transcriptions] [--profile N ...]
 """
 
@@ -49,7 +47,7 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.condensed import make_transcription
 from sphere_ocp.ocp.guess import make_guess
 from sphere_ocp.ocp.problem_yaml import load_problem as load_suite_problem
-from sphere_ocp.ocp.solver import _status, ipopt_options, solve_transcription
+from sphere_ocp.ocp.solver import ipopt_options, solve_transcription
 from sphere_ocp.ocp.transcription import Transcription
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
@@ -254,33 +252,6 @@ def sx_baseline(tr: Transcription, guess) -> dict:
             "status": st["return_status"]}  # fmt: skip
 
 
-def fatrop(tr: Transcription, guess) -> dict:
-    """fatrop with structure detection on the stage-wise transcription."""
-    t0 = time.perf_counter()
-    eq = list(np.asarray(tr.lbg == tr.ubg, dtype=bool))
-    opts = {
-        "structure_detection": "auto",
-        "equality": eq,
-        "expand": True,
-        "print_time": False,
-        "record_time": True,
-        "fatrop.print_level": 0,
-    }
-    try:
-        solver = ca.nlpsol("fatrop_solver", "fatrop", tr.nlp, opts)
-    except RuntimeError as exc:
-        return {"error": str(exc).splitlines()[-1][:200]}
-    build = time.perf_counter() - t0
-    try:
-        sol = solver(x0=_w0(tr, guess), lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg)
-    except RuntimeError as exc:
-        return {"build": build, "error": str(exc).splitlines()[-1][:200]}
-    st = solver.stats()
-    return {"build": build, "solve": st.get("t_wall_total", float("nan")),
-            "iters": st.get("iter_count", -1), "status": _status(st),
-            "obj": float(sol["f"])}  # fmt: skip
-
-
 def _row(label, d) -> str:
     if "error" in d:
         return f"{label:<28} failed: {d['error']}"
@@ -291,11 +262,10 @@ def _row(label, d) -> str:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--Ns", type=int, nargs="+", default=[100, 200, 400, 800, 1600])
-    ap.add_argument("--no-fatrop", action="store_true")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--suite", action="store_true", help="also the maneuver suite, both ways")
     ap.add_argument("--only-transcriptions", action="store_true",
-                    help="only sections 5 (and 6 with --suite)")  # fmt: skip
+                    help="only sections 4 (and 5 with --suite)")  # fmt: skip
     ap.add_argument("--profile", type=int, nargs="*", default=None, metavar="N",
                     help="IPOPT's timing statistics of both transcriptions at these N")  # fmt: skip
     args = ap.parse_args(argv)
@@ -347,23 +317,15 @@ def main(argv: list[str] | None = None) -> None:
                 print(_row(f"N = {N:4d} one SX, no compile", b) + (
                     f"   ratio build {b['build'] / d['build']:.2f}, "
                     f"solve {b['solve'] / d['solve']:.2f}"), flush=True)  # fmt: skip
-            if not args.no_fatrop and N <= 400:
-                fr = fatrop(d["tr"], guess)
-                row["fatrop"] = fr
-                extra = ""
-                if "obj" in fr:
-                    extra = f"   objective rel. diff {abs(fr['obj'] / d['obj'] - 1):.1e}"
-                print(_row(f"N = {N:4d} fatrop", fr) + extra, flush=True)
             rows.append(row)
 
-        print("\n   N   build [s]   solve [s]   iters   | SX build   SX solve | fatrop solve")
+        print("\n   N   build [s]   solve [s]   iters   | SX build   SX solve")
         for r in rows:
             o = r["ours"]
             sx = r.get("sx", {})
-            fr = r.get("fatrop", {})
+            nan = float("nan")
             print(f"{r['N']:4d}   {o['build']:9.2f}   {o['solve']:9.2f}   {o['iters']:5d}   | "
-                  f"{sx.get('build', float('nan')):8.2f}   {sx.get('solve', float('nan')):8.2f} | "
-                  f"{fr.get('solve', float('nan')):8.2f}")  # fmt: skip
+                  f"{sx.get('build', nan):8.2f}   {sx.get('solve', nan):8.2f}")  # fmt: skip
         compare(base, robot, guess, args.Ns)
         if args.suite:
             suite(robot)
