@@ -42,8 +42,6 @@ S_CURVE_SECTIONS = {
     "cost": {"tracking": 1000.0, "effort": 0.01},
     "limits": {"tau_max": 1.0},
     "initial": {"preset": "reference_start"},
-    "guess": {"kind": "reference"},
-    "solver": {"linear_solver": "mumps"},
 }
 
 

@@ -72,7 +72,7 @@ def test_random_problems_take_the_suite_settings(bench):
         assert [(o.x, o.y, o.radius) for o in p.obstacles] == [
             (o["x"], o["y"], o["radius"]) for o in lay["obstacles"]
         ]
-        assert p.guess.kind == "inverse"
+        assert p.guess_kind == "inverse"  # the default, auto, without a reference
 
 
 def _differences(a, b) -> set[str]:

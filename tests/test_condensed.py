@@ -194,9 +194,10 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
 def _same(a, b) -> None:
     assert a.success and b.success, (a.status, b.status)
     np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
-    np.testing.assert_allclose(b.X, a.X, atol=1e-5)
+    # IPOPT's tol 1e-8 on two NLPs: the wheel rates (a few rad/s) agree to ~5e-6 relative
+    np.testing.assert_allclose(b.X, a.X, rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(b.U, a.U, atol=1e-4)
-    np.testing.assert_allclose(b.Xs, a.Xs, atol=1e-5)
+    np.testing.assert_allclose(b.Xs, a.Xs, rtol=1e-5, atol=1e-5)
     # The same plan, so the same certificate (the coarse meshes here may fail it both ways).
     assert b.certificate.passed == a.certificate.passed, (a.certificate, b.certificate)
     for k, v in dataclasses.asdict(a.certificate).items():

@@ -315,7 +315,7 @@ def test_sweep_whose_points_all_fail_recommends_nothing(tmp_path, capsys):
     table line and the figure say so, and no motor is named anywhere."""
     problem = yaml.safe_load((PROBLEMS / "s_curve_sizing.yaml").read_text())
     problem["robot"] = str(PROBLEMS / "robot_paper.yaml")
-    problem["solver"]["max_iter"] = 2
+    problem["solver"] = {"max_iter": 2}
     (tmp_path / "p.yaml").write_text(yaml.safe_dump(problem))
     path = _sweep_file(tmp_path, tmp_path / "p.yaml", n=50)  # test_sweep's mesh: its cache
     out = tmp_path / "out"

@@ -414,7 +414,7 @@ def test_minimum_time_around_a_zone_from_its_file():
     r = solve(p, verbose=False)
     assert r.success and r.certificate is not None and r.certificate.passed
     assert r.certificate.min_clearance_m >= 0.0
-    assert r.stage_iterations in ({}, None)  # one stage
+    assert "fixed_time" not in r.stage_iterations  # one stage (and refined: N = 30 is coarse)
     D = 3.0
     A = np.max(np.linalg.norm(r.F[:, :, XY_RATES], axis=-1))
     V = max(np.max(np.linalg.norm(r.X[:, XY_RATES], axis=-1)),

@@ -36,7 +36,7 @@ def _s_curve(robot, T, N, *, scheme="radau", degree=3, tracking=1e3, effort=1e-2
         name="s_curve",
         robot=robot.params,
         horizon=Horizon(duration=T),
-        discretisation=Discretisation(scheme=scheme, N=N, degree=degree),
+        discretisation=Discretisation(scheme=scheme, N=N, degree=degree, refine=False),
         limits=Limits(tau_max=tau_max),
         cost=CostWeights(tracking=tracking, effort=effort),
         reference=ref,

@@ -140,16 +140,23 @@ def test_parameters_enter_as_nlp_parameters(s_curve):
     np.testing.assert_allclose(np.array(fb(w)).ravel(), gb, rtol=1e-14, atol=1e-14)
 
 
-def test_warm_start_from_a_neighbour(s_curve, paper_solution):
-    """A1 = 0.3 from the A1 = 0.2 plan: same optimum, fewer iterations than the default."""
+@pytest.mark.parametrize("form", ["lifted", "condensed"])
+def test_warm_start_from_a_neighbour(s_curve, paper_solution, form):
+    """A1 = 0.3 from the A1 = 0.2 plan: same optimum; on the lifted form in fewer
+    iterations than from the default guess, on the condensed one (5 from the guess) in
+    no more."""
     ref = Reference(s_curve=dataclasses.replace(s_curve.reference.s_curve, A1=0.3))
     X0 = spec_initial_state(model_of(s_curve), ref)
-    pb = s_curve.replace(reference=ref, initial=fixed(zip(STATE_NAMES, X0, strict=True)))
+    pb = s_curve.replace(reference=ref, initial=fixed(zip(STATE_NAMES, X0, strict=True)),
+                         solver=dataclasses.replace(s_curve.solver, transcription=form))  # fmt: skip
     cold = solve(pb, verbose=False, certificate=False)
     warm = solve(pb, verbose=False, certificate=False, guess=from_result(paper_solution))
     assert cold.success and warm.success
     assert warm.objective == pytest.approx(cold.objective, rel=1e-7)
-    assert warm.iterations < cold.iterations
+    if form == "lifted":
+        assert warm.iterations < cold.iterations
+    else:
+        assert warm.iterations <= cold.iterations
 
 
 def _envelope(motor: MotorSpec, w, tau):

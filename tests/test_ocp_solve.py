@@ -226,22 +226,26 @@ def test_certificate_schema():
     summary = cert.summary()
     assert tuple(summary) == CERTIFICATE_SUMMARY_KEYS
     assert summary["passed"] is True
-    assert summary["thresholds"] == CERTIFICATE_THRESHOLDS
+    assert summary["thresholds"] == {**CERTIFICATE_THRESHOLDS, "max_midpoint_residual": None}
     assert all(summary[k] == figures[k] for k in CERTIFICATE_CRITERIA)
 
 
 def test_certificate_rejects_a_coarse_mesh(paper_robot):
-    """Implicit Euler on 10 intervals over 3 s: the plan is off the true motion."""
+    """Implicit Euler on 10 intervals over 3 s: the plan is off the true motion (kept on
+    its mesh); by default that plan is refined until it certifies."""
     import dataclasses
 
     from sphere_ocp.ocp.solver import solve
 
     pb = _short_s_curve(paper_robot)
-    pb = pb.replace(discretisation=dataclasses.replace(pb.discretisation, N=10, degree=1))
-    res = solve(pb, paper_robot, verbose=False)
+    coarse = dataclasses.replace(pb.discretisation, N=10, degree=1, refine=False)
+    res = solve(pb.replace(discretisation=coarse), paper_robot, verbose=False)
     assert res.success
     assert not res.certificate.passed
     assert res.certificate.max_dev_xy_m > 1e-3
+    refined = solve(pb.with_discretisation(N=10, degree=1), paper_robot, verbose=False)
+    assert refined.certificate.passed and refined.mesh_refinement["automatic"]
+    assert refined.mesh_refinement["mesh_rounds"] >= 2
 
 
 def test_csv_reference_matches_analytic(paper_robot, tmp_path):
@@ -280,10 +284,9 @@ def test_ipopt_options_follow_the_problem():
     for name in ("s_curve_tracking.yaml", "point_to_point_min_time.yaml"):
         assert "ipopt.alpha_for_y" not in ipopt_options(load_problem(PROBLEMS / name))
     tracking = load_problem(PROBLEMS / "s_curve_tracking.yaml")
-    assert ipopt_options(tracking)["ipopt.mumps_pivot_order"] == 5
-    condensed = tracking.replace(
-        solver=dataclasses.replace(tracking.solver, transcription="condensed")
-    )
-    assert ipopt_options(condensed)["ipopt.mumps_pivot_order"] == 6
+    assert tracking.solver.transcription == "condensed"  # the default
+    assert ipopt_options(tracking)["ipopt.mumps_pivot_order"] == 6
+    lifted = tracking.replace(solver=dataclasses.replace(tracking.solver, transcription="lifted"))
+    assert ipopt_options(lifted)["ipopt.mumps_pivot_order"] == 5
     spral = tracking.replace(solver=dataclasses.replace(tracking.solver, linear_solver="spral"))
     assert "ipopt.mumps_pivot_order" not in ipopt_options(spral)

@@ -77,11 +77,14 @@ def test_the_uniform_mesh_fails_and_the_refined_one_certifies(uniform, refined):
     assert mr["mesh_rounds"] >= 2 and mr["final_N"] == refined.N > N
     assert mr["history"][0]["N"] == N  # the first round is the uniform mesh's plan
     assert mr["history"][0]["iterations"] == uniform.iterations
-    # the tolerance is a share of the failed criteria's threshold, and the plan meets it
+    # the tolerance is a share of the failed criteria's threshold; the rounds stop at
+    # the first plan that certifies (the last round is that one, the others are not)
     assert mr["tolerance"] == pytest.approx(AUTO_TOLERANCE_SHARE * THRESHOLD)
+    assert mr["history"][-1].get("certified") is True
+    assert not any(h.get("certified") for h in mr["history"][:-1])
     for k in ("max_dev_xy_m", "max_dev_platform_rad", "max_dev_shell_rad",
               *schema.DENSE_DEVIATION_CRITERIA):  # fmt: skip
-        assert refined.certificate.figure(k) <= mr["tolerance"], k
+        assert refined.certificate.figure(k) <= refined.certificate.threshold(k), k
 
 
 def test_no_refinement_without_a_certificate_or_when_it_passes(lane, uniform):

@@ -88,8 +88,9 @@ to :data:`AUTO_TOLERANCE_SHARE` of the smallest threshold among the failed crite
 half of it, so that the refined plan's figures, which the rounds bound by the
 tolerance, are within the threshold with room for what the bound leaves out
 (``max_dev_q4_rad``, and the norm of a quaternion within the tolerance).
-The certificate alone then says whether the plan is good; ``mesh_refinement`` has
-``automatic`` true and the criteria that set it off.
+The rounds stop at the first plan that passes its certificate (its aim), or when the
+tolerance is met. The certificate alone then says whether the plan is good;
+``mesh_refinement`` has ``automatic`` true and the criteria that set it off.
 
 Each round solves again from the previous plan's collocation polynomial sampled on the
 new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with the
@@ -304,6 +305,7 @@ def solve_refined(
     guess: Trajectory | None = None,
     strategy: str = "ph",
     first: OcpResult | None = None,
+    until_certified: bool = False,
 ) -> OcpResult:
     """Solve ``problem`` and refine its mesh until the estimate meets its tolerance.
 
@@ -330,6 +332,9 @@ def solve_refined(
     first : OcpResult, optional
         The first round's plan, already solved on the problem's mesh (and certified or
         not): it is not solved again.
+    until_certified : bool
+        Also stop at the first later round whose plan passes its certificate (the
+        refinement by default, :func:`refine_uncertified`, whose aim is that).
 
     Returns
     -------
@@ -389,6 +394,11 @@ def solve_refined(
         )  # fmt: skip
         if est is None or not result.success or len(history) > disc.max_rounds:
             break
+        if until_certified and len(history) > 1:
+            cert = cert if cert is not None else certify(result, model, problem=problem)
+            if cert.passed:
+                history[-1]["certified"] = True
+                break
         fr = result.t / result.final_time
         halve = (torque_jumps(result, tau_bound) > JUMP_SHARE) & (np.diff(fr) > 1.01 * h_min)
         step = next_mesh(fr, disc.scheme, degree, est, local_tol, deviation=dev_k,
@@ -506,7 +516,8 @@ def refine_uncertified(
     )  # fmt: skip
     pb = problem.with_discretisation(tolerance=tol)
     result = solve_refined(pb, robot, solve_one, solve_mesh, verbose=verbose,
-                           certificate=True, guess=guess, first=first)  # fmt: skip
+                           certificate=True, guess=guess, first=first,
+                           until_certified=True)  # fmt: skip
     result.mesh_refinement.update(automatic=True, triggers=list(failed))
     return result
 

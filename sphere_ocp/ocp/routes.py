@@ -19,6 +19,9 @@ from sphere_ocp.ocp.problem import OcpProblem
 #: A free horizon's guess, without ``horizon.guess``: this many times the robot's
 #: minimum-time estimate along the route (:func:`guess_horizon`).
 GUESS_HORIZON_FACTOR = 1.0
+#: The two-stage start's fixed-time stage (``solver.warm_start_fixed_time: true``),
+#: without ``horizon.guess``: this many times the estimate (:func:`fixed_stage_horizon`).
+FIXED_STAGE_FACTOR = 1.75
 
 
 def _boundary_xy(cons, default: np.ndarray) -> np.ndarray:
@@ -107,6 +110,20 @@ def guess_horizon(problem: OcpProblem) -> float:
     if not any(c.name in ("x", "y") for c in problem.final) and not problem.via:
         return 0.5 * (hz.t_min + hz.t_max)
     T = GUESS_HORIZON_FACTOR * minimum_time_estimate(problem, route_length(problem))
+    return float(np.clip(T, hz.t_min, hz.t_max))
+
+
+def fixed_stage_horizon(problem: OcpProblem) -> float:
+    """The horizon of the fixed-time effort stage of a two-stage free-horizon solve [s]:
+    ``horizon.guess`` if the file gives one, else :data:`FIXED_STAGE_FACTOR` times the
+    guess horizon's estimate, within ``[min, max]``. An effort solve at the minimum time
+    itself is nearly infeasible (``point_to_point_min_time`` at N = 40: 567 iterations
+    at 4.5 s against 16 at 8 s), so this stage gets room to move."""
+    hz = problem.horizon
+    if not hz.free or hz.guess is not None:
+        return float(hz.initial)
+    assert hz.t_min is not None and hz.t_max is not None  # a free horizon has both
+    T = FIXED_STAGE_FACTOR / GUESS_HORIZON_FACTOR * guess_horizon(problem)
     return float(np.clip(T, hz.t_min, hz.t_max))
 
 

@@ -24,7 +24,7 @@ from sphere_ocp.ocp.min_time import (
 )
 from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.routes import guess_horizon
+from sphere_ocp.ocp.routes import fixed_stage_horizon
 from sphere_ocp.ocp.transcription import Transcription, heading_chart_error
 
 log = logging.getLogger(__name__)
@@ -313,10 +313,11 @@ def solve(
     free_options = None
     if problem.horizon.free and problem.solver.warm_start_fixed_time and not given:
         fixed = problem.replace(
-            horizon=Horizon(duration=guess_horizon(problem)),
+            horizon=Horizon(duration=fixed_stage_horizon(problem)),
             cost=CostWeights(effort=problem.cost.effort or 1.0),
             name=problem.name + " (fixed-time warm start)",
         )
+        guess = make_guess(robot, fixed)  # timed over the stage's own horizon
         first = solve_transcription(
             make_transcription(fixed, robot), guess, verbose=verbose, certificate=False,
             options=FIXED_STAGE_OPTIONS,
