@@ -147,8 +147,9 @@ def test_warm_start_from_a_neighbour(s_curve, paper_solution, form):
     no more."""
     ref = Reference(s_curve=dataclasses.replace(s_curve.reference.s_curve, A1=0.3))
     X0 = spec_initial_state(model_of(s_curve), ref)
+    solver = dataclasses.replace(s_curve.solver, transcription=form)
     pb = s_curve.replace(reference=ref, initial=fixed(zip(STATE_NAMES, X0, strict=True)),
-                         solver=dataclasses.replace(s_curve.solver, transcription=form))  # fmt: skip
+                         solver=solver)  # fmt: skip
     cold = solve(pb, verbose=False, certificate=False)
     warm = solve(pb, verbose=False, certificate=False, guess=from_result(paper_solution))
     assert cold.success and warm.success
