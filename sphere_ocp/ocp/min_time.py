@@ -42,25 +42,13 @@ import numpy as np
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 
-#: The fixed-time effort stage. Bound multipliers start at mu / slack instead of 1:
-#: measured 6 iterations (Solve_Succeeded) against 18 (Solved_To_Acceptable_Level).
+#: The fixed-time effort stage: bound multipliers start at mu / slack (measured:
+#: docs/benchmarks.md, "Solver options").
 FIXED_STAGE_OPTIONS = {"ipopt.bound_mult_init_method": "mu-based"}
 
-#: The free-horizon stage. IPOPT's adaptive barrier drops mu to 1e-9 within a few
-#: iterations of the (stationary but for t_f) start, and then crawls along the bounds,
-#: mu jumping back up many times; a monotone barrier from 0.1 keeps the iterates
-#: central while t_f moves by 25 %. The Hessian's regularisation grows 2x per failed
-#: inertia test (IPOPT: 8x) and shrinks 10x after a step (IPOPT: 3x), so that it stays
-#: near the least that makes the step a descent step. Free-stage iterations measured
-#: with these options against without the two (``bench_min_time.py``): N = 80 49 / 72,
-#: N = 40 44 / 51, N = 160 129 / 326, to (3, -1) 62 / 72, to (1, 2) 39 / 48, the compact
-#: robot 68 / 63, tau_max 0.3 101 / 133, the same t_f in each (to (3, -1): 5.3514
-#: against 5.3553 s, a slightly better minimum). Other factors were worse on some of
-#: these (grow, shrink): (4x, 10x) 59 at N = 80; (2x, 5x) 62; (2x, 3x) 109 and t_f =
-#: 4.353 s; (2x, 20x) 148 with tau_max 0.3 and 149 on the compact robot. The count
-#: still depends on where stage 2 starts: with ``horizon.guess`` 6 / 7 / 8 / 9 / 10 s,
-#: both stages together take 91 / 58 / 55 / 67 / 71 iterations (86 / 67 / 78 / 86 / 81
-#: without the two options), every one to t_f = 4.44418 s.
+#: The two-stage start's free-horizon stage: a monotone barrier from 0.1, and the
+#: Hessian's regularisation grown 2x per failed inertia test and shrunk 10x after a
+#: step (measured: docs/benchmarks.md, "Solver options").
 FREE_STAGE_OPTIONS = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.mu_init": 0.1,
@@ -70,35 +58,9 @@ FREE_STAGE_OPTIONS = {
 }
 
 
-#: A free-horizon solve from a guess in one stage (``solver.warm_start_fixed_time:
-#: false``, or a guess given without duals): IPOPT minimises 100 t_f instead of t_f
-#: (its internal scaling only ever scales an objective down, and t_f's gradient is 1).
-#: Against the barrier terms of a few thousand bounds, t_f alone barely pulls: the
-#: iterates crept towards the shorter horizon in steps cut by the fraction to the
-#: boundary. Measured (iterations, unscaled / scaled): the obstacle suite's minimum-time
-#: files 113 / 76, 114 / 47, 109 / 48, 67 / 38 (``one_zone`` / ``two_zones`` /
-#: ``three_gates`` / ``five_field``); 30 random layouts (``bench_obstacles.py --random
-#: 30 --seed 11 --kind time``) a median of 123 / 72.5, per layout 54.6 fewer (standard
-#: error 8.7), all certified, t_f the same on 13, lower on 6 (down to -1.8 %) and
-#: higher on 11 (up to +4.4 %; +0.5 % on average): other local optima. From
-#: ``point_to_point_min_time.yaml``'s seven cases of ``bench_min_time.py`` in one stage,
-#: from ``straight``: 102 / 48, 109 / 81, 212 / 51, 177 / 104, 120 / 44, 141 / 54, 144
-#: / 98 (default, N 40, N 160, to (3, -1), to (1, 2), compact robot, tau_max 0.3), t_f
-#: lower on four (the default's 4.444 s instead of 4.553 s), higher on tau_max 0.3
-#: (+2.0 %). A factor of 10 gave 115.8 on average over the 30 layouts (130.3 unscaled),
-#: 30 gave 89.9 and 100 75.7; 1000 on the suite 101 / 37 / 44 / 43. The two-stage solve
-#: keeps :data:`FREE_STAGE_OPTIONS`: with the factor 100 added there, the seven cases
-#: took 751 iterations in all against 559.
-#: The other way round, :data:`FREE_STAGE_OPTIONS`' pieces added to this one on the
-#: suite's time files, each from the guess's horizon of its file and at 6, 7 and 10 s
-#: (16 cases; mean / within 60 / largest): 54.1 / 12 / 113 without; the regularisation
-#: factors 65.4 / 8 / 117; the monotone barrier from 0.1 64.4 / 7 / 91. Every case
-#: certified; the counts and the optima (``one_zone`` at 5.506 or 5.670 s, 5.433 s with
-#: the factors) move with the guess's horizon (43-113 iterations on ``one_zone`` alone).
-#: On the 28 variants of those files (``bench_obstacles.py --variants --kind time``: 51
-#: / 57.4 / 18 / 102 as median / mean / within 60 / largest): mu-based bound multipliers
-#: 89 / 89.5 / 3 / 174; the LOQO barrier oracle 670.5 / 596.5 / 0, several at 1000;
-#: IPOPT's penalty line search (``cg-penalty``) instead of its filter 55 / 57.4 / 16 / 96.
+#: A free-horizon solve in one stage (the default): IPOPT minimises 100 t_f, since its
+#: own scaling only scales an objective down and t_f alone barely pulls against the
+#: barrier terms of the bounds (measured: docs/benchmarks.md, "Solver options").
 SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
 
 

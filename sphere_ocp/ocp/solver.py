@@ -70,48 +70,15 @@ def spral_env_set() -> bool:
     )
 
 
-#: MUMPS' fill-reducing ordering (ICNTL(7)) per transcription, measured on the
-#: S-curve and the suite, same iterates. Lifted: METIS (5), 2x faster than MUMPS'
-#: automatic choice on its large banded KKT systems (N = 100: 0.54 s against 1.0 s;
-#: N = 400: 2.7 s against 5.5 s), and QAMD (6) takes 0.50 s at N = 100. Condensed:
-#: QAMD, whose analysis is 4-5x cheaper there than METIS' and whose factors are no
-#: worse (linear solver at N = 100 / 400 / 1600: 0.027-0.029 / 0.11-0.13 / 0.52-0.55
-#: s against 0.035-0.058 / 0.16-0.17 / 0.72-0.73 s; on circle_r05_v04 and
-#: figure_eight 0.14-0.15 / 0.26-0.29 s against 0.21-0.29 / 0.40-0.46 s).
+#: MUMPS' fill-reducing ordering (ICNTL(7)) per transcription: METIS (5) on the lifted
+#: form's large banded systems, QAMD (6) on the condensed one (measured:
+#: docs/benchmarks.md, "Solver options").
 MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 
 
-#: With a positive-work cost over a fixed horizon (minimum energy) the step of the
-#: constraints' multipliers is the one that minimises the dual infeasibility (IPOPT's
-#: ``alpha_for_y``), not the primal step. Measured from the default guesses,
-#: iterations (IPOPT's default / this), every plan certified:
-#:
-#: * random obstacle layouts (``bench_obstacles.py --random K --seed S --kind
-#:   energy``): 30 of seed 11, a median of 64.5 / 44.5, the largest 107 / 74, within
-#:   60 12 / 28, per layout 18.9 fewer (standard error 3.4); 20 of seed 7, on which
-#:   nothing was chosen, 63.5 / 42, 128 / 63, 9 / 19, 23.9 fewer (5.7). The energies
-#:   agree within 0.17 % but on one layout (+1.5 %, another local optimum);
-#: * the suite's energy files 53 / 36, 88 / 38, 54 / 58, 76 / 64 (``one_zone`` /
-#:   ``two_zones`` / ``three_gates`` / ``five_field``), and each on the compact robot,
-#:   at N = 80, gear ratio 19, an 8 s horizon (``one_zone``'s own) and tau_max 0.35: 15
-#:   of those 20 within 60 before, 18 after; ``point_to_point_min_energy`` 47 / 43.
-#:
-#: Not for the other costs: on tracking it helped and hurt (``circle_r025_v06`` 47 /
-#: 20, but at 0.65 m/s 60 / 123 and a mesh refinement that no longer met 1e-4); on 30
-#: random minimum-time layouts it moved the counts by -7.4 per layout (standard error
-#: 6.5) to other local optima, and raised the suite's time files (38-76 to 46-81); in
-#: the fixed-time stage of a minimum-time solve the free stage took 90 iterations
-#: instead of 49, to the other optimum.
-#:
-#: Tried with it and not kept (iterations on the suite's energy files at N, N + 10 and
-#: N + 20, mean / within 60 / largest, against 52.9 / 9 of 12 / 88): a cap on the
-#: adaptive barrier, ``mu_max`` 0.1, 0.03 or 0.01 (48.3 / 11 / 77, the files alone 33 /
-#: 40 / 44 / 44 with 0.03, 47.3 / 11 / 65), but on 20 variants of the files (compact
-#: robot, other N, gear ratio, horizon and torque limit) 0.03 gave 51.9 / 15 / 113
-#: against 46.2 / 18 / 76, and on the random layouts -2.1 per layout (standard error
-#: 2.6, seed 11) and -3.2 (1.9, seed 7): no general gain; the probing oracle 82.0 / 4 /
-#: 173. A smooth positive part (p + sqrt(p^2 + eps^2)) / 2 in place of the slacks:
-#: eps 0.01 W 141.8 / 0 / 358; eps 0.1 W 48.2 / 7 / 109, at energies 2-4 % too high.
+#: Minimum energy (a positive-work cost over a fixed horizon): the constraints'
+#: multipliers take the step that minimises the dual infeasibility, not the primal
+#: step (measured: docs/benchmarks.md, "Solver options").
 ENERGY_OPTIONS: dict[str, object] = {"ipopt.alpha_for_y": "min-dual-infeas"}
 
 
