@@ -67,7 +67,7 @@ SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
 def torque_bound(problem: OcpProblem) -> float:
     """The bound on |tau_j| the transcription imposes [N m] (the motor's peak if lower)."""
     tau_max = problem.limits.tau_max
-    return tau_max if problem.motor is None else min(tau_max, problem.motor.tau_peak)
+    return tau_max if problem.motor is None else min(tau_max, problem.motor.current_limit_torque)
 
 
 def acceleration_limit(problem: OcpProblem) -> float:
