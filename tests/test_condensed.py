@@ -319,6 +319,38 @@ def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
     assert np.max(err0) <= 1e-8
 
 
+def test_a_point_without_interval_solutions_is_an_evaluation_error_and_the_next_is_not(
+    monkeypatch,
+):
+    """Where an interval's Newton solve fails, the NLP callback answers with CasADi's
+    evaluation-error flag (IPOPT then takes a shorter step), with no exception through
+    CasADi; the next point is evaluated afresh."""
+    from sphere_ocp.ocp.condensed import _Cb
+
+    pb = _limited_circle(3)
+    tr = CondensedTranscription(pb)
+    g0 = make_guess(tr.robot, pb)
+    n = tr.layout.N
+    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
+    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    ev = _Evaluator(tr, Z0)
+    cb = _Cb("cond_nlp_check", ev, "nlp")
+    f = np.zeros(1)
+    g = np.zeros(tr.c_lbg.size)
+    newton = _Evaluator._newton
+
+    def fail(self, *args, **kwargs):
+        raise RuntimeError("condensed interval: Newton met a non-finite value")
+
+    monkeypatch.setattr(_Evaluator, "_newton", fail)
+    assert cb.eval_buffer([memoryview(x0), None], [memoryview(f), memoryview(g)]) == 1
+    monkeypatch.setattr(_Evaluator, "_newton", newton)
+    assert cb.eval_buffer([memoryview(x0), None], [memoryview(f), memoryview(g)]) == 0
+    np.testing.assert_array_equal(f, [ev.f()])
+    np.testing.assert_array_equal(g, ev.g())
+    assert np.all(np.isfinite(g)) and np.isfinite(f[0])
+
+
 def test_intervals_that_cannot_be_solved_give_a_failed_result_not_a_traceback(monkeypatch):
     # Newton fails everywhere: IPOPT cannot evaluate its start; the result is the start,
     # marked failed, with a status that says why (what the CLI then writes, exit 1).

@@ -1049,9 +1049,14 @@ class _Cb(ca.Callback):
 
     def eval_buffer(self, arg: Sequence[memoryview], res: Sequence[memoryview]) -> int:
         """Write the outputs into CasADi's buffers (no matrices built); an output not
-        asked for is not computed."""
+        asked for is not computed. A point where an interval's Newton solve fails is an
+        evaluation error (1), which IPOPT answers by a shorter step."""
         ev = self.ev
-        ev.at(np.frombuffer(arg[0], dtype=float))
+        try:
+            ev.at(np.frombuffer(arg[0], dtype=float))
+        except RuntimeError as exc:
+            log.debug("condensed: no interval solution at this point (%s)", exc)
+            return 1
         want = [r is not None and len(r) > 0 for r in res]
         outs: list = []
         if self.kind == "nlp":
