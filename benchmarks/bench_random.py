@@ -304,6 +304,11 @@ def track_case(rng, seed: int, k: int) -> Case:
     V = min(math.sqrt(a_c / c1), SPEED_CAP)
     V = math.floor(V * 1000.0) / 1000.0
     ramp = max(1.0, math.ceil(10.0 * 3.0 * V / a_max) / 10.0)
+    # A built-in path covers V (T - ramp) and needs its two ramps within T: a path too
+    # short to reach V within its ramps (length / V < ramp) is run slower.
+    while shape != "spline" and length / V < ramp and V > 0.05:
+        V = math.floor(0.9 * V * 1000.0) / 1000.0
+        ramp = max(1.0, math.ceil(10.0 * 3.0 * V / a_max) / 10.0)
     name = f"s{seed}_track_{k:02d}_{robot_name}_{shape}"
     if shape == "spline":
         path = WaypointPath(x=tuple(xs), y=tuple(ys), speeds=(0.0, *[V] * (len(xs) - 2), 0.0))

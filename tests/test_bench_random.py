@@ -155,6 +155,20 @@ def test_tracking_references_stay_within_the_robots_centripetal_bound(bench, tmp
     assert min(share.values()) >= 0.75  # the speeds are drawn up to the bound
 
 
+def test_short_tracking_paths_are_run_slow_enough_to_fit_their_ramps(bench):
+    """A path too short to reach its drawn speed within its ramps (on seed 4242 one had
+    2 ramps of 4.1 s in 8.1 s, which the path refuses) is run slower, so that every
+    built-in path of the report seeds builds and holds its ramps."""
+    for seed in (2027, 4242):
+        for case in bench.generate(seed, 50, "track"):
+            ref = case.mapping["reference"]
+            if ref["kind"] == "csv":
+                continue
+            T = case.mapping["horizon"]["duration"]
+            assert 2.0 * ref["ramp_s"] <= T + 1e-9, case.name
+            assert 0.05 < ref["speed"] <= bench.SPEED_CAP
+
+
 @pytest.mark.parametrize("kind", ["time", "energy", "track"])
 def test_generation_is_deterministic_and_case_k_ignores_the_count(bench, kind):
     four = bench.generate(SEEDS[1], 4, kind)
