@@ -9,20 +9,16 @@ asserted.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
 
-from tests_paths import ROOT
+from tests_paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_condensed_floor.py"
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("bench_condensed_floor_check", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCH, "bench_condensed_floor_check")
 
 
 def test_floor_benchmark_runs_on_a_coarse_mesh(capsys):

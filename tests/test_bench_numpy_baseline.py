@@ -12,22 +12,19 @@ enough to see a small change of one parameter.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 
 import numpy as np
 import pytest
 from conftest import random_states
 from numpy_model import numpy_forward_dynamics
-from tests_paths import ROOT
+from tests_paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_eval.py"
 RTOL = 1e-10
 
 
 def test_import_does_not_run_the_benchmark(capsys):
-    spec = importlib.util.spec_from_file_location("bench_eval_import_check", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(BENCH, "bench_eval_import_check")
     assert capsys.readouterr().out == ""
     assert callable(module.main)
     assert callable(module.numpy_forward_dynamics)

@@ -11,21 +11,17 @@ and in nothing else.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import pytest
-from tests_paths import ROOT
+from tests_paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_obstacles.py"
 R_PAPER = 0.25 + 0.06  # l + r of the paper's robot [m]
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("bench_obstacles_check", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCH, "bench_obstacles_check")
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,6 @@ case k does not depend on how many are drawn. Last, one tiny run of the command 
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -25,7 +24,7 @@ import sys
 
 import numpy as np
 import pytest
-from tests_paths import ROOT
+from tests_paths import ROOT, load_script
 
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.min_time import minimum_time_estimate
@@ -36,10 +35,7 @@ SEEDS = (5, 11)  # never the report's seeds
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("bench_random_check", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(BENCH, "bench_random_check")
 
 
 @pytest.fixture(scope="module")

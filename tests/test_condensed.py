@@ -47,14 +47,20 @@ def test_unknown_transcription_is_refused_naming_the_key():
     assert "solver.transcription" in str(e.value)
 
 
+def _guess_start(tr: CondensedTranscription) -> tuple[np.ndarray, np.ndarray]:
+    """The condensed point and inner states of the problem's default guess (torques
+    clipped to 0.5 N m)."""
+    pb = tr.problem
+    g0 = make_guess(tr.robot, pb)
+    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(tr.layout.N, 3)
+    return tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+
+
 def _fd_check(pb, seed: int, columns=()) -> CondensedTranscription:
     """Central differences of g, grad f and the Lagrangian's gradient against the
     condensed Jacobian and Hessian, in 12 random columns and ``columns``."""
     tr = CondensedTranscription(pb)
-    g0 = make_guess(tr.robot, pb)
-    n = tr.layout.N
-    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
-    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    x0, Z0 = _guess_start(tr)
     rng = np.random.default_rng(seed)
     x0 = x0 + 1e-3 * rng.standard_normal(x0.size)  # away from any special point
     lam = rng.standard_normal(tr.c_lbg.size)
@@ -305,10 +311,7 @@ def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)
-    g0 = make_guess(tr.robot, pb)
-    n = tr.layout.N
-    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
-    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    x0, Z0 = _guess_start(tr)
     monkeypatch.setattr(cond, "NEWTON_MAX_STEPS", 1)
     with pytest.raises(RuntimeError, match="did not converge"):
         _Evaluator(tr, Z0).at(x0)
@@ -329,10 +332,7 @@ def test_a_point_without_interval_solutions_is_an_evaluation_error_and_the_next_
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)
-    g0 = make_guess(tr.robot, pb)
-    n = tr.layout.N
-    U0 = np.clip(g0.tau_of_t(g0.T * tr.fractions[:-1]), -0.5, 0.5).reshape(n, 3)
-    x0, Z0 = tr.condense(tr.pack(g0.T, g0.X_of_t, U0))
+    x0, Z0 = _guess_start(tr)
     ev = _Evaluator(tr, Z0)
     cb = _Cb("cond_nlp_check", ev, "nlp")
     f = np.zeros(1)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from tests_paths import PROBLEMS, load_script
 
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
@@ -19,8 +20,6 @@ from sphere_ocp.ocp.transcription import Transcription, cost_index
 from sphere_ocp.sim.paths import Path as RefPath
 from sphere_ocp.sim.paths import Timing, unit_gerono_lap
 
-ROOT = Path(__file__).resolve().parents[1]
-PROBLEMS = ROOT / "problems"
 SUITE = PROBLEMS / "suite"
 
 
@@ -226,11 +225,7 @@ def test_path_needs_a_fixed_horizon(tmp_path):
 def test_suite_tables_are_what_their_script_makes(tmp_path):
     """problems/suite/make_tables.py regenerates the suite's CSV references exactly,
     and each runs at 100 Hz from rest at the origin along the path's timing law."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("make_tables", SUITE / "make_tables.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = load_script(SUITE / "make_tables.py", "make_tables")
     for path in mod.main(tmp_path):
         assert path.read_bytes() == (SUITE / path.name).read_bytes(), path.name
         t, x, y = np.loadtxt(path, delimiter=",", skiprows=1).T

@@ -94,37 +94,34 @@ def route_length(problem: OcpProblem) -> float:
     return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
 
 
-def guess_horizon(problem: OcpProblem) -> float:
-    """The horizon of a problem's guess [s].
-
-    A fixed horizon's duration; a free horizon's ``horizon.guess`` if the file gives
-    one, else :data:`GUESS_HORIZON_FACTOR` times the robot's minimum time along the
-    route (:func:`sphere_ocp.ocp.min_time.minimum_time_estimate` of
-    :func:`route_length`), within ``[min, max]``. A free horizon without a goal
-    position has no route: the middle of ``[min, max]``.
-    """
+def _horizon(problem: OcpProblem, factor: float) -> float:
+    """A fixed horizon's duration; a free horizon's ``horizon.guess`` if the file gives
+    one, else ``factor`` times the robot's minimum time along the route
+    (:func:`sphere_ocp.ocp.min_time.minimum_time_estimate` of :func:`route_length`),
+    within ``[min, max]``; without a goal position (no route) the middle of
+    ``[min, max]`` [s]."""
     hz = problem.horizon
     if not hz.free or hz.guess is not None:
         return float(hz.initial)
     assert hz.t_min is not None and hz.t_max is not None  # a free horizon has both
     if not any(c.name in ("x", "y") for c in problem.final) and not problem.via:
         return 0.5 * (hz.t_min + hz.t_max)
-    T = GUESS_HORIZON_FACTOR * minimum_time_estimate(problem, route_length(problem))
+    T = factor * minimum_time_estimate(problem, route_length(problem))
     return float(np.clip(T, hz.t_min, hz.t_max))
+
+
+def guess_horizon(problem: OcpProblem) -> float:
+    """The horizon of a problem's guess [s] (:func:`_horizon` with
+    :data:`GUESS_HORIZON_FACTOR`)."""
+    return _horizon(problem, GUESS_HORIZON_FACTOR)
 
 
 def fixed_stage_horizon(problem: OcpProblem) -> float:
-    """The horizon of the fixed-time effort stage of a two-stage free-horizon solve [s]:
-    ``horizon.guess`` if the file gives one, else :data:`FIXED_STAGE_FACTOR` times the
-    guess horizon's estimate, within ``[min, max]``. An effort solve at the minimum time
-    itself is nearly infeasible (``point_to_point_min_time`` at N = 40: 567 iterations
-    at 4.5 s against 16 at 8 s), so this stage gets room to move."""
-    hz = problem.horizon
-    if not hz.free or hz.guess is not None:
-        return float(hz.initial)
-    assert hz.t_min is not None and hz.t_max is not None  # a free horizon has both
-    T = FIXED_STAGE_FACTOR / GUESS_HORIZON_FACTOR * guess_horizon(problem)
-    return float(np.clip(T, hz.t_min, hz.t_max))
+    """The horizon of the fixed-time effort stage of a two-stage free-horizon solve [s]
+    (:func:`_horizon` with :data:`FIXED_STAGE_FACTOR`): an effort solve at the minimum
+    time itself is nearly infeasible, so this stage gets room (measured:
+    docs/benchmarks.md, "Minimum time")."""
+    return _horizon(problem, FIXED_STAGE_FACTOR)
 
 
 def route_count(problem: OcpProblem) -> int:
