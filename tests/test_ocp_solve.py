@@ -12,6 +12,7 @@ import yaml
 
 from sphere_ocp.cli import main
 from sphere_ocp.config import load_problem
+from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.result import OcpResult
@@ -290,3 +291,38 @@ def test_ipopt_options_follow_the_problem():
     assert ipopt_options(lifted)["ipopt.mumps_pivot_order"] == 5
     spral = tracking.replace(solver=dataclasses.replace(tracking.solver, linear_solver="spral"))
     assert "ipopt.mumps_pivot_order" not in ipopt_options(spral)
+
+
+def test_mu_globalization_follows_the_problem():
+    """``solver.mu_globalization: auto`` keeps IPOPT's ``kkt-error`` when tracking and
+    never falls back to the monotone barrier point to point; a set value wins; a value
+    IPOPT does not know is a ConfigError naming the key."""
+    key = "ipopt.adaptive_mu_globalization"
+    tracking = load_problem(PROBLEMS / "s_curve_tracking.yaml")
+    assert tracking.reference is not None and tracking.solver.mu_globalization == "auto"
+    assert ipopt_options(tracking)[key] == "kkt-error"
+    for name in ("point_to_point_min_time.yaml", "point_to_point_min_energy.yaml"):
+        p2p = load_problem(PROBLEMS / name)
+        assert p2p.reference is None
+        assert ipopt_options(p2p)[key] == "never-monotone-mode"
+        own = p2p.replace(solver=dataclasses.replace(p2p.solver, mu_globalization="kkt-error"))
+        assert ipopt_options(own)[key] == "kkt-error"
+    with pytest.raises(ConfigError, match="never-monotone-mode") as err:
+        dataclasses.replace(tracking.solver, mu_globalization="monotone")
+    assert err.value.key == "solver.mu_globalization"
+
+
+def test_mu_globalization_from_a_file(tmp_path, capsys):
+    """The key is read from a problem file; a bad value exits 2 with one message that
+    names the file, the key and the values expected."""
+    data = yaml.safe_load((PROBLEMS / "point_to_point_min_time.yaml").read_text())
+    data["robot"] = str(PROBLEMS / data["robot"]) if "robot" in data else None
+    data = {k: v for k, v in data.items() if v is not None}
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump({**data, "solver": {"mu_globalization": "kkt-error"}}))
+    assert load_problem(path).solver.mu_globalization == "kkt-error"
+    path.write_text(yaml.safe_dump({**data, "solver": {"mu_globalization": "fast"}}))
+    rc = main(["solve", str(path), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "p.yaml" in err and "solver.mu_globalization" in err and "kkt-error" in err

@@ -37,6 +37,10 @@ SCHEMES: tuple[str, ...] = ("radau", "trapezoidal", "hermite-simpson")
 GUESS_KINDS: tuple[str, ...] = ("auto", "reference", "file", "straight", "kinematic", "inverse")
 LINEAR_SOLVERS: tuple[str, ...] = ("mumps", "spral")
 TRANSCRIPTIONS: tuple[str, ...] = ("lifted", "condensed")
+#: ``solver.mu_globalization``: ``auto`` or one of IPOPT's ``adaptive_mu_globalization``.
+MU_GLOBALIZATIONS: tuple[str, ...] = (
+    "auto", "kkt-error", "obj-constr-filter", "never-monotone-mode",
+)  # fmt: skip
 
 
 def _deprecated(old: str, new: str) -> None:
@@ -662,6 +666,10 @@ class SolverOptions:
         the interval's inner states solved per interval (condensed,
         :mod:`sphere_ocp.ocp.condensed`; IPOPT only, the default). Same discretisation,
         same optimum.
+    mu_globalization : str
+        IPOPT's ``adaptive_mu_globalization``. ``auto`` (the default):
+        ``never-monotone-mode`` without a reference (minimum time or energy),
+        IPOPT's own ``kkt-error`` for tracking.
     """
 
     linear_solver: str = "mumps"
@@ -670,8 +678,14 @@ class SolverOptions:
     compile: bool = True
     warm_start_fixed_time: bool = False
     transcription: str = "condensed"
+    mu_globalization: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.mu_globalization not in MU_GLOBALIZATIONS:
+            raise ConfigError(
+                f"expected one of {', '.join(MU_GLOBALIZATIONS)}, got {self.mu_globalization!r}",
+                key="solver.mu_globalization",
+            )
         if self.transcription not in TRANSCRIPTIONS:
             raise ConfigError(
                 f"expected one of {', '.join(TRANSCRIPTIONS)}", key="solver.transcription"

@@ -68,6 +68,7 @@ _SECTION_KEYS = {
         "compile",
         "warm_start_fixed_time",
         "transcription",
+        "mu_globalization",
     ),  # fmt: skip
 }
 _MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")

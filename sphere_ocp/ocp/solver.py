@@ -81,6 +81,11 @@ MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 #: step (measured: docs/benchmarks.md, "Solver options").
 ENERGY_OPTIONS: dict[str, object] = {"ipopt.alpha_for_y": "min-dual-infeas"}
 
+#: ``solver.mu_globalization: auto``: point to point (no reference) the adaptive
+#: barrier never falls back to its monotone mode; tracking keeps IPOPT's default
+#: (measured: docs/benchmarks.md, "Solver options").
+AUTO_MU_GLOBALIZATION = {"point_to_point": "never-monotone-mode", "tracking": "kkt-error"}
+
 
 def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any]:
     """The nlpsol options of a problem (IPOPT prints its log to stdout when verbose)."""
@@ -101,6 +106,11 @@ def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any
     }
     if lin == "mumps":
         opts["ipopt.mumps_pivot_order"] = MUMPS_PIVOT_ORDER[so.transcription]
+    glob = so.mu_globalization
+    if glob == "auto":
+        kind = "tracking" if problem.reference is not None else "point_to_point"
+        glob = AUTO_MU_GLOBALIZATION[kind]
+    opts["ipopt.adaptive_mu_globalization"] = glob
     if problem.cost.work > 0 and not problem.horizon.free:
         opts.update(ENERGY_OPTIONS)
     return opts
