@@ -42,10 +42,10 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from sphere_ocp.config import load_problem
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.condensed import make_transcription
 from sphere_ocp.ocp.guess import make_guess
+from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.problem_yaml import load_problem as load_suite_problem
 from sphere_ocp.ocp.solver import ipopt_options, solve_transcription
 from sphere_ocp.ocp.transcription import Transcription

@@ -11,7 +11,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from sphere_ocp.analysis.motors import load_catalog
+from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.sweep import Axis, SweepSpec, run_sweep
 from sphere_ocp.sweep.engine import LocalBackend
 from sphere_ocp.sweep.points import make_payload, solve_point

@@ -440,7 +440,7 @@ def test_the_s_curve_on_40_intervals_certifies_from_the_cli(tmp_path, capsys):
 
 # ----------------------------------------------------------------------- sweeps
 def test_a_sweep_point_whose_certificate_failed_gets_no_motor(plan, monkeypatch):
-    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.model.catalog import load_catalog
     from sphere_ocp.sweep.points import make_payload, solve_point
     from sphere_ocp.sweep.rows import point_failed
     from sphere_ocp.sweep.spec import load_sweep

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from tests_paths import PROBLEMS
 
-from sphere_ocp.config import load_problem
 from sphere_ocp.ocp.min_time import torque_limited_horizon
+from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index
 

@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sphere_ocp.config import load_problem
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.problem import (
     CostWeights,
@@ -21,6 +20,7 @@ from sphere_ocp.ocp.problem import (
     fixed,
     spec_initial_state,
 )
+from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.sim import run_paper
 from sphere_ocp.state import Q2, SPEEDS, STATE_NAMES, WHEEL_RATES, XY, index

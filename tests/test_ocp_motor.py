@@ -332,7 +332,7 @@ def test_cli_solves_the_motor_example(tmp_path):
 def test_one_motor_model_for_planner_and_sizing(tmp_path):
     """The planner's wheel envelope is the catalog motor's shaft envelope through the gear,
     G eta limit_m(G w), and its names mean the same at the shaft and at the wheel."""
-    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.model.catalog import load_catalog
 
     spec = load_problem(_write(tmp_path, CAT)).motor
     cat = load_catalog(PROBLEMS / "motors.yaml")
@@ -351,24 +351,3 @@ def test_one_motor_model_for_planner_and_sizing(tmp_path):
         spec.torque_margin(w, 0.01), spec.torque_limit(w) - 0.01, rtol=0, atol=0
     )
     assert spec.drive() == DriveParams(G, m.rotor_inertia)
-
-
-def test_deprecated_motor_names_keep_their_meaning():
-    from sphere_ocp.analysis.motors import Motor
-
-    m = MotorSpec(**{k: float(v) for k, v in INLINE.items()})
-    w, tau = np.array([0.0, 50.0]), np.array([0.1, -0.2])
-    with pytest.deprecated_call():
-        assert m.tau_peak == m.current_limit_torque
-    with pytest.deprecated_call():
-        assert m.b == m.stall_torque
-    with pytest.deprecated_call():
-        assert m.c == m.torque_speed_slope
-    with pytest.deprecated_call():
-        np.testing.assert_array_equal(m.envelope_margin(w, tau), m.torque_margin(w, tau))  # N m
-    cat = Motor(name="x", k_t=0.01, R_m=2.0, V=12.0, I_max=1.5, continuous_torque=0.01,
-                max_speed=1e3, rotor_inertia=1e-7)  # fmt: skip
-    with pytest.deprecated_call():
-        old = cat.envelope_margin(w, tau / 100)  # normalised by the peak torque
-    np.testing.assert_array_equal(old, cat.relative_torque_margin(w, tau / 100))
-    np.testing.assert_array_equal(old * cat.peak_torque, cat.torque_margin(w, tau / 100))

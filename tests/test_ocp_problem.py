@@ -10,10 +10,10 @@ import pytest
 import yaml
 
 from sphere_ocp.cli import main
-from sphere_ocp.config import load_problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.problem import Discretisation, Limits
+from sphere_ocp.ocp.problem_yaml import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -166,22 +166,3 @@ def test_quadrature_order(name, degree, exact):
     # The stage equations integrate the interpolating polynomial exactly.
     for k in range(sc.nd):
         np.testing.assert_allclose(sc.A @ sc.c_dyn**k, sc.c_state ** (k + 1) / (k + 1), atol=1e-13)
-
-
-def test_config_is_a_facade_over_each_domain():
-    """sphere_ocp.config re-exports the readers each domain owns (the same objects)."""
-    from sphere_ocp import config, yaml_io
-    from sphere_ocp.model import catalog, params
-    from sphere_ocp.ocp import problem_yaml
-    from sphere_ocp.sweep import spec
-
-    assert config.load_problem is problem_yaml.load_problem
-    assert config.problem_from_mapping is problem_yaml.problem_from_mapping
-    assert config.load_robot is params.load_robot
-    assert config.robot_from_mapping is params.robot_from_mapping
-    assert config.load_sweep is spec.load_sweep
-    assert config.load_catalog is catalog.load_catalog
-    assert config.read_yaml_mapping is yaml_io.read_yaml_mapping
-    assert config.check_keys is yaml_io.check_keys
-    p = config.load_problem(PROBLEMS / "s_curve_tracking.yaml")
-    assert type(p).__name__ == "OcpProblem"

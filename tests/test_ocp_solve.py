@@ -11,10 +11,10 @@ import pytest
 import yaml
 
 from sphere_ocp.cli import main
-from sphere_ocp.config import load_problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.solver import ipopt_options
 from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS

@@ -5,7 +5,6 @@ in-memory run); it never builds them.
 """
 
 from sphere_ocp.analysis.gearing import ShaftProfile, motor_speed, motor_torque, shaft_profile
-from sphere_ocp.analysis.motors import Catalog, Gearhead, Motor, catalog_from_mapping, load_catalog
 from sphere_ocp.analysis.requirements import (
     WHEELS,
     DriveFigures,
@@ -16,6 +15,7 @@ from sphere_ocp.analysis.requirements import (
     wheel_requirements,
 )
 from sphere_ocp.analysis.sizing import SizingResult, Verdict, judge, size_motors
+from sphere_ocp.model.catalog import Catalog, Gearhead, Motor, catalog_from_mapping, load_catalog
 
 __all__ = [
     "WHEELS",

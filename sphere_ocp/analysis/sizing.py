@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from sphere_ocp.analysis.gearing import ShaftProfile, shaft_profile
-from sphere_ocp.analysis.motors import Catalog, Gearhead, Motor
 from sphere_ocp.analysis.requirements import DriveFigures, WheelTrajectory, wheel_requirements
+from sphere_ocp.model.catalog import Catalog, Gearhead, Motor
 
 log = logging.getLogger(__name__)
 

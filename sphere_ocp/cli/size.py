@@ -41,9 +41,9 @@ def run(args: argparse.Namespace) -> int:
     ConfigError
         On a bad RESULT, catalog or wheel list.
     """
-    from sphere_ocp.analysis.motors import load_catalog
     from sphere_ocp.analysis.requirements import load_trajectory, parse_wheels, result_status
     from sphere_ocp.analysis.sizing import size_motors
+    from sphere_ocp.model.catalog import load_catalog
     from sphere_ocp.outputs.size import format_table, write_size_outputs
 
     wheels = parse_wheels(args.wheels)

@@ -94,7 +94,7 @@ def _nm(row: dict, key: str) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep and write its files; exit 1 if a point did not solve or certify."""
-    from sphere_ocp.analysis.motors import load_catalog
+    from sphere_ocp.model.catalog import load_catalog
     from sphere_ocp.outputs.sweep import write_sweep_outputs
     from sphere_ocp.sweep import run_sweep
     from sphere_ocp.sweep.points import (

@@ -16,7 +16,6 @@ The catalog (YAML)::
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from functools import cached_property
@@ -131,16 +130,6 @@ class Motor:
     ) -> np.ndarray:
         """``torque_margin(w, tau) / peak_torque`` [-] per point: >= 0 inside, at most 1."""
         return self.dc.relative_torque_margin(speed, torque)
-
-    def envelope_margin(self, speed: np.ndarray, torque: np.ndarray) -> np.ndarray:
-        """Deprecated: the relative margin [-], :meth:`relative_torque_margin`."""
-        warnings.warn(
-            "Motor.envelope_margin is deprecated; use relative_torque_margin (normalised) "
-            "or torque_margin (N m)",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.relative_torque_margin(speed, torque)
 
     def to_dict(self) -> dict[str, Any]:
         """Catalog keys, plus the derived figures with units."""

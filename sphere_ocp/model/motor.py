@@ -29,7 +29,7 @@ name                       meaning                                          unit
 ``torque_margin(w, tau)``  ``torque_limit(w) - |tau|``, >= 0 inside         N m
 =========================  ===============================================  =========
 
-:class:`~sphere_ocp.analysis.motors.Motor` (a catalog entry) and
+:class:`~sphere_ocp.model.catalog.Motor` (a catalog entry) and
 :class:`~sphere_ocp.ocp.problem.MotorSpec` (a problem's motor) build on these.
 """
 

@@ -7,7 +7,6 @@ Units: SI throughout (m, s, rad, N m, W); the tilt limit is in degrees
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -41,10 +40,6 @@ TRANSCRIPTIONS: tuple[str, ...] = ("lifted", "condensed")
 MU_GLOBALIZATIONS: tuple[str, ...] = (
     "auto", "kkt-error", "obj-constr-filter", "never-monotone-mode",
 )  # fmt: skip
-
-
-def _deprecated(old: str, new: str) -> None:
-    warnings.warn(f"{old} is deprecated; use {new}", DeprecationWarning, stacklevel=3)
 
 
 REFERENCE_KINDS: tuple[str, ...] = ("s_curve", "table", "path")
@@ -551,30 +546,6 @@ class MotorSpec:
     def torque_margin(self, w, tau) -> np.ndarray:
         """``torque_limit(w) - |tau|`` [N m]: >= 0 inside the envelope."""
         return self.geared_motor.torque_margin(w, tau)
-
-    # Deprecated names (the same quantities under the names above).
-    @property
-    def tau_peak(self) -> float:
-        """Deprecated: :attr:`current_limit_torque` [N m]."""
-        _deprecated("MotorSpec.tau_peak", "current_limit_torque")
-        return self.current_limit_torque
-
-    @property
-    def b(self) -> float:
-        """Deprecated: :attr:`stall_torque` [N m]."""
-        _deprecated("MotorSpec.b", "stall_torque")
-        return self.stall_torque
-
-    @property
-    def c(self) -> float:
-        """Deprecated: :attr:`torque_speed_slope` [N m s/rad]."""
-        _deprecated("MotorSpec.c", "torque_speed_slope")
-        return self.torque_speed_slope
-
-    def envelope_margin(self, w, tau) -> np.ndarray:
-        """Deprecated: :meth:`torque_margin` [N m]."""
-        _deprecated("MotorSpec.envelope_margin", "torque_margin")
-        return self.torque_margin(w, tau)
 
     def to_dict(self) -> dict:
         """Plain numbers for ``solve_info.json``."""

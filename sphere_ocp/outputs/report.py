@@ -335,9 +335,9 @@ def sizing_for_report(result_dir: Path, catalog: Path, out_dir: Path) -> dict[st
     ConfigError
         On a bad catalog or a RESULT without the wheel columns.
     """
-    from sphere_ocp.analysis.motors import load_catalog
     from sphere_ocp.analysis.requirements import load_trajectory as load_wheel_trajectory
     from sphere_ocp.analysis.sizing import size_motors
+    from sphere_ocp.model.catalog import load_catalog
     from sphere_ocp.outputs.size import PNG_NAME, sizing_summary
 
     result = size_motors(load_wheel_trajectory(result_dir), load_catalog(catalog))

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.analysis.motors import Catalog
 from sphere_ocp.analysis.requirements import load_trajectory, wheel_requirements
 from sphere_ocp.analysis.sizing import size_motors
 from sphere_ocp.codegen import compile_count, compile_seconds
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.model.catalog import Catalog
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.state import SPEEDS
 from sphere_ocp.sweep.keys import file_digest, flatten
