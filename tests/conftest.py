@@ -1,5 +1,6 @@
-"""Shared fixtures, and the slow tests. Everything a test writes goes under pytest's
-tmp_path (or, for local work, the compile cache named by ``SPHERE_OCP_TEST_CACHE``).
+"""Shared fixtures (slow tests are marked where they are defined). Everything a test
+writes goes under pytest's tmp_path (or, for local work, the compile cache named by
+``SPHERE_OCP_TEST_CACHE``).
 
 ``pytest -m "not slow"`` is the fast subset for local work: under a minute once the
 compile cache is warm, e.g. ``SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests pytest -m
@@ -17,50 +18,28 @@ import pytest
 
 from sphere_ocp import RobotParams, SphereRobot
 
-#: Modules whose tests solve full plans, run sweeps, build whole exports or install the
-#: project (each takes seconds): all of them are ``slow``.
-SLOW_MODULES = frozenset({
-    "test_suite.py", "test_ocp_convergence.py", "test_readme.py", "test_certificate.py",
-    "test_sweep.py", "test_ocp_motor.py", "test_ocp_solve.py", "test_sweep_engine.py",
-    "test_report.py", "test_export.py", "test_inverse_cli.py", "test_min_time.py",
-})  # fmt: skip
-#: Single slow tests in otherwise fast modules (a solve, a browser, a build).
-SLOW_TESTS = frozenset({
-    "test_plan_csv_carries_the_matching_reference_column",
-    "test_heading_section_sets_kind_weight_value",
-    "test_solve_writes_report_and_its_problem",
-    "test_export_c_builds_and_names_the_robot_file",
-    "test_cli_paper_short",
-    "test_outputs",
-    "test_cli_singular_run_writes_partial_and_exits_1",
-    "test_csv_heading_column_must_match_the_kind",
-    "test_solve_no_report_leaves_no_older_report",
-    "test_cvodes_messages_go_to_the_log",
-    "test_saved_problem_solves_again_to_the_same_objective",
-    "test_failed_paper_run_keeps_its_rows_and_prints_one_line",
-    "test_rerun_replaces_the_result_whole",
-    "test_cli_shows_the_compile_progress_unless_quiet",
-    "test_sweep_whose_points_all_fail_recommends_nothing",
-    "test_reader_never_sees_half_written_library",
-    "test_passive_energy_conservation",
-})  # fmt: skip
+
+def _cache_dir(tmp_path_factory) -> Path:
+    keep = os.environ.get("SPHERE_OCP_TEST_CACHE")
+    return Path(keep).expanduser() if keep else tmp_path_factory.getbasetemp() / "sphere_ocp_cache"
 
 
-def pytest_collection_modifyitems(config, items):
-    """Mark the slow modules' tests and the slow tests listed above as ``slow``."""
-    for item in items:
-        name = getattr(item, "originalname", None) or item.name
-        if Path(str(item.fspath)).name in SLOW_MODULES or name in SLOW_TESTS:
-            item.add_marker(pytest.mark.slow)
+def pytest_report_header(config) -> list[str]:
+    """Where the compiled code goes, and how to keep it between runs."""
+    keep = os.environ.get("SPHERE_OCP_TEST_CACHE")
+    if keep:
+        return [f"sphere_ocp compile cache: {keep} (kept between runs)"]
+    return [
+        "sphere_ocp compile cache: fresh for this run; keep one between runs with",
+        "  SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests (then -m 'not slow' is fast)",
+    ]
 
 
 @pytest.fixture(autouse=True)
 def _isolated_cache(tmp_path_factory, monkeypatch):
     """Compiled code goes to one cache per test session, never the user's; set
     ``SPHERE_OCP_TEST_CACHE`` to keep one between sessions (a warm cache)."""
-    keep = os.environ.get("SPHERE_OCP_TEST_CACHE")
-    cache = Path(keep).expanduser() if keep else tmp_path_factory.getbasetemp() / "sphere_ocp_cache"
-    monkeypatch.setenv("SPHERE_OCP_CACHE", str(cache))
+    monkeypatch.setenv("SPHERE_OCP_CACHE", str(_cache_dir(tmp_path_factory)))
 
 
 @pytest.fixture(scope="session")

@@ -30,6 +30,9 @@ from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.result import Certificate
 from sphere_ocp.state import PLATFORM, QUAT, XY
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 N = 50
 DRIFT = 2.3e-4  # the quaternion norm drift injected: 2.3 times its threshold
 

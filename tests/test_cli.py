@@ -63,6 +63,7 @@ def test_export_c_no_compile_writes_sources(tmp_path):
     assert not (out / "libsphere.so").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_export_c_builds_and_names_the_robot_file(tmp_path):
     import casadi as ca
@@ -87,6 +88,7 @@ def test_export_c_bad_robot_exits_2(tmp_path):
     assert proc.returncode == 2 and str(bad) in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_solve_writes_report_and_its_problem(tmp_path):
     from tests_paths import PROBLEMS
 

@@ -330,6 +330,7 @@ with open(out, "wb") as fh:
 """
 
 
+@pytest.mark.slow
 @needs_cc
 def test_reader_never_sees_half_written_library(tmp_path: Path) -> None:
     """A process arriving while another writes the library must not load a partial file."""

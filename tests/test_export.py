@@ -27,6 +27,9 @@ from sphere_ocp.codegen.compiler import find_compiler
 from sphere_ocp.errors import CompileError
 from sphere_ocp.model import PARAM_NAMES, RobotParams, SphereRobot
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 RTOL = 1e-12
 N_STATES = 5
 

@@ -353,6 +353,7 @@ def test_cli_paper_with_a_failing_compiler_falls_back(tmp_path: Path) -> None:
     assert leftovers(cache) == [] and not list(cache.glob("*.so"))
 
 
+@pytest.mark.slow
 @needs_cc
 @pytest.mark.parametrize("quiet", [False, True], ids=["default", "quiet"])
 def test_cli_shows_the_compile_progress_unless_quiet(tmp_path: Path, quiet: bool) -> None:

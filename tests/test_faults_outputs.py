@@ -194,6 +194,7 @@ def test_read_only_out_as_an_unprivileged_user_exits_2(reachable):
     assert list(ro.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_rerun_replaces_the_result_whole(tmp_path, capsys):
     out = tmp_path / "p"
     assert cli.main(["paper", "--out", str(out), "--duration", "0.3", "--no-compile"]) == 0
@@ -258,6 +259,7 @@ def test_a_run_that_breaks_mid_write_is_moved_into_place_marked_failed(tmp_path,
 
 
 # ---------------------------------------------------------------- a failed paper run
+@pytest.mark.slow
 def test_failed_paper_run_keeps_its_rows_and_prints_one_line(tmp_path):
     robot = tmp_path / "tiny.yaml"
     robot.write_text(TINY_ROBOT)
@@ -275,6 +277,7 @@ def test_failed_paper_run_keeps_its_rows_and_prints_one_line(tmp_path):
     assert json.loads((out / schema.RUN_FILE).read_text())["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_cvodes_messages_go_to_the_log(caplog, capfd):
     import logging
 
@@ -315,6 +318,7 @@ def _problem_with_files(d: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_saved_problem_solves_again_to_the_same_objective(tmp_path):
     src = _problem_with_files(tmp_path / "src")
     other = tmp_path / "src" / "other_robot.yaml"
@@ -347,6 +351,7 @@ def test_saved_problem_solves_again_to_the_same_objective(tmp_path):
     assert info["N"] == 40 and info["degree"] == 2
 
 
+@pytest.mark.slow
 def test_solve_no_report_leaves_no_older_report(tmp_path):
     out = tmp_path / "s"
     problem = PROBLEMS / "s_curve_tracking.yaml"

@@ -310,6 +310,7 @@ def test_failed_points_recommend_no_motor_in_the_figure(tmp_path, monkeypatch):
     assert shown == ["not\nsolved", "not\ncertified"]
 
 
+@pytest.mark.slow
 def test_sweep_whose_points_all_fail_recommends_nothing(tmp_path, capsys):
     """A real sweep whose every solve stops at its iteration limit: exit 1, every row,
     table line and the figure say so, and no motor is named anywhere."""

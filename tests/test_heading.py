@@ -59,6 +59,7 @@ def test_default_heading_by_reference_kind():
     assert p2p.heading_term is None and p2p.heading_weight == 0.0
 
 
+@pytest.mark.slow
 def test_heading_section_sets_kind_weight_value(tmp_path):
     p = load_problem(_write(tmp_path, _circle(heading={"kind": "platform_yaw", "weight": 5.0,
                                                        "value": 0.3})))  # fmt: skip
@@ -101,6 +102,7 @@ def test_bad_heading_section(tmp_path, section, key):
         ("q1", "shell_q4", False),
     ],
 )
+@pytest.mark.slow
 def test_csv_heading_column_must_match_the_kind(tmp_path, column, kind, ok):
     ref = _csv(tmp_path, column)
     data = _circle(reference={"kind": "csv", "file": str(ref)}, heading={"kind": kind})
@@ -135,6 +137,7 @@ def test_two_heading_columns_are_refused(tmp_path):
     assert err.value.key == "reference.file" and "w2z" in str(err.value)
 
 
+@pytest.mark.slow
 def test_plan_csv_carries_the_matching_reference_column(tmp_path):
     """A plan's CSV names its heading reference after the kind: w2z_ref for spin."""
     path = _write(tmp_path, _circle())

@@ -24,6 +24,9 @@ from sphere_ocp.results import load_result
 from sphere_ocp.sim.forward import simulate_sf
 from sphere_ocp.state import PLATFORM, STATE_NAMES, XY
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 CIRCLE = PROBLEMS / "suite" / "circle_r1_v025.yaml"
 

@@ -13,6 +13,9 @@ from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 #: t_f [s] of ``point_to_point_min_time.yaml`` at N = 40, as measured before the
 #: two-stage start changed (README's table: 4.4460 / 4.4442 / 4.4438 s at N = 40 / 80 /
 #: 160). The meshes differ by 0.05 %; another local minimum lies 2.5 % higher (4.559 s

@@ -132,6 +132,7 @@ def test_power_balance(paper_robot, odd_robot, variant):
             assert abs(dE - P) <= 1e-9 * scale, (k, dE, P)
 
 
+@pytest.mark.slow
 def test_passive_energy_conservation(paper_robot):
     """Passive motion from a lively state, 10 s with CVODES: T+V drifts < 1e-8 of max T.
 

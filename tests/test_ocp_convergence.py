@@ -25,6 +25,9 @@ from sphere_ocp.ocp.solver import solve
 from sphere_ocp.sim import run_paper
 from sphere_ocp.state import Q2, SPEEDS, STATE_NAMES, WHEEL_RATES, XY, index
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
 

@@ -41,6 +41,9 @@ from sphere_ocp.ocp.solver import solve
 from sphere_ocp.ocp.transcription import Transcription
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 #: Objective of problems/s_curve_tracking.yaml for the paper robot, computed by the
 #: planner as of commit bd2e9e2 (robot numbers built into the compiled code):

@@ -21,6 +21,9 @@ from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS
 from sphere_ocp.sim.forward import simulate_sf
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES, XY
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 SUMMARY_KEYS = set(SOLVE_SUMMARY_KEYS)
 CERT_KEYS = set(CERTIFICATE_SUMMARY_KEYS)

@@ -60,6 +60,7 @@ def test_torques_satisfy_the_actuated_rows(run, paper_robot):
     np.testing.assert_allclose(Q[:, 3:], run.tau[k], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_outputs(run, tmp_path):
     paths = write_paper_outputs(run, tmp_path)
     cols = read_csv(paths["csv"])
@@ -86,6 +87,7 @@ def test_outputs(run, tmp_path):
     assert len(pngs) == 6 and all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
 
 
+@pytest.mark.slow
 def test_cli_paper_short(tmp_path):
     out = tmp_path / "paper"
     proc = subprocess.run(
@@ -108,6 +110,7 @@ def test_cli_bad_duration_exits_2(tmp_path, value):
     assert proc.returncode == 2 and len(lines) == 1 and "--duration" in lines[0], proc.stderr
 
 
+@pytest.mark.slow
 def test_cli_singular_run_writes_partial_and_exits_1(tmp_path, monkeypatch, capsys):
     """A run that reaches cos(q5) = 0 writes what it has, marked failed, and exits 1."""
     import sphere_ocp.sim.paper as paper_mod

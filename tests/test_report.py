@@ -20,6 +20,9 @@ from sphere_ocp.cli import report as cli_report
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.outputs import report
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 SECTIONS = ("problem", "solver", "certificate", "sizing", "summary-plot", "figures")
 CHROMIUM = next(
     (

@@ -25,6 +25,9 @@ from sphere_ocp.ocp.sampling import tracking_errors
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.state import QUAT, W2Z
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ROOT / "problems" / "suite"
 SPIN_MAX = 0.2  # [rad/s], the bound on the shell's spin under heading spin = 0

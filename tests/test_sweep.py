@@ -16,6 +16,9 @@ from sphere_ocp.ocp.problem_yaml import problem_from_mapping
 from sphere_ocp.sweep.points import apply_point, make_payload
 from sphere_ocp.sweep.spec import load_sweep
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 NUMERIC = ("objective", "peak_tau7_Nm", "rms_tau8_Nm", "peak_speed9_rad_s", "peak_power7_W",
            "work_neg8_J", "final_time_s")  # fmt: skip
 

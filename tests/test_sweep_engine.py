@@ -16,6 +16,9 @@ from sweep_toys import failing_point, toy_point
 from sphere_ocp import ConfigError
 from sphere_ocp.sweep import Axis, SweepSpec, run_sweep
 
+#: Every test here solves plans, runs sweeps, builds exports or installs the project.
+pytestmark = pytest.mark.slow
+
 
 def _spec(n0=4, n1=3) -> SweepSpec:
     return SweepSpec(
