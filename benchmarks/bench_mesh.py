@@ -22,7 +22,7 @@ Run from the repository root::
     stopped at its iteration limit after 744 s, at t_f = 4.555 s, another local
     minimum): t_f and the total wall time of each.
 
-``--figure docs/mesh_refinement.png`` draws the README's figure (the tight S-curve,
+``--figure docs/mesh_refinement.png`` draws docs/planner.md's figure (the tight S-curve,
 h refinement from N = 40 to tolerance 1e-5).
 
 Timings are wall times of this machine, each measured in this run; read the ratios.
