@@ -17,10 +17,10 @@ from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index
 pytestmark = pytest.mark.slow
 
 #: t_f [s] of ``point_to_point_min_time.yaml`` at N = 40, as measured before the
-#: two-stage start changed (docs/benchmarks.md, "Minimum time": 4.4460 / 4.4442 / 4.4438 s at N = 40 / 80 /
-#: 160). The meshes differ by 0.05 %; another local minimum lies 2.5 % higher (4.559 s
-#: at N = 40), so 0.2 % tells them apart while allowing IPOPT's tolerance (1e-8) and the
-#: rounding of the reference figure.
+#: two-stage start changed (docs/benchmarks.md, "Minimum time": 4.4460 / 4.4442 /
+#: 4.4438 s at N = 40 / 80 / 160). The meshes differ by 0.05 %; another local minimum
+#: lies 2.5 % higher (4.559 s at N = 40), so 0.2 % tells them apart while allowing
+#: IPOPT's tolerance (1e-8) and the rounding of the reference figure.
 T_F_N40 = 4.4460
 RTOL_T_F = 2e-3
 
