@@ -6,7 +6,7 @@ Run from the repository root (with the package importable, e.g. installed or
     python benchmarks/bench_eval.py                 # map(10000), 1e6 C calls, best of 5
     python benchmarks/bench_eval.py --n 2000 --n-c 200000 --repeat 3
 
-The NumPy baseline is the test oracle ``tests/numpy_model.py``, loaded by its
+The NumPy baseline is the test oracle ``tests/support/numpy_model.py``, loaded by its
 path relative to this file, so the command works from any directory.
 
 The Function is ``SphereRobot(RobotParams.paper()).forward_dynamics``
@@ -24,7 +24,7 @@ evaluation to the next (random states with |q2|, |q5| < 1.2):
    (``sphere_forward_dynamics_eval`` and the raw CasADi-convention
    ``sphere_forward_dynamics``) cycling over a table of states, summing the
    outputs so nothing is optimised away;
-5. ``numpy``: :func:`numpy_forward_dynamics` (from ``tests/numpy_model.py``),
+5. ``numpy``: :func:`numpy_forward_dynamics` (from ``tests/support/numpy_model.py``),
    an independent NumPy implementation of the same formulation, vectorised
    over the batch.
 
@@ -64,8 +64,9 @@ C_TABLE = 512
 
 # --------------------------------------------------------------------------- NumPy baseline
 def _load_numpy_model() -> ModuleType:
-    """``tests/numpy_model.py``, the test oracle, loaded by its path (no ``sys.path`` edit)."""
-    path = Path(__file__).resolve().parents[1] / "tests" / "numpy_model.py"
+    """``tests/support/numpy_model.py``, the test oracle, loaded by its path (no ``sys.path``
+    edit)."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "support" / "numpy_model.py"
     spec = importlib.util.spec_from_file_location("sphere_ocp_bench_numpy_model", path)
     if spec is None or spec.loader is None:
         raise ImportError(f"cannot load the NumPy baseline from {path}")
@@ -74,7 +75,7 @@ def _load_numpy_model() -> ModuleType:
     return module
 
 
-#: The independent NumPy forward dynamics of ``tests/numpy_model.py``.
+#: The independent NumPy forward dynamics of ``tests/support/numpy_model.py``.
 numpy_forward_dynamics: Callable[..., np.ndarray] = _load_numpy_model().numpy_forward_dynamics
 
 

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from tests_paths import PROBLEMS, ROOT
+from support.paths import PROBLEMS, ROOT
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError

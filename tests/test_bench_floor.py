@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import re
 
-from tests_paths import ROOT, load_script
+from support.paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_condensed_floor.py"
 

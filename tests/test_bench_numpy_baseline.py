@@ -16,8 +16,8 @@ import dataclasses
 import numpy as np
 import pytest
 from conftest import random_states
-from numpy_model import numpy_forward_dynamics
-from tests_paths import ROOT, load_script
+from support.numpy_model import numpy_forward_dynamics
+from support.paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_eval.py"
 RTOL = 1e-10
@@ -30,7 +30,7 @@ def test_import_does_not_run_the_benchmark(capsys):
     assert callable(module.numpy_forward_dynamics)
     # The benchmark times the oracle itself, not a copy of it.
     assert module.numpy_forward_dynamics.__code__.co_filename == str(
-        ROOT / "tests" / "numpy_model.py"
+        ROOT / "tests" / "support" / "numpy_model.py"
     )
 
 

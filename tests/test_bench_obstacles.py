@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from tests_paths import ROOT, load_script
+from support.paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_obstacles.py"
 R_PAPER = 0.25 + 0.06  # l + r of the paper's robot [m]

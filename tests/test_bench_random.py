@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 import pytest
-from tests_paths import ROOT, load_script
+from support.paths import ROOT, load_script
 
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.min_time import minimum_time_estimate

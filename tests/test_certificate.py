@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.cli import main

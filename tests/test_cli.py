@@ -67,7 +67,7 @@ def test_export_c_no_compile_writes_sources(tmp_path):
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 def test_export_c_builds_and_names_the_robot_file(tmp_path):
     import casadi as ca
-    from tests_paths import ROBOT_PAPER_YAML
+    from support.paths import ROBOT_PAPER_YAML
 
     from sphere_ocp import SphereRobot
 
@@ -90,7 +90,7 @@ def test_export_c_bad_robot_exits_2(tmp_path):
 
 @pytest.mark.slow
 def test_solve_writes_report_and_its_problem(tmp_path):
-    from tests_paths import PROBLEMS
+    from support.paths import PROBLEMS
 
     out = tmp_path / "s"
     # N = 50: the coarsest of 20, 30, 40, 50 whose certificate passes (a failed one exits 1)

@@ -19,7 +19,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import pytest
-from gcc_only import gcc_only_path
+from support.gcc_only import gcc_only_path
 
 from sphere_ocp.codegen import (
     DEFAULT_OPT_LEVEL,

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator, make_transcription

@@ -6,7 +6,7 @@ import casadi as ca
 import numpy as np
 import pytest
 from conftest import random_states
-from lagrange_oracle import INDEP, oracle_accelerations
+from support.lagrange_oracle import INDEP, oracle_accelerations
 
 from sphere_ocp import ConfigError, RobotParams, SphereRobot
 from sphere_ocp.model import DriveParams

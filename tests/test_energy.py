@@ -22,7 +22,7 @@ import json
 
 import numpy as np
 import pytest
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 import sphere_ocp.ocp.solver as solver_mod
 from sphere_ocp import schema

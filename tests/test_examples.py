@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import pytest
-from tests_paths import ROOT
+from support.paths import ROOT
 
 pytestmark = pytest.mark.slow
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
-from gcc_only import gcc_only_path
+from support.gcc_only import gcc_only_path
 
 from sphere_ocp import export_c as ex
 from sphere_ocp import state as st

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 import yaml
-from sweep_toys import planner_toy_point, toy_point
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
+from support.sweep_toys import planner_toy_point, toy_point
 
 from sphere_ocp import ConfigError, cli
 from sphere_ocp.sweep import Axis, SweepSpec, keys, points, run_sweep

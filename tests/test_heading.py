@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from tests_paths import PROBLEMS, load_script
+from support.paths import PROBLEMS, load_script
 
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError

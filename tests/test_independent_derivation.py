@@ -18,9 +18,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import lagrange_oracle as lo
 import numpy as np
 import pytest
+import support.lagrange_oracle as lo
 
 from sphere_ocp.model.robot import Q_IN_Q_FULL
 

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp.ocp.min_time import torque_limited_horizon
 from sphere_ocp.ocp.problem_yaml import load_problem

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.cli import main

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp import cli
 from sphere_ocp.errors import ConfigError

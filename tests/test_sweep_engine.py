@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from sweep_toys import failing_point, toy_point
+from support.sweep_toys import failing_point, toy_point
 
 from sphere_ocp import ConfigError
 from sphere_ocp.sweep import Axis, SweepSpec, run_sweep
@@ -95,7 +95,7 @@ def test_interrupted_sweep_loses_nothing(tmp_path):
         import sys
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from pathlib import Path
-        from sweep_toys import toy_point
+        from support.sweep_toys import toy_point
         from sphere_ocp.sweep import Axis, SweepSpec, run_sweep
         spec = SweepSpec(name="toy", problem_file=Path("none.yaml"),
                          axes=(Axis("duration", tuple(float(i + 1) for i in range(12))),))

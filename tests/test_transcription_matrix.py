@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
 from sphere_ocp.ocp.guess import from_result, make_guess

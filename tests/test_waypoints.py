@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
-from tests_paths import PROBLEMS
+from support.paths import PROBLEMS
 
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
