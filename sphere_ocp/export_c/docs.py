@@ -52,8 +52,8 @@ class FunctionDoc:
     """Documentation of one Function: a summary and its inputs and outputs by name.
 
     ``singular`` names the angles of :data:`SINGULAR_ANGLES` at whose ``cos = 0``
-    this Function's outputs blow up (measured: for example the variant's dynamics
-    stay regular at cos q2 = 0, its kinematics ``rates_sf`` do not). The ``_eval``
+    this Function's outputs blow up (for example the variant's dynamics stay regular
+    at cos q2 = 0, its kinematics ``rates_sf`` do not). The ``_eval``
     wrapper flags an input entry with one of these symbols whose ``|cos|`` is below
     ``SPHERE_COS_MARGIN``.
     """

@@ -76,12 +76,8 @@ NEWTON_STEPS = 1
 #: rough multipliers, make the reduced Hessian indefinite, and IPOPT's regularisation
 #: of it halves steps; without them the cost's and the path rows' curvature through
 #: the intervals' sensitivities remains (a Gauss-Newton model for tracking), and the
-#: exact Hessian afterwards keeps the fast local convergence. Measured (iterations,
-#: exact Hessian throughout / these first 8): on the nine cases it was chosen on,
-#: 234 / 205 (the tight and motor S-curves 20 / 20 and 19 / 19, ``figure_eight`` 19 /
-#: 9, ``circle_r05_v04`` 19 / 10, ``circle_r025_v06`` 39 / 62); on nine others,
-#: 191 / 144 (``point_to_point_min_time`` 127 / 88, to the lower optimum). With no
-#: exact Hessian at all the tight S-curve does not converge in 452 iterations.
+#: exact Hessian afterwards keeps the fast local convergence (measured:
+#: docs/benchmarks.md, "sphere_ocp.ocp.condensed.GAUSS_NEWTON_HESSIANS").
 GAUSS_NEWTON_HESSIANS = 8
 
 
@@ -873,8 +869,9 @@ class _Evaluator:
         # Views of the buffers, valid until the next point's derivatives.
         *lu_out, Jco, gJ = self.fder(self.Z, self.Y, self.R, self.P)
         self.lu_mats = lu_out[: self.n_lu]
-        # Solved block by block, not through an inverse (a batched ``inv`` of the dense
-        # 72 x 72 matrices cost about 3 times a ``solve`` with the 22 right-hand sides).
+        # Solved block by block, not through an inverse: a batched ``inv`` costs more
+        # than a ``solve`` (measured: docs/benchmarks.md,
+        # "sphere_ocp.ocp.condensed._Evaluator").
         self.S = self.tr.lu.sens(lu_out)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]

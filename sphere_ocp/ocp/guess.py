@@ -263,12 +263,9 @@ def inverse_domain_deg(problem: OcpProblem) -> float:
     Past it, the prescribed path has excited a swing of the pendulum that the plan
     will have to avoid, and a kinematic guess is better. It is the problem's tilt
     limit plus 15 deg (at most 60 deg), and 60 deg without a limit: a guess that
-    overshoots the limit by a few degrees is still far better than a kinematic one
-    (measured on the compact robot's 0.4 m circle at 0.6 m/s with a 30 deg limit:
-    25 iterations from the inverse, whose swing reaches 32.7 deg, against 71 from the
-    kinematic guess), while one that swings far past it is worse (its 0.25 m circle:
-    the inverse reaches 78 deg; 47 iterations from the kinematic guess, 300 without
-    convergence from the inverse).
+    overshoots the limit by a few degrees is still far better than a kinematic one,
+    while one that swings far past it is worse (measured: docs/benchmarks.md,
+    "sphere_ocp.ocp.guess.inverse_domain_deg").
     """
     lim = problem.limits.tilt_max_deg
     return 60.0 if lim is None else min(lim + 15.0, 60.0)

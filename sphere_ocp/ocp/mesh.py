@@ -25,8 +25,8 @@ The wheel angles are left out: nothing depends on them.
 
 All intervals are evaluated in one mapped call of the dynamics. With ``nd``
 collocation points ``eps = O(h^nd)`` on a smooth plan, so ``e_k = O(h^(nd + 1))``
-(Radau degree 3: halving ``h`` divides ``e_k`` by 16); measured on
-``problems/s_curve_tracking.yaml``, N = 25 -> 200: ratios 11.9, 12.9, 15.6.
+(Radau degree 3: halving ``h`` divides ``e_k`` by 16; measured: docs/benchmarks.md,
+"sphere_ocp.ocp.mesh: the estimate's order").
 
 The estimate is taken at the quadrature's points; the certificate also holds the plan
 between them, where a user reads it (``max_dense_dev_*``: the collocation polynomial
@@ -53,18 +53,18 @@ An interval over either bound (``ratio = max(e_k, d_k) / tol > 1``) is refined:
   parts (2 to :data:`MAX_SPLIT`), which brings it under if ``e_k`` scales as
   ``h^(nd + 1)``; the others stay.
 
-Measured (``benchmarks/bench_mesh.py``): the S-curve to 1e-6 from N = 20 takes
-21 intervals of degree 5 (105 collocation points) with p, 90 of degree 3 (270) with h
-alone, against 80 (240) for the smallest uniform mesh that reaches it; where a torque
-limit binds, h puts the intervals at the switches (``docs/mesh_refinement.png``).
+On a smooth plan p reaches a tolerance with fewer collocation points than h alone;
+where a torque limit binds, h puts the intervals at the switches
+(``docs/mesh_refinement.png``; measured: docs/benchmarks.md,
+"sphere_ocp.ocp.mesh: p and h refinement").
 
 The torques are constant per interval, and their resolution is a discretisation of
 its own that the estimate does not see (it measures the dynamics under the plan's
 torques): where the torque steps by more than :data:`JUMP_SHARE` of its bound between
 neighbouring intervals (a switch of a bang-bang arc, a limit that starts to bind),
 both intervals are halved, down to a quarter of the first mesh's smallest interval
-(:data:`JUMP_LEVELS`). Measured on ``problems/point_to_point_min_time.yaml`` from
-N = 20: without it, t_f stays 0.19 % above the fine-mesh value.
+(:data:`JUMP_LEVELS`). Without it a minimum-time plan's t_f stays above its fine-mesh
+value (measured: docs/benchmarks.md, "sphere_ocp.ocp.mesh.JUMP_SHARE").
 
 The estimate is local: the errors the intervals leave add up along the plan (and the
 motion can amplify them: on a tight circle a heading error becomes a position error
@@ -74,9 +74,10 @@ the mesh points and on the dense grid) are compared with the tolerance and, if t
 exceed it, the intervals' tolerance is set to ``min(it, the largest of e_k and d_k)``
 times ``min(0.5, 0.8 tol / deviation)`` and refinement goes on.
 The tolerance is thus a bound on the certificate's deviations, at the mesh points and
-between them; ``max_error_estimate`` reports the local estimate. Measured on the suite
-(``benchmarks/bench_mesh.py``): without this step ``circle_r025_v06`` ended at a
-local estimate of 1.7e-5 with the re-simulation 4.5e-4 away, for a tolerance of 1e-4.
+between them; ``max_error_estimate`` reports the local estimate. Without this step a
+plan can meet the tolerance in the local estimate and still lie farther than the
+tolerance from its re-simulation (measured: docs/benchmarks.md,
+"sphere_ocp.ocp.mesh: the deviations' tolerance").
 
 Refinement by default
 ---------------------
@@ -94,11 +95,10 @@ tolerance is met. The certificate alone then says whether the plan is good;
 
 Each round solves again from the previous plan's collocation polynomial sampled on the
 new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with the
-problem's IPOPT options (:data:`REFINE_OPTIONS`, none). Measured: IPOPT's barrier
-started at 1e-4 instead of 0.1 made no difference under the adaptive barrier (the
-S-curve, h from N = 20 to 1e-6: rounds of 5, 5, 5, 4, 4, 4 iterations either way; the
-tight S-curve from N = 40 to 1e-5: 25, 14, 38, 33 either way). Duals are not carried
-over: their rows change with the mesh (not measured).
+problem's IPOPT options (:data:`REFINE_OPTIONS`, none): a lower initial barrier makes
+no difference under the adaptive barrier (measured: docs/benchmarks.md,
+"sphere_ocp.ocp.mesh.REFINE_OPTIONS"). Duals are not carried over: their rows change
+with the mesh (not measured).
 """
 
 from __future__ import annotations
@@ -151,7 +151,7 @@ AUTO_TOLERANCE_SHARE = 0.5
 #: The most intervals a refined mesh may have.
 MAX_INTERVALS = 4000
 #: Further IPOPT options of a round started from the previous round's plan (see the
-#: module docstring: a lower initial barrier changed nothing).
+#: module docstring: a lower initial barrier makes no difference).
 REFINE_OPTIONS: dict[str, Any] = {}
 #: The configuration components of the estimate: x, y, q1..q3, the quaternion.
 _IDX = np.arange(N_STATE)

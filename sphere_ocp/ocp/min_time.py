@@ -8,29 +8,17 @@ A free horizon is solved in two stages by :func:`sphere_ocp.ocp.solver.solve`:
 2. the free-horizon problem, started from that plan stretched in time to
    :func:`torque_limited_horizon` (IPOPT with :data:`FREE_STAGE_OPTIONS`).
 
-Measured on ``problems/point_to_point_min_time.yaml`` (N = 80, OPENBLAS_NUM_THREADS=1),
-iterations of the two stages: 18 + 217 with IPOPT's defaults and the plan at 8 s
-unstretched; 6 + 73 stretched, adaptive barrier; 6 + 72 with a monotone barrier from
-0.1; 6 + 49 with these options (the Hessian's regularisation, below). The problem has
-several local minima (e.g. t_f = 4.444 s and 4.553 s at N = 80): the path IPOPT takes
+The stretched plan and these options take fewer iterations than IPOPT's defaults from
+the unstretched plan. The problem has several local minima: the path IPOPT takes
 decides which one it finds, and the iteration counts are erratic under small changes
-of options or guess. ``benchmarks/bench_min_time.py`` measures them on cases these
-options were not chosen on.
+of options or guess (measured: docs/benchmarks.md, "sphere_ocp.ocp.min_time").
 
-Where the iterations go. Even started from the optimum itself (primal only, the duals
-cold), the free stage takes 32-96 iterations: 32 with bound pushes of 1e-8 and mu from
-1e-5, 56 from mu 1e-3, 96 from mu 0.1. A better primal start alone therefore cannot
-bring the total near 60, and the ones measured were worse than the stretched effort plan
-(free-stage iterations, N = 80): a second effort stage at the torque-limited horizon
-(67 + 136), a min-max-torque stage with an auxiliary peak variable (104-144 + 88-118),
-a smooth ``sum tau^4`` or ``tau^8`` stage (118-232 + 53-113; it also finds other
-minima, 4.353 and 4.366 s), a homotopy on the effort weight (1 -> 0.1 -> 0.01 -> 1e-4
-with primal-dual warm starts: 26 + 39 + 20 + 27). What does pay is how IPOPT
-regularises the Hessian: the problem is non-convex (the platform's yaw and the shell's
-spin grow from zero; the optimum has them at -1.1 rad and 6 rad/s), IPOPT adds
-``delta I`` to the Hessian's block at almost every iteration, and by default grows it 8x
-per failed inertia test and shrinks it only 3x after: the steps are then short,
-gradient-like steps.
+The free stage's iterations depend less on its start than on how IPOPT regularises the
+Hessian: the problem is non-convex (the platform's yaw and the shell's spin grow from
+zero), IPOPT adds ``delta I`` to the Hessian's block at almost every iteration, and by
+default grows it 8x per failed inertia test and shrinks it only 3x after: the steps are
+then short, gradient-like steps. :data:`FREE_STAGE_OPTIONS` grows it more gently and
+shrinks it faster.
 """
 
 from __future__ import annotations

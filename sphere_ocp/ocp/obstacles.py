@@ -25,9 +25,8 @@ a circle of radius ``rho`` between points where it is outside:
 * the re-simulation: the certificate accepts ``max_dev_xy_m`` up to 1e-3 m.
 
 Their sum, 3 mm, is ``eps``: a certified plan's re-simulated path then keeps the
-keep-out radius, margin included. Measured on the obstacle suite
-(``benchmarks/bench_obstacles.py``, 8 cases): ``min_clearance_m`` from 2.58 to 2.99 mm,
-so the chord and the re-simulation took at most 0.42 mm of the allowance.
+keep-out radius, margin included (measured: docs/benchmarks.md,
+"sphere_ocp.ocp.obstacles.POINT_ALLOWANCE_M").
 
 The margin itself (default 0.01 m, per zone ``margin`` or the problem's
 ``obstacle_margin``) is the clearance a user asks for on top of contact, a few times
@@ -53,73 +52,25 @@ cut into them (:func:`sphere_ocp.ocp.routes.guess_path`), and timed rest to rest
 (:func:`arclength_law`, :func:`sphere_ocp.ocp.routes.timed_route`) for the kinematic guess
 (:func:`sphere_ocp.ocp.guess.around_obstacles`): the corners of the polygon route
 would otherwise ask for spikes of acceleration that the zero torques of that guess do
-not give (measured on ``one_zone_energy``: an effort solve from the corner route took
-146 iterations, 69 from the rounded one, 4 without the zone).
+not give, and an effort solve from the corner route takes more iterations (measured:
+docs/benchmarks.md, "sphere_ocp.ocp.obstacles: the rounded route").
 
 The inverse-dynamics guess (``guess.kind: inverse``) of a fixed horizon times the
 route by :func:`turn_limited_timing` instead, slowing down in the turns. The platform
 is an undamped pendulum: along the bell-timed route the turn comes at the peak speed,
-its lateral acceleration (0.9 m/s^2 on ``one_zone``, within 0.8 s) sets the platform
-swinging by +-9 deg to the end of the horizon, and the guess then asks for more than
-1 N m during 3.1 s of its 8 s (tau_max is 0.5 N m); timed by the turns, during 0.2 s.
-Measured on 30 random layouts that nothing was tuned on
-(``benchmarks/bench_obstacles.py --random 30 --seed 11``, the energy cases): a median
-of 64.5 iterations instead of 74 and a mean of 65.0 instead of 72.9 (per layout 7.9
-fewer, standard error 4.1; fewer on 20, more on 10), 12 of 30 within 60 instead of 6,
-all certified, the same optima but on 3 (0.07 % higher at most). On the suite's four
-layouts, over four resamplings of the route (400 points, and 399, 401, 420), a mean of
-62.1 instead of 69.7, and 7 of 16 within 60 either way: a count moves by up to 68
-iterations under such a resampling (``two_zones``, bell law: 54 to 122), so no single
-count of the suite says more than that. The minimum-time cases keep the bell law:
-their optimum is not quasi-static, and from the turn-limited start the 30 random
-layouts took a median of 114.5 iterations against 123 (per layout 5.1 fewer,
-standard error 6.9: no gain that the noise does not cover), one of them not certified.
+its lateral acceleration sets the platform swinging to the end of the horizon, and the
+guess then asks for torques above ``tau_max`` over much of the horizon; timed by the
+turns, only briefly, and the energy solves from it take fewer iterations. The
+minimum-time cases keep the bell law: their optimum is not quasi-static, and the
+turn-limited start gives them no gain beyond the spread of the counts (measured:
+docs/benchmarks.md, "sphere_ocp.ocp.obstacles.turn_limited_timing").
 
 Iterations
 ----------
-Today the suite's files (battery energy from ``guess.kind: inverse`` with
-:data:`sphere_ocp.ocp.solver.ENERGY_OPTIONS`; minimum time in one free-horizon solve
-from it) take 36 / 38 / 58 / 64 and 76 / 47 / 48 / 38 iterations (``one_zone`` /
-``two_zones`` / ``three_gates`` / ``five_field``, energy and time; README, "The planner").
-What follows is how the first version, under the positive work alone and from the
-kinematic guess, spent its iterations.
-
-The obstacle suite solved and certified from its default guess, but not within 60
-iterations. Measured on the suite (``OPENBLAS_NUM_THREADS=1 python
-benchmarks/bench_obstacles.py --routes 1``): minimum energy 186 / 157 / 133 / 245
-(``one_zone`` / ``two_zones`` / ``three_gates`` / ``five_field``); minimum time,
-fixed-time stage + free stage, 78 + 223 / 193 + 72 / 55 + 235 / 129 + 217 (before the
-free stage's gentler regularisation, ``perturb_inc_fact`` 2 and ``perturb_dec_fact``
-0.1 of :mod:`sphere_ocp.ocp.min_time`, the free stages took 193 / 77 / 165 / 86).
-
-Where they go (IPOPT's log of ``one_zone_energy``): no restoration phase; the
-zero-torque guess is infeasible (``inf_pr`` 1.5), the first 8 iterations make it
-feasible at a positive work of up to 300 J, and the next 170 descend to 3.09 J with
-the objective wandering between 3.1 and 3.5 J, the Hessian regularised at almost
-every iteration (``lg(rg)`` -5 to -3.5). Under the effort cost alone the same layout
-takes 279 iterations, 250 of them within 0.6 % of the optimum: the barrier at 1e-11,
-steps of infinity norm 2-50 cut back 4-9 times by the line search, mostly in the wheel
-angles and rates and the platform's yaw. That optimum turns the platform by 2.57 rad
-and spins the shell at up to 3 rad/s where the guess has both at zero, along a nearly
-flat, curved valley. Without the zone, the effort problem takes 6 iterations from the
-straight guess and 46 from the rounded route; the positive-work problem 96 from the
-straight guess, so the work cost alone is already above 60.
-
-Tried on ``one_zone`` / ``two_zones`` (/ ``three_gates``), iterations of the energy
-problem (default 186 / 157 / 133): monotone barrier from 0.1: 111 / -; with mu-based
-bound multipliers 142 / 162; with the free stage's regularisation factors 118 / 144
-(those factors alone: 308 on ``one_zone``); monotone from 1.0: 118 / 151;
-``barrier_tol_factor`` 1: 112 / 189; ``bound_push`` = ``bound_frac`` = 1e-5: 156 /
-- / 392; ``mu_init`` 1e-3 (adaptive): unchanged; ``nlp_scaling_method`` none: 326;
-``max_soc`` 0 and the probing oracle (effort cost): 365, 381 against 279. A homotopy on
-the effort weight (0.1, then the problem's 0.001 warm-started with
-``NEIGHBOUR_WARM_START_OPTIONS``): 104 + 31 / 81 + 27 / 215 + 94, ``five_field``
-156 + 31 (default 245). The row's form, uncompiled (``d^2 / rho^2``, ``d / rho``,
-``1 + log(d / rho)``): 147, 134, 213 on ``one_zone``; the same ``d^2 / rho^2`` row
-takes 186 iterations compiled, so the counts move by 25 % under rounding alone, and
-no option above is a general gain. The inverse-dynamics guess: 113 (2.989 J).
-These runs also end in different local minima, 2.956 to 3.169 J on ``one_zone``
-(3.092 J from the default): the default is not the best plan of its side word.
+The suite's iteration counts and where IPOPT spends them: docs/benchmarks.md,
+"sphere_ocp.ocp.obstacles: iterations". The energy problem among zones has several
+local minima per side word, so the plan from the default guess need not be the best
+plan of its side word.
 
 Via-points
 ----------

@@ -132,9 +132,9 @@ def route_count(problem: OcpProblem) -> int:
 
 
 def guess_ramp(problem: OcpProblem) -> float:
-    """The :func:`arclength_law` ramp of a problem's guess: 0.5, a bell (measured on
-    ``one_zone_energy`` under the work cost, iterations with ramps 0.1 / 0.2 / 0.3 /
-    0.5: 209 / 111 / 102 / 90, so a near-constant speed does not help)."""
+    """The :func:`arclength_law` ramp of a problem's guess: 0.5, a bell; a near-constant
+    speed does not help (measured: docs/benchmarks.md,
+    "sphere_ocp.ocp.routes.guess_ramp")."""
     return 0.5
 
 

@@ -44,10 +44,8 @@ WARM_START_OPTIONS = {
 }
 
 #: Warm start from a neighbouring problem (another robot, motor, reference; the same
-#: layout): its active set may differ, so the barrier starts higher. Measured on the
-#: S-curve, iterations warm (these options / mu_init 1e-7) against the default guess:
-#: A2 0.1 -> 0.15: 6 / 6 against 10; m1 + 10 % with the binding 12 V motor: 14 / 17
-#: against 18; its gear ratio 5.2 -> 3.7 (the envelope moves by 30 %): 32 / 72 against 19.
+#: layout): its active set may differ, so the barrier starts higher (measured:
+#: docs/benchmarks.md, "sphere_ocp.ocp.solver.NEIGHBOUR_WARM_START_OPTIONS").
 NEIGHBOUR_WARM_START_OPTIONS = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.mu_init": 1e-3,
@@ -60,9 +58,9 @@ NEIGHBOUR_WARM_START_OPTIONS = {
 def spral_env_set() -> bool:
     """True if ``OMP_CANCELLATION`` and ``OMP_PROC_BIND`` are TRUE in the environment.
 
-    SPRAL's OpenMP build refuses to run without them. Measured on the casadi 3.8.2
-    wheel: its IPOPT links SPRAL without OpenMP (no libgomp is loaded), and SPRAL
-    solves with or without them, so they are not required there.
+    SPRAL's OpenMP build refuses to run without them. The casadi 3.8.2 wheel's IPOPT
+    links SPRAL without OpenMP (no libgomp is loaded), and SPRAL solves with or without
+    them, so they are not required there.
     """
     return (
         os.environ.get("OMP_CANCELLATION", "").upper() == "TRUE"

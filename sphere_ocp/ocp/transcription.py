@@ -33,8 +33,8 @@ Decision vector ``w`` (the one place its order is documented). Stage-wise, for
 
 A free horizon is carried as one copy ``T_k`` per stage tied by ``T_{k+1} = T_k``:
 a single t_f would couple every interval and put a dense row and column in the
-KKT matrix (measured on the point-to-point problem, N = 40, SPRAL: 0.64 s per
-IPOPT iteration with one t_f, 0.29 s with the copies, same iterates).
+KKT matrix, which makes every IPOPT iteration dearer (measured: docs/benchmarks.md,
+"sphere_ocp.ocp.transcription: one T_k per stage").
 
 Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
 
@@ -447,7 +447,8 @@ class Transcription:
             names,
             ["geq", "gin", "J"],
             # The solver differentiates with respect to w only: no derivative code for the
-            # numbers (measured: it doubled the compile time and cost 17 % of the solve).
+            # numbers, which would cost compile and solve time (measured:
+            # docs/benchmarks.md, "sphere_ocp.ocp.transcription: is_diff_in").
             {"is_diff_in": [True] * 7 + [False] * 5},
         )
 

@@ -440,8 +440,9 @@ class AnimationInfo:
 class _GifWriter(animation.PillowWriter):
     """Pillow's GIF writer, each frame reduced to 256 colours as soon as it is grabbed.
 
-    The fast octree quantizer is about ten times faster than the median cut
-    Pillow uses when it saves RGB frames, and palette frames take a third of
+    The fast octree quantizer is much faster than the median cut Pillow uses
+    when it saves RGB frames (docs/benchmarks.md,
+    "sphere_ocp.plots.animate._GifWriter"), and palette frames take a third of
     the memory.
     """
 
