@@ -32,13 +32,11 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
@@ -263,6 +261,10 @@ class Problem:
         """A new problem with the ``motor`` section given anew (no keys: no motor)."""
         return self._changed("motor", motor or None, merge=False)
 
+    def solve(self, *, verbose: bool = False, refine: bool | None = None, **options: Any) -> Result:
+        """Plan this problem: :func:`solve` (``sphere_ocp.solve(problem)``)."""
+        return solve(self, verbose=verbose, refine=refine, **options)
+
 
 class Result:
     """One solve, with its problem: states by name, torques, files.
@@ -270,8 +272,7 @@ class Result:
     Attributes
     ----------
     raw : OcpResult
-        The planner's result; a Result answers to its names too (``X``, ``U``, ``t``,
-        ``success``, ``objective``, ``iterations``, ...).
+        The planner's result (every array and figure of the solve).
     problem : OcpProblem
         The problem solved.
     """
@@ -281,15 +282,50 @@ class Result:
         self.problem = problem
         self._source = source
 
-    def __getattr__(self, name: str) -> Any:
-        if name in ("raw", "problem", "_source"):
-            raise AttributeError(name)
-        return getattr(self.raw, name)
-
     def __repr__(self) -> str:
         r = self.raw
         return (f"Result({self.problem.name!r}, {r.status}, {r.iterations} iterations, "
                 f"objective {r.objective:.6g})")  # fmt: skip
+
+    @property
+    def success(self) -> bool:
+        """IPOPT converged (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``)."""
+        return bool(self.raw.success)
+
+    @property
+    def status(self) -> str:
+        """IPOPT's return status (or the planner's reason for stopping)."""
+        return str(self.raw.status)
+
+    @property
+    def objective(self) -> float:
+        """The objective at the plan (the cost of the problem file)."""
+        return float(self.raw.objective)
+
+    @property
+    def iterations(self) -> int:
+        """IPOPT iterations, summed over stages and refinement rounds."""
+        return int(self.raw.iterations)
+
+    @property
+    def final_time(self) -> float:
+        """The plan's horizon t_f [s] (chosen by the solve when the horizon is free)."""
+        return float(self.raw.final_time)
+
+    @property
+    def X(self) -> np.ndarray:  # noqa: N802 - the state matrix's name in the spec
+        """The states on the mesh (N + 1, 18), columns in :data:`sphere_ocp.state.STATE_NAMES`."""
+        return self.raw.X
+
+    @property
+    def U(self) -> np.ndarray:  # noqa: N802 - the torque matrix's name in the spec
+        """The torques on each mesh interval (N, 3) [N m] (also :attr:`torques`)."""
+        return self.raw.U
+
+    @property
+    def t(self) -> np.ndarray:
+        """The mesh times (N + 1,) [s] (also :attr:`time`)."""
+        return self.raw.t
 
     @property
     def time(self) -> np.ndarray:
@@ -319,6 +355,20 @@ class Result:
             return np.asarray(shell_angles(X[:, QUAT])[:, _SHELL_EULER.index(name)])
         allowed = ", ".join((*STATE_NAMES, *_SHELL_EULER))
         raise KeyError(f"unknown state {name!r}; allowed: {allowed}")
+
+    def reference(self, name: str, t=None) -> np.ndarray:
+        """The reference on the same times as :meth:`state`: ``x`` or ``y`` [m] of the
+        shell centre's reference, on the mesh or at times ``t`` [s].
+
+        A problem without a reference (point to point) raises ``ValueError``.
+        """
+        ref = self.problem.reference
+        if ref is None:
+            raise ValueError(f"problem {self.problem.name!r} has no reference")
+        if name not in ("x", "y"):
+            raise KeyError(f"unknown reference coordinate {name!r}; allowed: x, y")
+        times = self.raw.t if t is None else np.atleast_1d(np.asarray(t, dtype=float))
+        return np.asarray(ref.evaluate(times)[:, ("x", "y").index(name)])
 
     def states(self, t=None) -> dict[str, np.ndarray]:
         """Every state by name (see :meth:`state`)."""
@@ -362,10 +412,7 @@ class Result:
         if src is not None:
             paths["problem"] = write_problem_file(out, src, self.problem)
         elif self._source is not None and self._source.to_dict():
-            with tempfile.TemporaryDirectory() as tmp:
-                f = Path(tmp) / f"{self.problem.name}.yaml"
-                f.write_text(yaml.safe_dump(self._source.to_dict(), sort_keys=False))
-                paths["problem"] = write_problem_file(out, f, self.problem)
+            paths["problem"] = write_problem_file(out, self._source.to_dict(), self.problem)
         if report:
             from sphere_ocp.outputs.report import write_report
 

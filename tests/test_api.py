@@ -9,13 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 import yaml
-from support.paths import PROBLEMS, ROOT
+from support.paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
@@ -45,15 +43,15 @@ S_CURVE_SECTIONS = {
 }
 
 
-def test_import_sphere_ocp_stays_light():
-    code = ("import sys, sphere_ocp; assert 'sphere_ocp.api' not in sys.modules; "
-            "assert 'sphere_ocp.ocp.solver' not in sys.modules; "
-            "from sphere_ocp import Problem, Result, solve; "
-            "assert Problem.__module__ == 'sphere_ocp.api'")  # fmt: skip
-    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+def test_public_names_are_plain_attributes():
+    """``Problem``, ``Result`` and ``solve`` are ordinary names of the package (no lazy
+    import), so type checkers and IDEs see them; an unknown name is an AttributeError."""
     import sphere_ocp
+    from sphere_ocp import api
 
+    assert sphere_ocp.Problem is api.Problem and sphere_ocp.Result is api.Result
+    assert sphere_ocp.solve is api.solve and "__getattr__" not in vars(sphere_ocp)
+    assert "__getattr__" not in vars(api.Result)
     with pytest.raises(AttributeError):
         sphere_ocp.no_such_name  # noqa: B018
 
@@ -206,6 +204,12 @@ def test_states_by_name_on_the_mesh_and_at_any_time(coarse):
     assert not np.allclose(r.state("y", tm), lin, rtol=0, atol=0)  # not the rows' line
     with pytest.raises(KeyError, match="unknown state 'q10'"):
         r.state("q10")
+    # the reference on the same times: the CSV's x_ref, y_ref columns (12 digits)
+    for name in ("x", "y"):
+        assert np.allclose(r.reference(name, t), cols[f"{name}_ref"], rtol=1e-11, atol=1e-12)
+    assert r.reference("x").shape == r.time.shape
+    with pytest.raises(KeyError, match="allowed: x, y"):
+        r.reference("z")
 
 
 @pytest.mark.slow
@@ -240,9 +244,16 @@ def test_problem_built_in_python_solves_and_saves(tmp_path):
         cost={"tracking": 1000.0, "effort": 0.01},
         initial={"preset": "reference_start"},
     )
-    r = solve(p)
-    assert r.passed
+    r = p.solve()
+    assert r.passed and r.success and r.status == "Solve_Succeeded"
+    assert r.iterations == r.raw.iterations and r.objective == r.raw.objective
+    assert r.final_time == pytest.approx(4.0)
+    # a line of 0.2 m/s with ramps of 1 s: 0.2 * (4 - 1) m at the end
     assert r.state("x")[-1] == pytest.approx(0.2 * 3.0, abs=2e-3)
+    assert np.allclose(r.reference("y"), 0.0)  # the line runs along x
+    assert np.array_equal(solve(p).X, r.X)  # sphere_ocp.solve(problem) is the same
     r.save(tmp_path / "line", report=False)
+    text = (tmp_path / "line" / schema.PROBLEM_FILE).read_text()
+    assert text.startswith("# The problem as solved: short_line, built in Python.")
     again = Problem.from_yaml(tmp_path / "line" / schema.PROBLEM_FILE)
     assert again.ocp.reference == p.ocp.reference and again.ocp.cost == p.ocp.cost

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import shutil
 from collections.abc import Mapping
@@ -161,9 +162,10 @@ def _copy_input(src: str | Path, inputs: Path, used: set[str], what: str) -> str
 
 
 def problem_mapping(
-    source: str | Path, problem: OcpProblem, out_dir: str | Path | None = None
+    source: str | Path | Mapping[str, Any], problem: OcpProblem, out_dir: str | Path | None = None
 ) -> dict[str, Any]:
-    """The problem file ``source`` made self-contained, as solved.
+    """The problem file ``source`` (or its mapping, for a problem built in Python) made
+    self-contained, as solved.
 
     The robot is inline (``robot``: the numbers of ``problem.robot``), the
     discretisation and the solver options are those of ``problem`` (the command
@@ -173,7 +175,10 @@ def problem_mapping(
     ``out_dir/inputs/`` and named relative to ``out_dir`` (with ``out_dir`` None,
     they are named by their absolute paths).
     """
-    data = read_yaml_mapping(source)
+    if isinstance(source, Mapping):
+        data = copy.deepcopy(dict(source))
+    else:
+        data = read_yaml_mapping(source)
     data["robot"] = problem.robot.to_dict()
     d = problem.discretisation
     disc: dict[str, Any] = {"scheme": d.scheme, "N": d.N, "degree": d.degree}
@@ -210,17 +215,20 @@ def problem_mapping(
 
 def write_problem_file(
     out_dir: str | Path,
-    source: str | Path,
+    source: str | Path | Mapping[str, Any],
     problem: OcpProblem,
     overrides: list[str] | None = None,
 ) -> Path:
     """Write ``problem.yaml`` into the result: the problem as solved, self-contained
     (:func:`problem_mapping`), so that ``sphere-ocp solve RESULT/problem.yaml`` solves
-    it again; a comment names ``source`` and the command line's ``overrides``."""
+    it again; a comment names ``source`` (a file, or a mapping built in Python) and the
+    command line's ``overrides``."""
     data = problem_mapping(source, problem, out_dir)
     copied = (Path(out_dir) / INPUTS_DIR).is_dir()
+    what = (f"{problem.name}, built in Python" if isinstance(source, Mapping)
+            else Path(source).name)  # fmt: skip
     note = (
-        f"# The problem as solved: {Path(source).name}"
+        f"# The problem as solved: {what}"
         + (f" with {' '.join(overrides)}" if overrides else "")
         + ".\n# Self-contained: the robot is inline"
         + (f", the files it names are copied into {INPUTS_DIR}/" if copied else "")
