@@ -42,8 +42,8 @@ one case after the other, so that case k is the same whatever ``--count``:
 
 Each case is solved from the defaults (:func:`sphere_ocp.ocp.solver.solve`,
 certificate on), then by the BASELINE: ``solver.transcription: lifted``,
-``solver.warm_start_fixed_time: true``, ``solver.mu_globalization: kkt-error`` (IPOPT's
-own) and ``discretisation.refine: false`` (left out,
+``solver.warm_start_fixed_time: true``, ``solver.mu_globalization: obj-constr-filter``
+(IPOPT's own default) and ``discretisation.refine: false`` (left out,
 with a note, where this version has no such key), judged by the same certificate.
 Where the defaults ended on a refined mesh, the baseline is solved on that final mesh
 (its fractions, ``N`` and degree), so that the objectives compare on the same mesh.
@@ -139,7 +139,7 @@ TRACK_MESH_S = 0.1
 TABLE_HZ = 100
 
 BASELINE_SOLVER = {"transcription": "lifted", "warm_start_fixed_time": True,
-                   "mu_globalization": "kkt-error"}  # fmt: skip
+                   "mu_globalization": "obj-constr-filter"}  # fmt: skip
 REL_TOL = 1e-6
 """Objectives within this relative difference count as equal."""
 

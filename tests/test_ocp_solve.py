@@ -297,13 +297,13 @@ def test_ipopt_options_follow_the_problem():
 
 
 def test_mu_globalization_follows_the_problem():
-    """``solver.mu_globalization: auto`` keeps IPOPT's ``kkt-error`` when tracking and
-    never falls back to the monotone barrier point to point; a set value wins; a value
-    IPOPT does not know is a ConfigError naming the key."""
+    """``solver.mu_globalization: auto`` keeps IPOPT's default (``obj-constr-filter``)
+    when tracking and never falls back to the monotone barrier point to point; a set value
+    wins; a value IPOPT does not know is a ConfigError naming the key."""
     key = "ipopt.adaptive_mu_globalization"
     tracking = load_problem(PROBLEMS / "s_curve_tracking.yaml")
     assert tracking.reference is not None and tracking.solver.mu_globalization == "auto"
-    assert ipopt_options(tracking)[key] == "kkt-error"
+    assert ipopt_options(tracking)[key] == "obj-constr-filter"
     for name in ("point_to_point_min_time.yaml", "point_to_point_min_energy.yaml"):
         p2p = load_problem(PROBLEMS / name)
         assert p2p.reference is None

@@ -640,7 +640,7 @@ class SolverOptions:
     mu_globalization : str
         IPOPT's ``adaptive_mu_globalization``. ``auto`` (the default):
         ``never-monotone-mode`` without a reference (minimum time or energy),
-        IPOPT's own ``kkt-error`` for tracking.
+        IPOPT's own default, ``obj-constr-filter``, for tracking.
     """
 
     linear_solver: str = "mumps"

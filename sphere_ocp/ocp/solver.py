@@ -80,9 +80,9 @@ MUMPS_PIVOT_ORDER: dict[str, int] = {"lifted": 5, "condensed": 6}
 ENERGY_OPTIONS: dict[str, object] = {"ipopt.alpha_for_y": "min-dual-infeas"}
 
 #: ``solver.mu_globalization: auto``: point to point (no reference) the adaptive
-#: barrier never falls back to its monotone mode; tracking keeps IPOPT's default
-#: (measured: docs/benchmarks.md, "Solver options").
-AUTO_MU_GLOBALIZATION = {"point_to_point": "never-monotone-mode", "tracking": "kkt-error"}
+#: barrier never falls back to its monotone mode; tracking keeps IPOPT's default,
+#: ``obj-constr-filter`` (measured: docs/benchmarks.md, "Solver options").
+AUTO_MU_GLOBALIZATION = {"point_to_point": "never-monotone-mode", "tracking": "obj-constr-filter"}
 
 
 def ipopt_options(problem: OcpProblem, *, verbose: bool = True) -> dict[str, Any]:
