@@ -11,7 +11,7 @@ For the S-curve tracking problem at each N it runs, in one process:
    (median of repeats): the compiled Newton step, derivative and Hessian Functions
    mapped over the N intervals, and the evaluator's structured solves with the
    interval's Newton matrix (``dZ/dy``, the adjoint, the inverse of a refresh; see
-   ``_IntervalLU``) and the Hessian's products; beside them numpy's dense batched
+   ``IntervalLU``) and the Hessian's products; beside them numpy's dense batched
    solves with a 72 x 72 matrix (the interval's Newton matrix as one dense block, as
    the first versions solved it), on random matrices of that size.
 
@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 import sphere_ocp.ocp.condensed as cond
+import sphere_ocp.ocp.condensed_eval as cond_eval
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.guess import make_guess
 from sphere_ocp.ocp.problem_yaml import load_problem
@@ -62,11 +63,11 @@ def _solve_with_timing(tr, guess):
     spy: dict = {}
     logs: list[str] = []
     with c_stdout(logs):
-        solver_mod.solve_condensed = _Spy(cond.solve_condensed, spy)
+        solver_mod.solve_condensed = _Spy(cond_eval.solve_condensed, spy)
         try:
             res = solve_transcription(tr, guess, verbose=False, certificate=False, options=opts)
         finally:
-            solver_mod.solve_condensed = cond.solve_condensed
+            solver_mod.solve_condensed = cond_eval.solve_condensed
     text = logs[0]
     split = {
         "total": _ipopt_timing(text, "OverallAlgorithm"),
@@ -112,7 +113,7 @@ def _hess_products(H: np.ndarray, S: np.ndarray) -> np.ndarray:
 
 
 def _structured_kernels(tr, lu_out: list, H: np.ndarray, repeats: int) -> dict:
-    """The evaluator's kernels (``_IntervalLU``) of one derivative and one Hessian
+    """The evaluator's kernels (``IntervalLU``) of one derivative and one Hessian
     evaluation."""
     lu = tr.lu
     mats = lu_out[: lu.n_mats]
@@ -164,7 +165,7 @@ def run(path: Path, N: int | None, repeats: int) -> None:
 
     # the kernels at the condensed optimum
     x, Z = tr.condense(cres.w)
-    ev = cond._Evaluator(tr, Z)
+    ev = cond_eval.Evaluator(tr, Z)
     ev.at(x)
     ev.derivs()
     V, XN, Y = tr.split(x)

@@ -171,7 +171,7 @@ class _Spy:
 
 def profile(base, robot, guess, Ns) -> None:
     """Section 7: IPOPT's timing statistics of one solve per transcription and N."""
-    import sphere_ocp.ocp.condensed as cond
+    import sphere_ocp.ocp.condensed_eval as cond
     import sphere_ocp.ocp.solver as solver_mod
 
     print("\n[7] where the time goes (IPOPT timing statistics, wall clock, s)")

@@ -15,7 +15,8 @@ import pytest
 from support.paths import PROBLEMS
 
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.condensed import CondensedTranscription, _Evaluator, make_transcription
+from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.condensed_eval import Evaluator
 from sphere_ocp.ocp.guess import make_guess
 from sphere_ocp.ocp.problem import Guess, SolverOptions
 from sphere_ocp.ocp.problem_yaml import load_problem
@@ -65,7 +66,7 @@ def _fd_check(pb, seed: int, columns=()) -> CondensedTranscription:
     x0 = x0 + 1e-3 * rng.standard_normal(x0.size)  # away from any special point
     lam = rng.standard_normal(tr.c_lbg.size)
     sigma = 0.7
-    ev = _Evaluator(tr, Z0)
+    ev = Evaluator(tr, Z0)
 
     ev.at(x0)
     Zstar, Ainv = ev.Z.copy(), ev.Ainv.copy()
@@ -166,7 +167,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     rng = np.random.default_rng(3)
     x0, Z0 = tr.condense(0.1 * rng.standard_normal(tr.lbx.size))
     Z0 = Z0 + 0.1 * rng.standard_normal(Z0.shape)
-    ev = _Evaluator(tr, Z0)
+    ev = Evaluator(tr, Z0)
     _, _, Y = tr.split(x0)
     Y = Y.copy()
     Y[:, -1] = 0.05  # h
@@ -276,20 +277,20 @@ def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeyp
     """From a guess the first GAUSS_NEWTON_HESSIANS Hessians have no adjoint term (the
     adjoint is not even solved for), the later ones are exact; a warm start is exact
     from its first. Either way the optimum is the lifted NLP's."""
-    from sphere_ocp.ocp import condensed
+    from sphere_ocp.ocp import condensed_eval as condensed
 
     pb = _limited_circle(20)
     lifted = solve(_with(pb, "lifted"), verbose=False, certificate=False)
     tr = make_transcription(_with(pb, "condensed"))
     g = make_guess(tr.robot, pb)
     calls: list[bool] = []
-    real = condensed._Evaluator.adjoint
+    real = condensed.Evaluator.adjoint
 
     def spy(self, sigma, lam_g, dynamics=True):
         calls.append(dynamics)
         return real(self, sigma, lam_g, dynamics)
 
-    monkeypatch.setattr(condensed._Evaluator, "adjoint", spy)
+    monkeypatch.setattr(condensed.Evaluator, "adjoint", spy)
     cold = solve_transcription(tr, g, verbose=False, certificate=False)
     assert cold.success, cold.status
     n = condensed.GAUSS_NEWTON_HESSIANS
@@ -307,16 +308,16 @@ def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeyp
 def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
     """The convergence check: with too few Newton steps for the guess's intervals the
     evaluation raises instead of returning unconverged inner states."""
-    import sphere_ocp.ocp.condensed as cond
+    import sphere_ocp.ocp.condensed_eval as cond
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)
     x0, Z0 = _guess_start(tr)
     monkeypatch.setattr(cond, "NEWTON_MAX_STEPS", 1)
     with pytest.raises(RuntimeError, match="did not converge"):
-        _Evaluator(tr, Z0).at(x0)
+        Evaluator(tr, Z0).at(x0)
     monkeypatch.undo()
-    ev = _Evaluator(tr, Z0)
+    ev = Evaluator(tr, Z0)
     ev.at(x0)  # with the default budget the same point converges
     err0 = ev.fstep(ev.Z, ev.Y, ev.R, ev.P, ev.Ainv)[1]  # max |G| at the accepted Z
     assert np.max(err0) <= 1e-8
@@ -328,23 +329,23 @@ def test_a_point_without_interval_solutions_is_an_evaluation_error_and_the_next_
     """Where an interval's Newton solve fails, the NLP callback answers with CasADi's
     evaluation-error flag (IPOPT then takes a shorter step), with no exception through
     CasADi; the next point is evaluated afresh."""
-    from sphere_ocp.ocp.condensed import _Cb
+    from sphere_ocp.ocp.condensed_eval import NlpCallback
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)
     x0, Z0 = _guess_start(tr)
-    ev = _Evaluator(tr, Z0)
-    cb = _Cb("cond_nlp_check", ev, "nlp")
+    ev = Evaluator(tr, Z0)
+    cb = NlpCallback("cond_nlp_check", ev, "nlp")
     f = np.zeros(1)
     g = np.zeros(tr.c_lbg.size)
-    newton = _Evaluator._newton
+    newton = Evaluator._newton
 
     def fail(self, *args, **kwargs):
         raise RuntimeError("condensed interval: Newton met a non-finite value")
 
-    monkeypatch.setattr(_Evaluator, "_newton", fail)
+    monkeypatch.setattr(Evaluator, "_newton", fail)
     assert cb.eval_buffer([memoryview(x0), None], [memoryview(f), memoryview(g)]) == 1
-    monkeypatch.setattr(_Evaluator, "_newton", newton)
+    monkeypatch.setattr(Evaluator, "_newton", newton)
     assert cb.eval_buffer([memoryview(x0), None], [memoryview(f), memoryview(g)]) == 0
     np.testing.assert_array_equal(f, [ev.f()])
     np.testing.assert_array_equal(g, ev.g())
@@ -357,7 +358,7 @@ def test_intervals_that_cannot_be_solved_give_a_failed_result_not_a_traceback(mo
     def fail(self, *args, **kwargs):
         raise RuntimeError("condensed interval: Newton did not converge (forced)")
 
-    monkeypatch.setattr(_Evaluator, "_newton", fail)
+    monkeypatch.setattr(Evaluator, "_newton", fail)
     pb = _with(load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=10),
                "condensed")  # fmt: skip
     r = solve(pb, verbose=False)

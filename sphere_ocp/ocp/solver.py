@@ -14,7 +14,8 @@ import numpy as np
 from sphere_ocp.errors import SingularityError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.certificate import certify
-from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription, solve_condensed
+from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.condensed_eval import solve_condensed
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
 from sphere_ocp.ocp.min_time import (
     FIXED_STAGE_OPTIONS,
