@@ -30,6 +30,7 @@ import pytest
 from sphere_ocp import export_c as ex
 from sphere_ocp.codegen import build as cg_build
 from sphere_ocp.codegen import compile_count, compile_function, compiler_available
+from sphere_ocp.codegen import compile_run as cg_compile_run
 from sphere_ocp.errors import CompileError
 from sphere_ocp.export_c.docs import SINGULAR_ANGLES
 from sphere_ocp.model import RobotParams, SphereRobot
@@ -322,9 +323,9 @@ def test_compile_logs_its_start_and_end_at_info_and_prints_nothing(
 
 def test_estimate_covers_the_measured_compile_times() -> None:
     """The planner's library (1476 KB) took 15.5 s, the paper's (303 KB) 3.6 s at -O1."""
-    low, high = (int(v) for v in re.findall(r"\d+", cg_build._estimate(1476, "-O1")))
+    low, high = (int(v) for v in re.findall(r"\d+", cg_compile_run._estimate(1476, "-O1")))
     assert low <= 15.5 <= high and high >= 44
-    low, high = (int(v) for v in re.findall(r"\d+", cg_build._estimate(303, "-O1")))
+    low, high = (int(v) for v in re.findall(r"\d+", cg_compile_run._estimate(303, "-O1")))
     assert low <= 3.6 <= high
 
 

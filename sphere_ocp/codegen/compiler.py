@@ -1,6 +1,6 @@
 """The one C compiler policy of the package: which compiler to run, and who it is.
 
-Both the compile cache (:mod:`sphere_ocp.codegen.build`) and the standalone C
+Both the compile cache (:mod:`sphere_ocp.codegen.cache`) and the standalone C
 export's build (:func:`sphere_ocp.export_c.build_export`) find their compiler
 with :func:`find_compiler`:
 
@@ -22,7 +22,13 @@ import shutil
 import subprocess
 import threading
 
-__all__ = ["CANDIDATES", "compiler_identity", "find_compiler", "search_description"]
+__all__ = [
+    "CANDIDATES",
+    "compiler_available",
+    "compiler_identity",
+    "find_compiler",
+    "search_description",
+]
 
 #: Compilers tried, in this order, when neither an argument nor ``$CC`` names one.
 CANDIDATES: tuple[str, ...] = ("cc", "gcc", "clang")
@@ -64,6 +70,19 @@ def find_compiler(preferred: str | None = None) -> list[str] | None:
         if exe is not None:
             return [exe, *words[1:]]
     return None
+
+
+def compiler_available() -> bool:
+    """Tell whether a C compiler can be found, by the policy of :func:`find_compiler`.
+
+    Returns
+    -------
+    bool
+        True if ``$CC`` (when set) or else one of ``cc``, ``gcc``, ``clang``
+        resolves to an executable file. Whether it actually compiles is only
+        known when it is run.
+    """
+    return find_compiler() is not None
 
 
 def search_description(preferred: str | None = None) -> str:
