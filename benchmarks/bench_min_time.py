@@ -20,8 +20,8 @@ from pathlib import Path
 
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.guess import from_result, make_guess
-from sphere_ocp.ocp.problem import CostWeights, Horizon
 from sphere_ocp.ocp.problem_yaml import problem_from_mapping
+from sphere_ocp.ocp.sections import CostWeights, Horizon
 from sphere_ocp.ocp.solver import solve, solve_transcription
 from sphere_ocp.ocp.transcription import Transcription
 from sphere_ocp.yaml_io import read_yaml_mapping

@@ -92,8 +92,8 @@ from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.min_time import minimum_time_estimate
 from sphere_ocp.ocp.obstacles import NoPathError
-from sphere_ocp.ocp.problem import Discretisation, Guess, SolverOptions
 from sphere_ocp.ocp.routes import route_length
+from sphere_ocp.ocp.sections import Discretisation, Guess, SolverOptions
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.sim.paths import Path as RefPath
 from sphere_ocp.sim.paths import Timing, WaypointPath

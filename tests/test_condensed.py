@@ -18,8 +18,8 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
 from sphere_ocp.ocp.condensed_eval import Evaluator
 from sphere_ocp.ocp.guess import make_guess
-from sphere_ocp.ocp.problem import Guess, SolverOptions
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.sections import Guess, SolverOptions
 from sphere_ocp.ocp.solver import solve, solve_transcription
 
 RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only

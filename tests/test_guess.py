@@ -13,8 +13,9 @@ import pytest
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams, load_robot
 from sphere_ocp.ocp import guess as G
-from sphere_ocp.ocp.problem import CostWeights, Guess, Horizon, OcpProblem, fixed, model_of
+from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.sections import CostWeights, Guess, Horizon, fixed
 from sphere_ocp.sim.inverse import run_inverse
 from sphere_ocp.state import PLATFORM, SPEEDS, W2Z, WHEEL_RATES, XY, XY_RATES
 
@@ -108,7 +109,7 @@ def test_straight_guess_follows_a_reference():
 @pytest.mark.parametrize("kind", ["platform_yaw", "shell_q4"])
 def test_other_headings_take_their_guesses(kind):
     """platform_yaw starts from the spin guess (spin 0); shell_q4 from today's."""
-    from sphere_ocp.ocp.problem import Heading
+    from sphere_ocp.ocp.reference import Heading
 
     pb = load_problem(SUITE / "circle_r1_v025.yaml").replace(heading=Heading(kind))
     robot = SphereRobot(pb.robot)

@@ -26,8 +26,8 @@ from sphere_ocp.ocp.certificate import certify, interval_deviations
 from sphere_ocp.ocp.collocation import make_scheme
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh, torque_jumps
-from sphere_ocp.ocp.problem import CostWeights
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.sections import CostWeights
 from sphere_ocp.outputs.solve import solve_summary
 from sphere_ocp.state import PLATFORM, QUAT, XY
 

@@ -9,18 +9,17 @@ import numpy as np
 import pytest
 
 from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.problem import (
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.reference import Reference, spec_initial_state
+from sphere_ocp.ocp.sections import (
     CostWeights,
     Discretisation,
     Horizon,
     Limits,
-    OcpProblem,
-    Reference,
     SolverOptions,
     fixed,
-    spec_initial_state,
 )
-from sphere_ocp.ocp.problem_yaml import load_problem
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.sim import run_paper
 from sphere_ocp.state import Q2, SPEEDS, STATE_NAMES, WHEEL_RATES, XY, index

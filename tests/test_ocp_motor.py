@@ -26,17 +26,10 @@ from sphere_ocp.ocp import transcription as trmod
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.motor import copper_loss_energy, envelope_margins
-from sphere_ocp.ocp.problem import (
-    CostWeights,
-    Discretisation,
-    Horizon,
-    MotorSpec,
-    Reference,
-    fixed,
-    model_of,
-    spec_initial_state,
-)
+from sphere_ocp.ocp.problem import model_of
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.reference import Reference, spec_initial_state
+from sphere_ocp.ocp.sections import CostWeights, Discretisation, Horizon, MotorSpec, fixed
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.ocp.transcription import Transcription
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES

@@ -151,16 +151,15 @@ def test_problem_from_api_matches_cli(loose):
 
 
 def _short_s_curve(robot, **limits_and_cost):
-    from sphere_ocp.ocp.problem import (
+    from sphere_ocp.ocp.problem import OcpProblem
+    from sphere_ocp.ocp.reference import Reference, spec_initial_state
+    from sphere_ocp.ocp.sections import (
         CostWeights,
         Discretisation,
         Horizon,
         Limits,
-        OcpProblem,
-        Reference,
         SolverOptions,
         fixed,
-        spec_initial_state,
     )
 
     ref = Reference()
@@ -257,7 +256,8 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     import dataclasses
 
     from sphere_ocp.io import write_csv
-    from sphere_ocp.ocp.problem import Guess, Heading, Reference
+    from sphere_ocp.ocp.reference import Heading, Reference
+    from sphere_ocp.ocp.sections import Guess
     from sphere_ocp.ocp.solver import solve
 
     pb = _short_s_curve(paper_robot)

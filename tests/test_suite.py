@@ -19,9 +19,10 @@ import yaml
 from sphere_ocp.cli import main
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem import CostWeights, Guess, Heading
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.reference import Heading
 from sphere_ocp.ocp.sampling import tracking_errors
+from sphere_ocp.ocp.sections import CostWeights, Guess
 from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.state import QUAT, W2Z
 

@@ -10,20 +10,19 @@ Typical use::
 """
 
 from sphere_ocp.ocp.certificate import THRESHOLDS, certify
-from sphere_ocp.ocp.problem import (
+from sphere_ocp.ocp.problem import OcpProblem, model_of
+from sphere_ocp.ocp.reference import Reference
+from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.sections import (
     CostWeights,
     Discretisation,
     Guess,
     Horizon,
     Limits,
     MotorSpec,
-    OcpProblem,
-    Reference,
     SolverOptions,
     StateConstraint,
-    model_of,
 )
-from sphere_ocp.ocp.result import Certificate, OcpResult
 from sphere_ocp.ocp.solver import solve
 from sphere_ocp.ocp.transcription import Transcription
 

@@ -24,8 +24,8 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.problem import MotorSpec
 from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.sections import MotorSpec
 from sphere_ocp.schema import ENERGY_SUMMARY_KEYS
 from sphere_ocp.state import WHEEL_RATES
 

@@ -10,7 +10,8 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem import OcpProblem, Reference
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.reference import Reference
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.routes import guess_horizon, route, timed_route
 from sphere_ocp.sim.inverse import InverseRun, run_inverse

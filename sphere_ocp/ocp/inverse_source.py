@@ -40,8 +40,9 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import RobotParams, SphereRobot
 from sphere_ocp.ocp.guess import inverse_spin
-from sphere_ocp.ocp.problem import Reference, model_of
+from sphere_ocp.ocp.problem import model_of
 from sphere_ocp.ocp.problem_yaml import load_problem
+from sphere_ocp.ocp.reference import Reference
 from sphere_ocp.schema import SAMPLE_RATE_HZ, TIME_COLUMN
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.state import STATE_NAMES, W2Z

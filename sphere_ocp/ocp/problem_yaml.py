@@ -26,19 +26,17 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
 from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
-from sphere_ocp.ocp.problem import (
+from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.reference import Heading, Reference, spec_initial_state
+from sphere_ocp.ocp.sections import (
     CostWeights,
     Discretisation,
     Guess,
-    Heading,
     Horizon,
     Limits,
     MotorSpec,
-    OcpProblem,
-    Reference,
     SolverOptions,
     StateConstraint,
-    spec_initial_state,
 )
 from sphere_ocp.sim.paths import WAYPOINT_KIND, Timing, WaypointPath
 from sphere_ocp.sim.paths import Path as Path_

@@ -23,9 +23,10 @@ from sphere_ocp.ocp.min_time import (
     SINGLE_FREE_OPTIONS,
     torque_limited_horizon,
 )
-from sphere_ocp.ocp.problem import CostWeights, Horizon, OcpProblem, model_of
+from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.routes import fixed_stage_horizon
+from sphere_ocp.ocp.sections import CostWeights, Horizon
 from sphere_ocp.ocp.transcription import Transcription, heading_chart_error
 
 log = logging.getLogger(__name__)

@@ -18,9 +18,10 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
 from sphere_ocp.ocp.energy import wheel_energy
 from sphere_ocp.ocp.motor import motor_summary
-from sphere_ocp.ocp.problem import Discretisation, OcpProblem
+from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.sampling import reference_heading, sampled, tracking_errors
+from sphere_ocp.ocp.sections import Discretisation
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 from sphere_ocp.yaml_io import read_yaml_mapping
 
