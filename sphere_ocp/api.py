@@ -42,11 +42,11 @@ from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import RobotParams
+from sphere_ocp.ocp.heading import shell_angles
 from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem import OcpProblem
 from sphere_ocp.ocp.problem_yaml import PROBLEM_KEYS, problem_from_mapping
 from sphere_ocp.ocp.result import Certificate, OcpResult
-from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
 from sphere_ocp.yaml_io import read_yaml_mapping
 

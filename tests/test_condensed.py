@@ -155,7 +155,8 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     and G^{-1}."""
     import casadi as ca
 
-    from sphere_ocp.ocp.transcription import _P_SLICES, N_P, NU, NX
+    from sphere_ocp.ocp.nlp_parameters import N_P, P_SLICES
+    from sphere_ocp.ocp.transcription import NU, NX
 
     pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=6)
     pb = pb.replace(
@@ -178,7 +179,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     F = tr._interval_function()
     Zs, Ys = ca.SX.sym("Z", tr.nz), ca.SX.sym("y", tr.ny)
     Ps, Rs = ca.SX.sym("p", tr.p_values.size), ca.SX.sym("r", 3 * sc.nd)
-    Pr, Pd, Pm, Pc = (Ps[o : o + n] for o, n in _P_SLICES)
+    Pr, Pd, Pm, Pc = (Ps[o : o + n] for o, n in P_SLICES)
     geq = F(Ys[:NX], Ys[NX : NX + NU], Zs[: NX * sc.ns], Zs[NX * sc.ns :],
             Ys[NX + NU : NX + NU + tr.nS], Ys[-1], Rs, Pr, Pd, Pm, Pc, Ps[N_P:])[0]  # fmt: skip
     fG = ca.Function("G", [Zs, Ys, Rs, Ps], [ca.densify(ca.jacobian(geq, Zs))])

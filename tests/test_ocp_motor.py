@@ -22,7 +22,7 @@ from sphere_ocp import codegen
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import DriveParams, SphereRobot
 from sphere_ocp.model.robot import parametric_functions
-from sphere_ocp.ocp import transcription as trmod
+from sphere_ocp.ocp import nlp_parameters as trmod
 from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.guess import from_result
 from sphere_ocp.ocp.motor import copper_loss_energy, envelope_margins

@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
 
     The output directory is checked before the solve and written whole at the end
     (:func:`~sphere_ocp.outputs.staging.staged_output`)."""
+    from sphere_ocp.ocp.heading import heading_chart_error
     from sphere_ocp.ocp.solver import solve
-    from sphere_ocp.ocp.transcription import heading_chart_error
     from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
     from sphere_ocp.outputs.staging import staged_output
 

@@ -66,9 +66,9 @@ import numpy as np
 from sphere_ocp.errors import SphereOcpError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.heading import shell_angles
 from sphere_ocp.ocp.obstacles import clearances
 from sphere_ocp.ocp.result import Certificate, OcpResult
-from sphere_ocp.ocp.transcription import shell_angles
 from sphere_ocp.schema import (
     CERTIFICATE_FIGURES,
     CERTIFICATE_Q4_MAX_Q5_DEG,

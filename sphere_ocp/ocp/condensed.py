@@ -56,8 +56,9 @@ from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
 from sphere_ocp.ocp.condensed_linalg import Buffered, IntervalLU, dense_T
+from sphere_ocp.ocp.nlp_parameters import N_P, P_SLICES
 from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.transcription import _P_SLICES, N_P, NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.ocp.transcription import NU, NX, Q2_BOUND, Transcription
 from sphere_ocp.state import INDEX, Q2, QUAT, SPEEDS, WHEEL_RATES
 
 log = logging.getLogger(__name__)
@@ -135,7 +136,7 @@ class CondensedTranscription(Transcription):
         P = ca.SX.sym("p", int(self.p_values.size))
         Xk, U = Y[:NX], Y[NX : NX + NU]
         S, h = Y[NX + NU : NX + NU + self.nS], Y[self.ny - 1]
-        Pr, Pd, Pm, Pc = (P[o : o + n] for o, n in _P_SLICES)
+        Pr, Pd, Pm, Pc = (P[o : o + n] for o, n in P_SLICES)
         Pz = P[N_P:]
 
         def interval(Zv: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:

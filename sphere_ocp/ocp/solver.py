@@ -17,6 +17,7 @@ from sphere_ocp.ocp.certificate import certify
 from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
 from sphere_ocp.ocp.condensed_eval import solve_condensed
 from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
+from sphere_ocp.ocp.heading import heading_chart_error
 from sphere_ocp.ocp.min_time import (
     FIXED_STAGE_OPTIONS,
     FREE_STAGE_OPTIONS,
@@ -27,7 +28,7 @@ from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.result import OcpResult
 from sphere_ocp.ocp.routes import fixed_stage_horizon
 from sphere_ocp.ocp.sections import CostWeights, Horizon
-from sphere_ocp.ocp.transcription import Transcription, heading_chart_error
+from sphere_ocp.ocp.transcription import Transcription
 
 log = logging.getLogger(__name__)
 

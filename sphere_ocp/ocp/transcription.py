@@ -93,10 +93,17 @@ from sphere_ocp.model.ode import N_DV, state_rates, state_rates_p
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS, PARAM_NAMES
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.collocation import Scheme, make_scheme
-from sphere_ocp.ocp.obstacles import POINT_ALLOWANCE_M
+from sphere_ocp.ocp.heading import heading_value
+from sphere_ocp.ocp.nlp_parameters import (
+    N_COST,
+    N_MOTOR,
+    N_P,
+    P_SLICES,
+    drive_vector,
+    parameter_vector,
+)
 from sphere_ocp.ocp.problem import OcpProblem, model_of
 from sphere_ocp.ocp.routes import via_mesh_indices
-from sphere_ocp.schema import CERTIFICATE_Q4_MAX_Q5_DEG
 from sphere_ocp.state import (
     INDEX,
     N_STATE,
@@ -105,7 +112,6 @@ from sphere_ocp.state import (
     QUAT,
     QUAT_NAMES,
     SPEEDS,
-    W2Z,
     WHEEL_RATES,
     XY,
     index,
@@ -119,79 +125,6 @@ _P_R, _P_L = PARAM_NAMES.index("r"), PARAM_NAMES.index("l")
 _Q3 = index("q3")
 #: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
 Q2_BOUND = 1.4
-#: Entries of ``p_motor`` = (c, b, R_m / (G eta k_t)^2) and ``p_cost`` =
-#: (tracking, effort, work, copper_loss, heading) weights.
-N_MOTOR = 3
-COST_WEIGHTS = ("tracking", "effort", "work", "copper_loss", "heading")
-"""The entries of ``p_cost``, in order."""
-N_COST = len(COST_WEIGHTS)
-#: (offset, length) of p_robot, p_drive, p_motor, p_cost in the NLP parameter ``p``.
-_P_SLICES = ((0, N_PARAMS), (N_PARAMS, N_DRIVE), (N_PARAMS + N_DRIVE, N_MOTOR),
-             (N_PARAMS + N_DRIVE + N_MOTOR, N_COST))  # fmt: skip
-N_P = N_PARAMS + N_DRIVE + N_MOTOR + N_COST
-
-
-def cost_index(name: str) -> int:
-    """Position of the cost weight ``name`` (one of :data:`COST_WEIGHTS`) in ``p``."""
-    return N_PARAMS + N_DRIVE + N_MOTOR + COST_WEIGHTS.index(name)
-
-
-def heading_q4(quat):
-    """Shell heading ``q4 = atan2(-R02[0,1], R02[1,1])`` (CasADi symbols), scale-free in quat."""
-    w, x, y, z = quat[0], quat[1], quat[2], quat[3]
-    return ca.atan2(-2 * (x * y - w * z), w * w - x * x + y * y - z * z)
-
-
-def heading_value(kind: str, X):
-    """The heading quantity of a heading ``kind`` from the state ``X`` (18, CasADi):
-    w2z (``spin``), q1 (``platform_yaw``) or q4 (``shell_q4``)."""
-    if kind == "spin":
-        return X[W2Z]
-    if kind == "platform_yaw":
-        return X[INDEX["q1"]]
-    if kind == "shell_q4":
-        return heading_q4(X[QUAT])
-    raise ValueError(f"unknown heading kind {kind!r}")
-
-
-#: |q5| [deg] beyond which the shell's Euler heading q4 is taken as undefined (the
-#: certificate's limit too): the plan is near the gimbal point q5 = +-90 deg, where
-#: atan2's arguments both vanish.
-GIMBAL_LIMIT_DEG = CERTIFICATE_Q4_MAX_Q5_DEG
-
-
-def heading_chart_error(problem: OcpProblem, X: np.ndarray) -> str:
-    """Why a plan's heading term is ill-posed, or "" (model-spec, "Heading").
-
-    Under ``heading.kind: shell_q4`` a plan whose shell reaches |q5| > 80 deg holds a
-    chart coordinate near its singularity; the message names the setting to change.
-    """
-    hd = problem.heading_term
-    if hd is None or hd.kind != "shell_q4" or len(X) == 0:
-        return ""
-    q5 = np.degrees(np.max(np.abs(shell_angles(X[:, QUAT])[:, 1])))
-    if q5 <= GIMBAL_LIMIT_DEG:
-        return ""
-    return (
-        f"the shell reaches |q5| = {q5:.1f} deg, past {GIMBAL_LIMIT_DEG:g} deg, where the "
-        "heading kind 'shell_q4' (the shell's Euler heading q4) is undefined; set "
-        "heading.kind to 'spin' (or 'platform_yaw') in the problem's heading section"
-    )
-
-
-def shell_angles(quat: np.ndarray) -> np.ndarray:
-    """``(q4, q5, q6)`` of R02 = Rz(q4) Rx(q5) Ry(q6) from quaternions ``(n, 4)`` (normalised)."""
-    q = np.asarray(quat, dtype=float)
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    r01 = 2 * (x * y - w * z)
-    r11 = 1 - 2 * (x * x + z * z)
-    r21 = 2 * (y * z + w * x)
-    r20 = 2 * (x * z - w * y)
-    r22 = 1 - 2 * (x * x + y * y)
-    return np.column_stack(
-        [np.arctan2(-r01, r11), np.arcsin(np.clip(r21, -1, 1)), np.arctan2(-r20, r22)]
-    )
 
 
 def point_rates_p() -> ca.Function:
@@ -206,37 +139,6 @@ def point_rates(robot: SphereRobot) -> ca.Function:
     dv = ca.SX.sym("dv", N_DV)
     dX = point_rates_p()(X, dv, robot.p_robot, drive_vector(robot))
     return ca.Function("point_rates", [X, dv], [dX], ["X", "dv"], ["dX"])
-
-
-def drive_vector(robot: SphereRobot) -> np.ndarray:
-    """``p_drive`` of a robot; (1, 0) without a drive, which is exactly the plain model."""
-    return np.array([1.0, 0.0]) if robot.p_drive is None else np.asarray(robot.p_drive, float)
-
-
-def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
-    """The NLP's parameter vector ``p`` (see the module docstring), (N_P,)."""
-    m = problem.motor
-    p_motor = (
-        [0.0, 1.0, 0.0]
-        if m is None
-        else [m.torque_speed_slope, m.stall_torque, m.copper_coefficient]
-    )
-    cw = problem.cost
-    p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss, problem.heading_weight]
-    parts = (robot.p_robot, drive_vector(robot), p_motor, p_cost, zone_vector(problem))
-    return np.concatenate([np.asarray(v, dtype=float).ravel() for v in parts])
-
-
-def zone_vector(problem: OcpProblem) -> np.ndarray:
-    """``p_zones``: ``(x_o, y_o, radius + margin + allowance)`` of each zone o [m],
-    flattened, (3 n_o,); ``R = l + r`` is added from ``p_robot``."""
-    return np.array(
-        [
-            (ob.x, ob.y, ob.keep_out(0.0, problem.obstacle_margin) + POINT_ALLOWANCE_M)
-            for ob in problem.obstacles
-        ],
-        dtype=float,
-    ).reshape(-1)
 
 
 #: Compiled (or VM) per-interval Functions by their structure: the numbers of the
@@ -474,7 +376,7 @@ class Transcription:
         ref = ca.DM(self.reference_values())
         p = ca.MX.sym("p", int(self.p_values.size))
         self.p = p
-        Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in _P_SLICES)
+        Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in P_SLICES)
         Pz = p[N_P:]
         Fm = self.interval.map(N)
         geq, gin, J = Fm(
