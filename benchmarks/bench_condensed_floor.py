@@ -40,12 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-import sphere_ocp.ocp.condensed as cond
-import sphere_ocp.ocp.condensed_eval as cond_eval
+import sphere_ocp.ocp.transcriptions.condensed as cond
+import sphere_ocp.ocp.transcriptions.condensed_eval as cond_eval
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.guess import make_guess
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.solver import solve_transcription
+from sphere_ocp.ocp.guess.guesses import make_guess
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.solver import solve_transcription
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ocp import _ipopt_timing, _Spy, c_stdout  # noqa: E402  (the same parsing as bench_ocp)
@@ -57,7 +57,7 @@ SUITE = PROBLEM.parent / "suite"
 def _solve_with_timing(tr, guess):
     """One solve with IPOPT's timing statistics (captured from the C stdout), the
     condensed form's own counters and IPOPT's evaluation counts."""
-    import sphere_ocp.ocp.solver as solver_mod
+    import sphere_ocp.ocp.solving.solver as solver_mod
 
     opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}
     spy: dict = {}

@@ -39,11 +39,11 @@ from pathlib import Path
 from typing import Any
 
 from sphere_ocp.ocp import model_of, solve
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.mesh import error_estimate, solve_refined
-from sphere_ocp.ocp.problem_yaml import load_problem, problem_from_mapping
-from sphere_ocp.ocp.solver import solve_transcription
-from sphere_ocp.ocp.transcription import Layout
+from sphere_ocp.ocp.problem.parser import load_problem, problem_from_mapping
+from sphere_ocp.ocp.solving.mesh import error_estimate, solve_refined
+from sphere_ocp.ocp.solving.solver import solve_transcription
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
+from sphere_ocp.ocp.transcriptions.lifted import Layout
 from sphere_ocp.yaml_io import read_yaml_mapping
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -2,7 +2,8 @@
 
 For each case (``problems/point_to_point_min_time.yaml`` and variants: other meshes,
 targets, robot, torque limit, the fixed-time stage's horizon) it prints, for the current
-two-stage start (:func:`sphere_ocp.ocp.solver.solve`, see :mod:`sphere_ocp.ocp.min_time`)
+two-stage start (:func:`sphere_ocp.ocp.solving.solver.solve`, see
+:mod:`sphere_ocp.ocp.solving.min_time`)
 and for the former one measured in the same run as the baseline (IPOPT's default options in both
 stages, the free stage started from the fixed-time plan unstretched): the iterations
 of each stage, their total, t_f, the solve time of both stages and whether the plan
@@ -19,11 +20,11 @@ import time
 from pathlib import Path
 
 from sphere_ocp.model.params import load_robot
-from sphere_ocp.ocp.guess import from_result, make_guess
-from sphere_ocp.ocp.problem_yaml import problem_from_mapping
-from sphere_ocp.ocp.sections import CostWeights, Horizon
-from sphere_ocp.ocp.solver import solve, solve_transcription
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.guess.guesses import from_result, make_guess
+from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.problem.sections import CostWeights, Horizon
+from sphere_ocp.ocp.solving.solver import solve, solve_transcription
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.yaml_io import read_yaml_mapping
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
@@ -71,8 +72,8 @@ def current(problem) -> dict:
 
 def former(problem) -> dict:
     """The former two-stage start: IPOPT's defaults, the fixed-time plan unstretched."""
-    from sphere_ocp.ocp.certificate import certify
-    from sphere_ocp.ocp.problem import model_of
+    from sphere_ocp.ocp.problem.ocp_problem import model_of
+    from sphere_ocp.ocp.solving.certificate import certify
 
     t0 = time.perf_counter()
     robot = model_of(problem, None)

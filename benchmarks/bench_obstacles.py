@@ -43,10 +43,10 @@ from pathlib import Path
 import numpy as np
 
 from sphere_ocp.api import Problem
-from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.routes import route_count
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.guess.guesses import from_result
+from sphere_ocp.ocp.guess.routes import route_count
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.solver import solve
 
 SUITE = Path(__file__).resolve().parents[1] / "problems" / "obstacles"
 

@@ -8,7 +8,7 @@
    expanded, every map inlined) with no compilation; its build and solve times
    beside ours, with the ratio.
 4. The two transcriptions (``solver.transcription: lifted | condensed``, see
-   :mod:`sphere_ocp.ocp.condensed`) side by side at every N: build, solve,
+   :mod:`sphere_ocp.ocp.transcriptions.condensed`) side by side at every N: build, solve,
    iterations, time per iteration, the ratio lifted / condensed and the relative
    difference of the objectives; then the exponent of the time per iteration in N
    (least squares on log-log) for each.
@@ -43,12 +43,12 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.condensed import make_transcription
-from sphere_ocp.ocp.guess import make_guess
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.problem_yaml import load_problem as load_suite_problem
-from sphere_ocp.ocp.solver import ipopt_options, solve_transcription
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.guess.guesses import make_guess
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.parser import load_problem as load_suite_problem
+from sphere_ocp.ocp.solving.solver import ipopt_options, solve_transcription
+from sphere_ocp.ocp.transcriptions.condensed import make_transcription
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
 SUITE = PROBLEM.parent / "suite"
@@ -100,7 +100,7 @@ def compare(base, robot, guess, Ns) -> list[dict]:
 
 def suite(robot) -> None:
     """Section 6: the maneuver suite, both transcriptions, median solve time."""
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     print("\n[6] maneuver suite (problems/suite, paper robot), both transcriptions "
           f"(solve: the median of {REPEATS})")  # fmt: skip
@@ -171,8 +171,8 @@ class _Spy:
 
 def profile(base, robot, guess, Ns) -> None:
     """Section 7: IPOPT's timing statistics of one solve per transcription and N."""
-    import sphere_ocp.ocp.condensed_eval as cond
-    import sphere_ocp.ocp.solver as solver_mod
+    import sphere_ocp.ocp.solving.solver as solver_mod
+    import sphere_ocp.ocp.transcriptions.condensed_eval as cond
 
     print("\n[7] where the time goes (IPOPT timing statistics, wall clock, s)")
     opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}

@@ -18,14 +18,14 @@ one case after the other, so that case k is the same whatever ``--count``:
   one for odd k; ``tau_max`` 0.3-0.6 N m; the obstacle files' other limits
   (``speed_max`` 30 rad/s, ``tilt_max_deg`` 30, ``obstacle_margin`` 0.01 m). Mesh:
   :func:`mesh_intervals`, 12 intervals per metre of the route around the zones
-  (:func:`sphere_ocp.ocp.routes.route_length`), at least 40.
+  (:func:`sphere_ocp.ocp.guess.routes.route_length`), at least 40.
 
   - ``time``: a free horizon in [0.5, 60] s, cost ``time: 1``, ``effort: 1e-4`` (the
     obstacle files' ``*_time.yaml``);
   - ``energy``: positive work and copper loss of the motor ``bldc_24v_30w``
     (``planetary_2stage``, 14:1, rotor dynamics; as ``one_zone_energy.yaml``) over a
     fixed horizon of 1.5-2.5 times the robot's minimum-time estimate along the route
-    (:func:`sphere_ocp.ocp.min_time.minimum_time_estimate`, ``max(2 sqrt(D/A),
+    (:func:`sphere_ocp.ocp.solving.min_time.minimum_time_estimate`, ``max(2 sqrt(D/A),
     D/V)``).
 
 * ``track``: tracking maneuvers (:func:`track_case`) of the suite's reference kinds, in
@@ -40,7 +40,7 @@ one case after the other, so that case k is the same whatever ``--count``:
   :data:`SPEED_CAP`; the ramps from and to rest are long enough that their
   tangential acceleration stays within half of that bound.
 
-Each case is solved from the defaults (:func:`sphere_ocp.ocp.solver.solve`,
+Each case is solved from the defaults (:func:`sphere_ocp.ocp.solving.solver.solve`,
 certificate on), then by the BASELINE: ``solver.transcription: lifted``,
 ``solver.warm_start_fixed_time: true``, ``solver.mu_globalization: obj-constr-filter``
 (IPOPT's own default) and ``discretisation.refine: false`` (left out,
@@ -90,11 +90,11 @@ from sphere_ocp.api import Problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import load_robot
-from sphere_ocp.ocp.min_time import minimum_time_estimate
-from sphere_ocp.ocp.obstacles import NoPathError
-from sphere_ocp.ocp.routes import route_length
-from sphere_ocp.ocp.sections import Discretisation, Guess, SolverOptions
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.guess.obstacles import NoPathError
+from sphere_ocp.ocp.guess.routes import route_length
+from sphere_ocp.ocp.problem.sections import Discretisation, Guess, SolverOptions
+from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
+from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.sim.paths import Path as RefPath
 from sphere_ocp.sim.paths import Timing, WaypointPath
 

@@ -35,10 +35,10 @@ import numpy as np
 
 from sphere_ocp.model.params import RobotParams, load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Heading
-from sphere_ocp.ocp.sampling import tracking_errors
-from sphere_ocp.ocp.sections import Guess
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Heading
+from sphere_ocp.ocp.problem.sections import Guess
+from sphere_ocp.ocp.solving.sampling import tracking_errors
 from sphere_ocp.state import W2Z
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -30,7 +30,7 @@ import numpy as np
 
 from sphere_ocp.api import Problem, solve
 from sphere_ocp.io import write_csv
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "problems" / "suite" / "waypoints.yaml"

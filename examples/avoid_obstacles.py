@@ -11,8 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.plots.annotations import draw_on_plan, from_problem
 from sphere_ocp.plots.figures import new_figure, save
 from sphere_ocp.state import XY

@@ -20,11 +20,11 @@ of mappings (the file's keys) or of :class:`Obstacle` and :class:`ViaPoint`, and
                 obstacles=[Obstacle(x=1.5, y=0.1, radius=0.3)], obstacle_margin=0.01)
 
 Both ways are validated by the one parser of the problem file
-(:func:`sphere_ocp.ocp.problem_yaml.problem_from_mapping`), so the same bad input
+(:func:`sphere_ocp.ocp.problem.parser.problem_from_mapping`), so the same bad input
 gives the same error (:class:`~sphere_ocp.errors.ConfigError`, same key and reason).
 Every ``with_*`` returns a new problem, parsed again. The planner's own classes stay
-what they were: :attr:`Problem.ocp` is the :class:`~sphere_ocp.ocp.problem.OcpProblem`
-and :attr:`Result.raw` the :class:`~sphere_ocp.ocp.result.OcpResult` (whose names,
+what they were: :attr:`Problem.ocp` is the :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem`
+and :attr:`Result.raw` the :class:`~sphere_ocp.ocp.solving.result.OcpResult` (whose names,
 ``X``, ``U``, ``t``, ... a result also answers to).
 """
 
@@ -42,11 +42,11 @@ from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import RobotParams
-from sphere_ocp.ocp.heading import shell_angles
-from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.problem_yaml import PROBLEM_KEYS, problem_from_mapping
-from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.guess.obstacles import Obstacle, ViaPoint
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.parser import PROBLEM_KEYS, problem_from_mapping
+from sphere_ocp.ocp.solving.result import Certificate, OcpResult
+from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
 from sphere_ocp.yaml_io import read_yaml_mapping
 
@@ -139,7 +139,7 @@ class Problem:
 
     @classmethod
     def from_ocp(cls, problem: OcpProblem) -> Problem:
-        """Wrap an :class:`~sphere_ocp.ocp.problem.OcpProblem` (its mapping is rebuilt
+        """Wrap an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` (its mapping is rebuilt
         only for :meth:`Result.save`'s ``problem.yaml``; ``with_*`` need a mapping)."""
         new = cls.__new__(cls)
         new._data, new._file, new._base, new._ocp = {}, None, Path.cwd(), problem
@@ -383,7 +383,7 @@ class Result:
 
     @property
     def certificate(self) -> Certificate | None:
-        """The a-posteriori check (:class:`~sphere_ocp.ocp.result.Certificate`)."""
+        """The a-posteriori check (:class:`~sphere_ocp.ocp.solving.result.Certificate`)."""
         return self.raw.certificate
 
     @property
@@ -437,10 +437,10 @@ def solve(
     refine : bool, optional
         Replaces the problem's ``discretisation.refine``: whether a converged plan that
         fails its certificate's deviations or quaternion norm on its mesh is refined
-        (:func:`sphere_ocp.ocp.mesh.refine_uncertified`; by default it is). The result's
+        (:func:`sphere_ocp.ocp.solving.mesh.refine_uncertified`; by default it is). The result's
         ``mesh_refinement`` says what happened.
     **options
-        Passed to :func:`sphere_ocp.ocp.solver.solve` (``robot``, ``certificate``,
+        Passed to :func:`sphere_ocp.ocp.solving.solver.solve` (``robot``, ``certificate``,
         ``guess``).
 
     Returns
@@ -448,7 +448,7 @@ def solve(
     Result
         Also for a failed solve (``success`` False, the last iterate).
     """
-    from sphere_ocp.ocp.solver import solve as _solve
+    from sphere_ocp.ocp.solving.solver import solve as _solve
 
     src = problem if isinstance(problem, Problem) else None
     ocp = problem.ocp if isinstance(problem, Problem) else problem

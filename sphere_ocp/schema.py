@@ -66,7 +66,7 @@ CERTIFICATE_THRESHOLDS: dict[str, float] = {
     "min_clearance_m": 0.0,
 }
 """Every criterion that decides a certificate's ``passed``, with its threshold (why each
-value: :mod:`sphere_ocp.ocp.certificate`). Each is an upper bound, except those of
+value: :mod:`sphere_ocp.ocp.solving.certificate`). Each is an upper bound, except those of
 :data:`CERTIFICATE_LOWER_BOUNDS`. The diagnostics (:data:`CERTIFICATE_DIAGNOSTICS`) have
 none."""
 
@@ -125,13 +125,13 @@ ENERGY_SUMMARY_KEYS: tuple[str, ...] = ("positive_work_J", "net_work_J", "copper
 """The energy of a plan in a solve's ``summary.json``, lists of 3 for wheels 7, 8, 9 [J]:
 ``positive_work_J`` (``int max(0, tau_j q_{6+j}') dt``), ``net_work_J``
 (``int tau_j q_{6+j}' dt``) and ``copper_loss_J`` (``int R_m (tau_j / (G eta k_t))^2
-dt``; null without a motor). Exact on the plan (:mod:`sphere_ocp.ocp.energy`)."""
+dt``; null without a motor). Exact on the plan (:mod:`sphere_ocp.ocp.solving.energy`)."""
 
 MESH_SUMMARY_KEYS: tuple[str, ...] = (
     "mesh_rounds", "final_N", "max_error_estimate", "mesh", "tolerance_met",
 )  # fmt: skip
 """The mesh refinement in a solve's ``summary.json`` (``discretisation.tolerance``, or by
-default when a plan fails its certificate; :mod:`sphere_ocp.ocp.mesh`): the number of
+default when a plan fails its certificate; :mod:`sphere_ocp.ocp.solving.mesh`): the number of
 solves on successive meshes, the final number of intervals, the largest error estimate of
 the final mesh [m, rad], its mesh times [s], and whether the tolerance was met (the
 estimate and the re-simulation's deviations within it; under the refinement by default

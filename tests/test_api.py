@@ -62,8 +62,8 @@ def test_problem_in_python_is_the_problem_file():
     py = Problem(**S_CURVE_SECTIONS)
     assert py.ocp == Problem.from_yaml(S_CURVE).ocp
     # the old names keep working and give the same problem
-    from sphere_ocp.ocp.problem import OcpProblem
-    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+    from sphere_ocp.ocp.problem.parser import load_problem
 
     assert isinstance(py.ocp, OcpProblem) and py.ocp == load_problem(S_CURVE)
 

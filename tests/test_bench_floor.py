@@ -1,8 +1,9 @@
 """``benchmarks/bench_condensed_floor.py`` runs against today's condensed evaluator.
 
-The floor benchmark reaches into :class:`sphere_ocp.ocp.condensed_eval.Evaluator` to time its
-kernels alone; this runs it on a coarse S-curve so that a change of the evaluator
-that the benchmark no longer matches fails here, not in a measurement run. It checks
+The floor benchmark reaches into
+:class:`sphere_ocp.ocp.transcriptions.condensed_eval.Evaluator` to time its kernels
+alone; this runs it on a coarse S-curve so that a change of the evaluator that the
+benchmark no longer matches fails here, not in a measurement run. It checks
 that every figure the floor is built from is printed and finite; times are never
 asserted.
 """

@@ -27,8 +27,8 @@ import pytest
 from support.paths import ROOT, load_script
 
 from sphere_ocp.model.params import load_robot
-from sphere_ocp.ocp.min_time import minimum_time_estimate
-from sphere_ocp.ocp.routes import route
+from sphere_ocp.ocp.guess.routes import route
+from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
 
 BENCH = ROOT / "benchmarks" / "bench_random.py"
 SEEDS = (5, 11)  # never the report's seeds

@@ -23,11 +23,11 @@ from support.paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.cli import main
-from sphere_ocp.ocp.certificate import certify, dense_grid, q4_defined, rotation_angle
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.problem import model_of
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.result import Certificate
+from sphere_ocp.ocp.problem.ocp_problem import model_of
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.certificate import certify, dense_grid, q4_defined, rotation_angle
+from sphere_ocp.ocp.solving.result import Certificate
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 from sphere_ocp.state import PLATFORM, QUAT, XY
 
 #: Every test here solves plans, runs sweeps, builds exports or installs the project.
@@ -193,7 +193,7 @@ def test_a_summary_written_before_the_dense_figures_still_reads():
 @pytest.fixture(scope="module")
 def plan(tmp_path_factory):
     """The S-curve plan (uncertified) and its problem and model."""
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SPHERE_OCP_CACHE", str(tmp_path_factory.getbasetemp() / "sphere_ocp_cache"))
@@ -286,7 +286,7 @@ def test_the_dense_figures_compare_the_polynomial_with_one_dense_run(plan, monke
     """One CVODES run, on a grid of at least 100 Hz that holds the mesh points: the mesh
     points' figures are taken on it, and the polynomial (as solution.csv samples it) is
     compared with it everywhere."""
-    import sphere_ocp.ocp.certificate as certificate
+    import sphere_ocp.ocp.solving.certificate as certificate
 
     result, _, robot = plan
     runs = []
@@ -348,7 +348,7 @@ def _patch_solve(monkeypatch, plan, transform):
         changed = transform(result)
         return changed.with_certificate(certify(changed, robot))
 
-    monkeypatch.setattr("sphere_ocp.ocp.solver.solve", fake_solve)
+    monkeypatch.setattr("sphere_ocp.ocp.solving.solver.solve", fake_solve)
 
 
 def _solve_cli(tmp_path, capsys, heading: str | None = None):
@@ -458,7 +458,7 @@ def test_a_sweep_point_whose_certificate_failed_gets_no_motor(plan, monkeypatch)
                            (("N", N),))  # fmt: skip
     rows = {}
     for name, res in (("certified", certified), ("failed", failed)):
-        monkeypatch.setattr("sphere_ocp.ocp.solver.solve", lambda *a, _r=res, **k: _r)
+        monkeypatch.setattr("sphere_ocp.ocp.solving.solver.solve", lambda *a, _r=res, **k: _r)
         rows[name], _ = solve_point(payload, point, None)
     ok, bad = rows["certified"], rows["failed"]
     assert ok["motor"] and ok["motor_status"] == "ok" and not point_failed(ok)  # the control

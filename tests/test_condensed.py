@@ -15,12 +15,12 @@ import pytest
 from support.paths import PROBLEMS
 
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
-from sphere_ocp.ocp.condensed_eval import Evaluator
-from sphere_ocp.ocp.guess import make_guess
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.sections import Guess, SolverOptions
-from sphere_ocp.ocp.solver import solve, solve_transcription
+from sphere_ocp.ocp.guess.guesses import make_guess
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.sections import Guess, SolverOptions
+from sphere_ocp.ocp.solving.solver import solve, solve_transcription
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.transcriptions.condensed_eval import Evaluator
 
 RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only
 
@@ -127,7 +127,7 @@ def test_jacobian_and_hessian_match_finite_differences_free_horizon():
 def test_jacobian_and_hessian_match_finite_differences_with_via_points():
     """A timed via-point, an untimed one and one at the S-curve's end, whose mesh
     point is the last, X_N: the columns of their (x, y) are all checked."""
-    from sphere_ocp.ocp.obstacles import ViaPoint
+    from sphere_ocp.ocp.guess.obstacles import ViaPoint
 
     pb = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=3)
     via = (
@@ -155,8 +155,8 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     and G^{-1}."""
     import casadi as ca
 
-    from sphere_ocp.ocp.nlp_parameters import N_P, P_SLICES
-    from sphere_ocp.ocp.transcription import NU, NX
+    from sphere_ocp.ocp.transcriptions.lifted import NU, NX
+    from sphere_ocp.ocp.transcriptions.nlp_parameters import N_P, P_SLICES
 
     pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=6)
     pb = pb.replace(
@@ -278,7 +278,7 @@ def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeyp
     """From a guess the first GAUSS_NEWTON_HESSIANS Hessians have no adjoint term (the
     adjoint is not even solved for), the later ones are exact; a warm start is exact
     from its first. Either way the optimum is the lifted NLP's."""
-    from sphere_ocp.ocp import condensed_eval as condensed
+    from sphere_ocp.ocp.transcriptions import condensed_eval as condensed
 
     pb = _limited_circle(20)
     lifted = solve(_with(pb, "lifted"), verbose=False, certificate=False)
@@ -309,7 +309,7 @@ def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeyp
 def test_an_interval_newton_does_not_converge_on_is_refused(monkeypatch):
     """The convergence check: with too few Newton steps for the guess's intervals the
     evaluation raises instead of returning unconverged inner states."""
-    import sphere_ocp.ocp.condensed_eval as cond
+    import sphere_ocp.ocp.transcriptions.condensed_eval as cond
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)
@@ -330,7 +330,7 @@ def test_a_point_without_interval_solutions_is_an_evaluation_error_and_the_next_
     """Where an interval's Newton solve fails, the NLP callback answers with CasADi's
     evaluation-error flag (IPOPT then takes a shorter step), with no exception through
     CasADi; the next point is evaluated afresh."""
-    from sphere_ocp.ocp.condensed_eval import NlpCallback
+    from sphere_ocp.ocp.transcriptions.condensed_eval import NlpCallback
 
     pb = _limited_circle(3)
     tr = CondensedTranscription(pb)

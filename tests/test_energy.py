@@ -24,13 +24,13 @@ import numpy as np
 import pytest
 from support.paths import PROBLEMS
 
-import sphere_ocp.ocp.solver as solver_mod
+import sphere_ocp.ocp.solving.solver as solver_mod
 from sphere_ocp import schema
-from sphere_ocp.ocp.energy import _positive_part_integral, wheel_energy
-from sphere_ocp.ocp.problem import model_of
-from sphere_ocp.ocp.problem_yaml import load_problem, problem_from_mapping
-from sphere_ocp.ocp.sections import CostWeights, MotorSpec
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.problem.ocp_problem import model_of
+from sphere_ocp.ocp.problem.parser import load_problem, problem_from_mapping
+from sphere_ocp.ocp.problem.sections import CostWeights, MotorSpec
+from sphere_ocp.ocp.solving.energy import _positive_part_integral, wheel_energy
+from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.state import PLATFORM, SPEEDS, WHEEL_RATES
 from sphere_ocp.yaml_io import read_yaml_mapping
 

@@ -60,8 +60,8 @@ def _cli(*args: object) -> subprocess.CompletedProcess:
 def _no_work(monkeypatch) -> None:
     """Make every command's computation an error: a bad --out must be found before it."""
     import sphere_ocp.export_c as export_mod
-    import sphere_ocp.ocp.inverse_source as inverse_mod
-    import sphere_ocp.ocp.solver as solver_mod
+    import sphere_ocp.ocp.problem.inverse_source as inverse_mod
+    import sphere_ocp.ocp.solving.solver as solver_mod
     import sphere_ocp.sim as sim_mod
 
     def work(*args, **kwargs):

@@ -12,10 +12,10 @@ import pytest
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams, load_robot
-from sphere_ocp.ocp import guess as G
-from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.sections import CostWeights, Guess, Horizon, fixed
+from sphere_ocp.ocp.guess import guesses as G
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.sections import CostWeights, Guess, Horizon, fixed
 from sphere_ocp.sim.inverse import run_inverse
 from sphere_ocp.state import PLATFORM, SPEEDS, W2Z, WHEEL_RATES, XY, XY_RATES
 
@@ -59,7 +59,7 @@ def test_default_guess_is_the_inverse_and_falls_back(caplog):
     pb = pb.replace(limits=dataclasses.replace(pb.limits, tilt_max_deg=30.0))
     robot = SphereRobot(compact)
     assert G.inverse_domain_deg(pb) == 45.0
-    with caplog.at_level(logging.INFO, logger="sphere_ocp.ocp.guess"):
+    with caplog.at_level(logging.INFO, logger="sphere_ocp.ocp.guess.guesses"):
         tr = G.make_guess(robot, pb)
     assert [r for r in caplog.records if "kinematic guess instead" in r.getMessage()]
     np.testing.assert_allclose(tr.tau_of_t(np.linspace(0, 10, 11)), 0.0)
@@ -109,7 +109,7 @@ def test_straight_guess_follows_a_reference():
 @pytest.mark.parametrize("kind", ["platform_yaw", "shell_q4"])
 def test_other_headings_take_their_guesses(kind):
     """platform_yaw starts from the spin guess (spin 0); shell_q4 from today's."""
-    from sphere_ocp.ocp.reference import Heading
+    from sphere_ocp.ocp.problem.reference import Heading
 
     pb = load_problem(SUITE / "circle_r1_v025.yaml").replace(heading=Heading(kind))
     robot = SphereRobot(pb.robot)
@@ -172,7 +172,7 @@ def test_inverse_guess_kind_falls_back_to_kinematic_outside_its_domain(monkeypat
     pb = load_problem(ROOT / "problems" / "obstacles" / "two_zones_energy.yaml")
     monkeypatch.setattr(G, "inverse_domain_deg", lambda problem: 1.0)
     robot = model_of(pb)
-    with caplog.at_level(logging.INFO, logger="sphere_ocp.ocp.guess"):
+    with caplog.at_level(logging.INFO, logger="sphere_ocp.ocp.guess.guesses"):
         g = G.make_guess(robot, pb)
     assert [r for r in caplog.records if "kinematic guess instead" in r.getMessage()]
     t = np.linspace(0.0, g.T, 41)

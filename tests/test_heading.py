@@ -14,10 +14,10 @@ from support.paths import PROBLEMS, load_script
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
-from sphere_ocp.ocp.nlp_parameters import cost_index
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Heading
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Heading
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
+from sphere_ocp.ocp.transcriptions.nlp_parameters import cost_index
 from sphere_ocp.sim.paths import Path as RefPath
 from sphere_ocp.sim.paths import Timing, unit_gerono_lap
 

@@ -22,12 +22,18 @@ from sphere_ocp import schema
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp import model_of, solve
-from sphere_ocp.ocp.certificate import certify, interval_deviations
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.mesh import MAX_SPLIT, ErrorEstimate, error_estimate, next_mesh, torque_jumps
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.sections import CostWeights
+from sphere_ocp.ocp.guess.guesses import from_result
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.sections import CostWeights
+from sphere_ocp.ocp.solving.certificate import certify, interval_deviations
+from sphere_ocp.ocp.solving.mesh import (
+    MAX_SPLIT,
+    ErrorEstimate,
+    error_estimate,
+    next_mesh,
+    torque_jumps,
+)
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 from sphere_ocp.outputs.solve import solve_summary
 from sphere_ocp.state import PLATFORM, QUAT, XY
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from support.paths import PROBLEMS
 
-from sphere_ocp.ocp.min_time import torque_limited_horizon
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.min_time import torque_limited_horizon
+from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index
 
 #: Every test here solves plans, runs sweeps, builds exports or installs the project.
@@ -94,7 +94,7 @@ def test_torque_limited_horizon_scales_with_the_square_root_of_the_peak(problem,
 def test_the_plan_re_simulated_reaches_the_target(problem, result):
     # The planned torques, integrated by an adaptive integrator from the planned start
     # (independently of the collocation), bring the shell to rest at (2, 1) m.
-    from sphere_ocp.ocp.problem import model_of
+    from sphere_ocp.ocp.problem.ocp_problem import model_of
     from sphere_ocp.sim.forward import simulate_sf
 
     sim = simulate_sf(model_of(problem, None), result.X[0], result.t, result.U)
@@ -131,7 +131,7 @@ def test_one_stage_free_horizon_scales_t_f_and_returns_the_unscaled_multipliers(
     (so a later warm start from its multipliers starts right)."""
     import casadi as ca
 
-    import sphere_ocp.ocp.solver as solver_module
+    import sphere_ocp.ocp.solving.solver as solver_module
 
     seen = []
     original = solver_module.solve_transcription
@@ -164,8 +164,8 @@ def test_acceleration_limit_follows_from_the_models_energy_and_wheel_rates(robot
     energy 0.5 M_eff v^2, so A(heading) = tau_max sum |q_j'| / (M_eff v). The estimate is
     the worst heading's. With no tilt limit only the torque bound counts."""
     from sphere_ocp.model import SphereRobot
-    from sphere_ocp.ocp.min_time import acceleration_limit
-    from sphere_ocp.ocp.problem_yaml import load_robot
+    from sphere_ocp.ocp.problem.parser import load_robot
+    from sphere_ocp.ocp.solving.min_time import acceleration_limit
     from sphere_ocp.sim.paper import initial_wheel_rates
 
     params = load_robot(PROBLEMS / robot_file)
@@ -187,8 +187,8 @@ def test_acceleration_limit_follows_from_the_models_energy_and_wheel_rates(robot
 def test_the_guess_horizon_of_a_free_horizon_is_the_robots_minimum_time_estimate():
     """Without ``horizon.guess``: the estimate over the straight distance (no zones),
     within [min, max]; a given guess is kept."""
-    from sphere_ocp.ocp.min_time import minimum_time_estimate
-    from sphere_ocp.ocp.routes import guess_horizon
+    from sphere_ocp.ocp.guess.routes import guess_horizon
+    from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
 
     p = load_problem(PROBLEMS / "point_to_point_min_time.yaml")
     assert p.horizon.guess is None

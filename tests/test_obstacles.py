@@ -16,7 +16,7 @@ import yaml
 
 from sphere_ocp import cli, schema
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.obstacles import (
+from sphere_ocp.ocp.guess.obstacles import (
     DEFAULT_MARGIN_M,
     POINT_ALLOWANCE_M,
     TURN_LATERAL_RATIO,
@@ -28,8 +28,8 @@ from sphere_ocp.ocp.obstacles import (
     shortest_paths,
     turn_limited_timing,
 )
-from sphere_ocp.ocp.problem_yaml import problem_from_mapping
-from sphere_ocp.ocp.result import Certificate
+from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.solving.result import Certificate
 from sphere_ocp.state import XY
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -187,8 +187,8 @@ def test_no_path_out_of_a_ring():
 
 
 def test_the_default_guess_keeps_out_of_every_zone():
-    from sphere_ocp.ocp.guess import make_guess
-    from sphere_ocp.ocp.problem import model_of
+    from sphere_ocp.ocp.guess.guesses import make_guess
+    from sphere_ocp.ocp.problem.ocp_problem import model_of
 
     for f in sorted(SUITE.glob("*.yaml")):
         p = problem_from_mapping(yaml.safe_load(f.read_text()), file=str(f))
@@ -252,7 +252,7 @@ def test_mesh_with_times_puts_points_there():
 def test_obstacle_rows_are_the_distance_ratio_at_every_state_point():
     """The rows of the interval Function are d^2 / (radius + margin + allowance + R)^2,
     at X_k and every interior point, evaluated here at random states."""
-    from sphere_ocp.ocp.transcription import NX, Transcription
+    from sphere_ocp.ocp.transcriptions.lifted import NX, Transcription
 
     p = _problem(obstacles=[{"x": 1.5, "y": 0.1, "radius": 0.3},
                             {"x": 2.0, "y": -2.0, "radius": 0.2, "margin": 0.05}])  # fmt: skip
@@ -359,7 +359,7 @@ def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
     """The plan of one_zone_energy under the positive work alone (N = 60): an independent
     150 Hz re-simulation of its torques keeps the shell centre outside radius + R +
     margin."""
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
     from sphere_ocp.sim.forward import simulate_sf
 
     p = _problem(**LOSSLESS)
@@ -383,10 +383,10 @@ def test_plan_around_a_zone_certifies_and_keeps_out(paper_robot):
 def test_battery_energy_plan_around_a_zone_from_its_file():
     """one_zone_energy as shipped (positive work + copper loss with a motor, the inverse
     guess): certified and out of the zone, and its objective is the energy the summary
-    states, computed apart from the NLP (``sphere_ocp.ocp.energy``)."""
-    from sphere_ocp.ocp.energy import wheel_energy
-    from sphere_ocp.ocp.problem_yaml import load_problem
-    from sphere_ocp.ocp.solver import solve
+    states, computed apart from the NLP (``sphere_ocp.ocp.solving.energy``)."""
+    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.solving.energy import wheel_energy
+    from sphere_ocp.ocp.solving.solver import solve
 
     p = load_problem(ONE)
     assert p.guess_kind == "inverse" and p.motor is not None  # the default without a reference
@@ -404,9 +404,9 @@ def test_minimum_time_around_a_zone_from_its_file():
     """one_zone_time as shipped (one free-horizon solve from the inverse guess), on a
     coarse mesh: certified, out of the zone, no faster than the rest-to-rest bound over
     the straight distance at the plan's own peaks, and faster than its guess."""
-    from sphere_ocp.ocp.problem_yaml import load_problem
-    from sphere_ocp.ocp.routes import guess_horizon
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.guess.routes import guess_horizon
+    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.solving.solver import solve
     from sphere_ocp.state import XY_RATES
 
     p = load_problem(SUITE / "one_zone_time.yaml").with_discretisation(N=30)
@@ -429,8 +429,8 @@ def test_minimum_time_around_a_zone_from_its_file():
 def test_via_points_are_passed_within_their_tolerance(paper_robot):
     """A timed and a free via-point: the re-simulated plan passes within each tolerance
     (at the timed one's time)."""
-    from sphere_ocp.ocp.certificate import fine_resimulation
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.certificate import fine_resimulation
+    from sphere_ocp.ocp.solving.solver import solve
 
     via = [{"x": 0.9, "y": -0.45, "tolerance": 0.02, "time": 3.0},
            {"x": 2.3, "y": -0.2, "tolerance": 0.03}]  # fmt: skip
@@ -462,7 +462,7 @@ def test_example_runs_coarse(tmp_path):
 
 def test_a_waypoint_problem_marks_its_points_from_the_loaded_problem_and_its_file():
     """The marks of a loaded ``waypoints`` problem are the points its file lists."""
-    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.problem.parser import load_problem
     from sphere_ocp.plots.annotations import from_problem, from_problem_mapping
 
     path = ROOT / "problems" / "suite" / "waypoints.yaml"

@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Reference, spec_initial_state
-from sphere_ocp.ocp.sections import (
+from sphere_ocp.ocp.guess.guesses import from_result
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Reference, spec_initial_state
+from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
     Horizon,
@@ -20,7 +20,7 @@ from sphere_ocp.ocp.sections import (
     SolverOptions,
     fixed,
 )
-from sphere_ocp.ocp.solver import solve
+from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.sim import run_paper
 from sphere_ocp.state import Q2, SPEEDS, STATE_NAMES, WHEEL_RATES, XY, index
 

@@ -22,16 +22,16 @@ from sphere_ocp import codegen
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import DriveParams, SphereRobot
 from sphere_ocp.model.robot import parametric_functions
-from sphere_ocp.ocp import nlp_parameters as trmod
-from sphere_ocp.ocp.certificate import certify
-from sphere_ocp.ocp.guess import from_result
-from sphere_ocp.ocp.motor import copper_loss_energy, envelope_margins
-from sphere_ocp.ocp.problem import model_of
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Reference, spec_initial_state
-from sphere_ocp.ocp.sections import CostWeights, Discretisation, Horizon, MotorSpec, fixed
-from sphere_ocp.ocp.solver import solve
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.guess.guesses import from_result
+from sphere_ocp.ocp.problem.ocp_problem import model_of
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Reference, spec_initial_state
+from sphere_ocp.ocp.problem.sections import CostWeights, Discretisation, Horizon, MotorSpec, fixed
+from sphere_ocp.ocp.solving.certificate import certify
+from sphere_ocp.ocp.solving.motor import copper_loss_energy, envelope_margins
+from sphere_ocp.ocp.solving.solver import solve
+from sphere_ocp.ocp.transcriptions import nlp_parameters as trmod
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
 #: Every test here solves plans, runs sweeps, builds exports or installs the project.

@@ -11,9 +11,9 @@ import yaml
 
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.sections import Discretisation, Limits
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.sections import Discretisation, Limits
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

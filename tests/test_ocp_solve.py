@@ -14,9 +14,9 @@ from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.solver import ipopt_options
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.solving.solver import ipopt_options
 from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS
 from sphere_ocp.sim.forward import simulate_sf
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES, XY
@@ -142,7 +142,7 @@ def test_failed_solve_writes_outputs_exit_1(tmp_path, capsys):
 
 def test_problem_from_api_matches_cli(loose):
     """The library path gives what the CLI wrote (no compilation: the VM)."""
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     p = load_problem(PROBLEMS / "s_curve_tracking.yaml")
     res = solve(p.replace(solver=p.solver.__class__(compile=False)), verbose=False)
@@ -151,9 +151,9 @@ def test_problem_from_api_matches_cli(loose):
 
 
 def _short_s_curve(robot, **limits_and_cost):
-    from sphere_ocp.ocp.problem import OcpProblem
-    from sphere_ocp.ocp.reference import Reference, spec_initial_state
-    from sphere_ocp.ocp.sections import (
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+    from sphere_ocp.ocp.problem.reference import Reference, spec_initial_state
+    from sphere_ocp.ocp.problem.sections import (
         CostWeights,
         Discretisation,
         Horizon,
@@ -183,7 +183,7 @@ def _positive_work(res) -> tuple[float, np.ndarray]:
 
 
 def test_power_limit_and_work_cost(paper_robot):
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     free = solve(_short_s_curve(paper_robot), paper_robot, verbose=False)
     w_free, p_free = _positive_work(free)
@@ -205,7 +205,7 @@ def test_user_mesh(paper_robot):
     """A graded mesh (finer at the start) solves, and its time grid is the user's."""
     import dataclasses
 
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     pb = _short_s_curve(paper_robot)
     frac = np.linspace(0.0, 1.0, 31) ** 1.5
@@ -218,8 +218,8 @@ def test_user_mesh(paper_robot):
 def test_certificate_schema():
     """A certificate has a field per criterion of the schema, and its summary has the schema's
     keys in order."""
-    from sphere_ocp.ocp.certificate import THRESHOLDS
-    from sphere_ocp.ocp.result import Certificate
+    from sphere_ocp.ocp.solving.certificate import THRESHOLDS
+    from sphere_ocp.ocp.solving.result import Certificate
     from sphere_ocp.schema import CERTIFICATE_CRITERIA, CERTIFICATE_THRESHOLDS
 
     assert THRESHOLDS is CERTIFICATE_THRESHOLDS
@@ -238,7 +238,7 @@ def test_certificate_rejects_a_coarse_mesh(paper_robot):
     its mesh); by default that plan is refined until it certifies."""
     import dataclasses
 
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
 
     pb = _short_s_curve(paper_robot)
     coarse = dataclasses.replace(pb.discretisation, N=10, degree=1, refine=False)
@@ -256,9 +256,9 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
     import dataclasses
 
     from sphere_ocp.io import write_csv
-    from sphere_ocp.ocp.reference import Heading, Reference
-    from sphere_ocp.ocp.sections import Guess
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.problem.reference import Heading, Reference
+    from sphere_ocp.ocp.problem.sections import Guess
+    from sphere_ocp.ocp.solving.solver import solve
 
     pb = _short_s_curve(paper_robot)
     t = np.linspace(0.0, 3.0, 301)
@@ -280,7 +280,7 @@ def test_csv_reference_matches_analytic(paper_robot, tmp_path):
 
 def test_ipopt_options_follow_the_problem():
     """The energy cases' multiplier step and MUMPS' ordering go where they were measured
-    (``sphere_ocp.ocp.solver``): minimum energy over a fixed horizon only; QAMD for the
+    (``sphere_ocp.ocp.solving.solver``): minimum energy over a fixed horizon only; QAMD for the
     condensed form, METIS for the lifted one."""
     energy = load_problem(PROBLEMS / "point_to_point_min_energy.yaml")
     assert energy.cost.work > 0 and not energy.horizon.free

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from sphere_ocp.ocp.sampling import sample_times
+from sphere_ocp.ocp.solving.sampling import sample_times
 
 
 @pytest.mark.parametrize(

@@ -19,9 +19,9 @@ from support.paths import PROBLEMS
 from sphere_ocp import schema
 from sphere_ocp.cli import main
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.mesh import AUTO_TOLERANCE_SHARE, REFINE_CRITERIA, refine_uncertified
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.result import Certificate
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.mesh import AUTO_TOLERANCE_SHARE, REFINE_CRITERIA, refine_uncertified
+from sphere_ocp.ocp.solving.result import Certificate
 
 pytestmark = pytest.mark.slow
 
@@ -176,7 +176,7 @@ def test_only_the_certificate_sets_the_exit_code_under_refinement_by_default(
     cert, mr = _fake(certified, automatic)
     mr["mesh"] = [float(v) for v in uniform.t]
     result = dataclasses.replace(uniform, mesh_refinement=mr).with_certificate(cert)
-    monkeypatch.setattr("sphere_ocp.ocp.solver.solve", lambda *a, **k: result)
+    monkeypatch.setattr("sphere_ocp.ocp.solving.solver.solve", lambda *a, **k: result)
     got, io, _, s = _run(tmp_path, capsys, LANE, "--N", str(N), "--no-report")
     assert got == rc, io.err
     assert s["tolerance_met"] is False and s["certificate"]["passed"] is certified

@@ -19,11 +19,11 @@ import yaml
 from sphere_ocp.cli import main
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.heading import shell_angles
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Heading
-from sphere_ocp.ocp.sampling import tracking_errors
-from sphere_ocp.ocp.sections import CostWeights, Guess
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Heading
+from sphere_ocp.ocp.problem.sections import CostWeights, Guess
+from sphere_ocp.ocp.solving.sampling import tracking_errors
+from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.state import QUAT, W2Z
 
 #: Every test here solves plans, runs sweeps, builds exports or installs the project.
@@ -117,8 +117,8 @@ def test_shell_q4_near_the_gimbal_point_stops_naming_the_heading(tmp_path, capsy
 
 def test_shell_q4_plan_past_the_gimbal_point_is_refused():
     """A plan (not only a guess) past |q5| = 80 deg under shell_q4 is named too."""
-    from sphere_ocp.ocp.heading import heading_chart_error
-    from sphere_ocp.ocp.problem import OcpProblem
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+    from sphere_ocp.ocp.transcriptions.heading import heading_chart_error
 
     ok = OcpProblem(heading=Heading("shell_q4"), guess=Guess("straight"),
                     cost=CostWeights(effort=1.0))  # fmt: skip

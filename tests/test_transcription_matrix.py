@@ -1,6 +1,6 @@
 """Every feature of the planner on both transcriptions, lifted and condensed.
 
-The two NLPs discretise the same equations (:mod:`sphere_ocp.ocp.condensed`), so
+The two NLPs discretise the same equations (:mod:`sphere_ocp.ocp.transcriptions.condensed`), so
 where a problem has one optimum near the common start both must reach it: the lifted
 NLP, CasADi's AD of the whole collocation, is the independent computation the
 condensed one (Newton per interval and the implicit-function theorem's derivatives)
@@ -30,12 +30,12 @@ import pytest
 import yaml
 from support.paths import PROBLEMS
 
-from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
-from sphere_ocp.ocp.guess import from_result, make_guess
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.solver import solve, solve_transcription
+from sphere_ocp.ocp.guess.guesses import from_result, make_guess
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.solving.solver import solve, solve_transcription
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
 from sphere_ocp.state import XY
 
 pytestmark = pytest.mark.slow  # every case solves plans (about 90 s in all on 2 cores)

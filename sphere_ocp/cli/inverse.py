@@ -1,7 +1,7 @@
 """``sphere-ocp inverse PROBLEM_OR_PATH --out DIR``: what torques would this path take?
 
 The under-actuated inverse dynamics (:mod:`sphere_ocp.sim.inverse`) along a problem's
-reference or a path CSV (:mod:`sphere_ocp.ocp.inverse_source` says what is read from
+reference or a path CSV (:mod:`sphere_ocp.ocp.problem.inverse_source` says what is read from
 each and which shell spin is held), written as a plan's singularity-free columns.
 A run that leaves its domain writes its rows up to there and exits 1.
 """
@@ -62,7 +62,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run the inverse and write its files; a run that stops early writes what it has,
     marked failed, and exits 1."""
-    from sphere_ocp.ocp.inverse_source import load_inverse_source, run_source
+    from sphere_ocp.ocp.problem.inverse_source import load_inverse_source, run_source
     from sphere_ocp.outputs.staging import staged_output
 
     robot = None if args.robot is None else load_robot(args.robot)

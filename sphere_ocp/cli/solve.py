@@ -54,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def _problem(args: argparse.Namespace):
     """The problem file with the command line's changes."""
     from sphere_ocp.cli.common import load_robot
-    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.problem.parser import load_problem
 
     robot = None if args.robot is None else load_robot(args.robot)
     problem = load_problem(args.problem, robot=robot)
@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
 
     The output directory is checked before the solve and written whole at the end
     (:func:`~sphere_ocp.outputs.staging.staged_output`)."""
-    from sphere_ocp.ocp.heading import heading_chart_error
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.solving.solver import solve
+    from sphere_ocp.ocp.transcriptions.heading import heading_chart_error
     from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
     from sphere_ocp.outputs.staging import staged_output
 

@@ -1,7 +1,7 @@
 """Motors, gearheads and their catalog file: the data the planner and the sizing share.
 
 A problem's ``motor`` section may name a catalog entry (read by
-:mod:`sphere_ocp.ocp.problem_yaml`), and ``sphere-ocp size`` judges every entry
+:mod:`sphere_ocp.ocp.problem.parser`), and ``sphere-ocp size`` judges every entry
 (:mod:`sphere_ocp.analysis.sizing`); so the catalog sits here, below both. The
 physics of an entry is :class:`~sphere_ocp.model.motor.DcMotor` (:attr:`Motor.dc`).
 

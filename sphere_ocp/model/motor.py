@@ -30,7 +30,7 @@ name                       meaning                                          unit
 =========================  ===============================================  =========
 
 :class:`~sphere_ocp.model.catalog.Motor` (a catalog entry) and
-:class:`~sphere_ocp.ocp.sections.MotorSpec` (a problem's motor) build on these.
+:class:`~sphere_ocp.ocp.problem.sections.MotorSpec` (a problem's motor) build on these.
 """
 
 from __future__ import annotations

@@ -2,18 +2,16 @@
 
 Typical use::
 
-    from sphere_ocp.ocp.problem_yaml import load_problem
+    from sphere_ocp.ocp.problem.parser import load_problem
     from sphere_ocp.ocp import solve
 
     result = solve(load_problem("problems/s_curve_tracking.yaml"))
     result.certificate.passed, result.sample([0.5, 1.0])
 """
 
-from sphere_ocp.ocp.certificate import THRESHOLDS, certify
-from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.reference import Reference
-from sphere_ocp.ocp.result import Certificate, OcpResult
-from sphere_ocp.ocp.sections import (
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
+from sphere_ocp.ocp.problem.reference import Reference
+from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
     Guess,
@@ -23,8 +21,10 @@ from sphere_ocp.ocp.sections import (
     SolverOptions,
     StateConstraint,
 )
-from sphere_ocp.ocp.solver import solve
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.solving.certificate import THRESHOLDS, certify
+from sphere_ocp.ocp.solving.result import Certificate, OcpResult
+from sphere_ocp.ocp.solving.solver import solve
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 
 __all__ = [
     "THRESHOLDS",

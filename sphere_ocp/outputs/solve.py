@@ -16,12 +16,12 @@ import yaml
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
-from sphere_ocp.ocp.energy import wheel_energy
-from sphere_ocp.ocp.motor import motor_summary
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.sampling import reference_heading, sampled, tracking_errors
-from sphere_ocp.ocp.sections import Discretisation
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.sections import Discretisation
+from sphere_ocp.ocp.solving.energy import wheel_energy
+from sphere_ocp.ocp.solving.motor import motor_summary
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.solving.sampling import reference_heading, sampled, tracking_errors
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 from sphere_ocp.yaml_io import read_yaml_mapping
 

@@ -3,7 +3,7 @@ via-points with their tolerances and the waypoints of a ``waypoints`` reference.
 
 They are read from a result's own problem file (the mapping of ``problem.yaml``,
 :attr:`sphere_ocp.results.ResultFiles.problem`) by :func:`from_problem_mapping`, or
-from an :class:`~sphere_ocp.ocp.problem.OcpProblem` by :func:`from_problem`. Keys
+from an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` by :func:`from_problem`. Keys
 that are absent or malformed are skipped with a log line: a picture never fails
 on them.
 """
@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.ocp.obstacles import DEFAULT_MARGIN_M, DEFAULT_VIA_TOLERANCE_M
+from sphere_ocp.ocp.guess.obstacles import DEFAULT_MARGIN_M, DEFAULT_VIA_TOLERANCE_M
 
 log = logging.getLogger(__name__)
 
@@ -119,7 +119,7 @@ def from_problem_mapping(problem: Mapping[str, Any] | None, R: float | None = No
 
 
 def from_problem(problem: Any) -> Annotations:
-    """The marks of an :class:`~sphere_ocp.ocp.problem.OcpProblem` (its obstacles,
+    """The marks of an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` (its obstacles,
     via-points and, if its reference has them, waypoints)."""
     margin = float(getattr(problem, "obstacle_margin", DEFAULT_MARGIN_M))
     zones = tuple(

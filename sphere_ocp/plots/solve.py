@@ -27,7 +27,7 @@ def _mesh_rug(ax, result) -> None:
 
 def solve_figures(samples: dict, problem, result, out_dir: str | Path) -> dict[str, Path]:
     """Write ``path.png``, ``torques.png``, ``wheel_speeds.png``, ``platform.png`` and
-    ``power.png``; ``samples`` is :func:`sphere_ocp.ocp.sampling.sampled`."""
+    ``power.png``; ``samples`` is :func:`sphere_ocp.ocp.solving.sampling.sampled`."""
     out = Path(out_dir)
     t, X = samples["t"], samples["X"]
     xy, mesh_xy, platform = X[:, XY], result.X[:, XY], X[:, PLATFORM]

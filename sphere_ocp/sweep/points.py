@@ -22,7 +22,7 @@ from sphere_ocp.analysis.sizing import size_motors
 from sphere_ocp.codegen import compile_count, compile_seconds
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.catalog import Catalog
-from sphere_ocp.ocp.problem_yaml import problem_from_mapping
+from sphere_ocp.ocp.problem.parser import problem_from_mapping
 from sphere_ocp.state import SPEEDS
 from sphere_ocp.sweep.keys import file_digest, flatten
 from sphere_ocp.sweep.rows import FAILED_CRITERIA, point_failed, point_verdict
@@ -177,7 +177,7 @@ def check_points(spec: SweepSpec, payload: SweepPayload) -> None:
 
 
 def _trajectory(result, problem) -> dict:
-    from sphere_ocp.ocp.sampling import sampled
+    from sphere_ocp.ocp.solving.sampling import sampled
 
     s = sampled(result, problem)
     X = s["X"]
@@ -194,9 +194,9 @@ def solve_point(payload: SweepPayload, point: SweepPoint, warm) -> tuple[dict, A
     its requirements are still recorded, but no motor is sized for it and
     ``motor_status`` says why.
     """
-    from sphere_ocp.ocp.guess import from_result
-    from sphere_ocp.ocp.sampling import tracking_errors
-    from sphere_ocp.ocp.solver import solve
+    from sphere_ocp.ocp.guess.guesses import from_result
+    from sphere_ocp.ocp.solving.sampling import tracking_errors
+    from sphere_ocp.ocp.solving.solver import solve
 
     t0 = time.perf_counter()
     c0, s0 = compile_count(), compile_seconds()

@@ -1,4 +1,4 @@
-"""Direct collocation of an :class:`~sphere_ocp.ocp.problem.OcpProblem` as an MX NLP.
+"""Direct collocation of an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` as an MX NLP.
 
 Dynamics are imposed in implicit form. At every dynamics point the speed
 derivatives ``dv`` (6) are variables, and the NLP requires
@@ -34,7 +34,7 @@ Decision vector ``w`` (the one place its order is documented). Stage-wise, for
 A free horizon is carried as one copy ``T_k`` per stage tied by ``T_{k+1} = T_k``:
 a single t_f would couple every interval and put a dense row and column in the
 KKT matrix, which makes every IPOPT iteration dearer (measured: docs/benchmarks.md,
-"sphere_ocp.ocp.transcription: one T_k per stage").
+"sphere_ocp.ocp.transcriptions.lifted: one T_k per stage").
 
 Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
 
@@ -58,7 +58,7 @@ Constraints ``g``, stage-wise (stage k: columns of one mapped Function call)::
 Via-points are constants of the code; the zones' number is part of
 :meth:`Transcription.structure`, the key of the compiled Functions, and their centres
 and radii are parameters (``p_zones``), so one compiled library serves every layout
-with as many zones. See :mod:`sphere_ocp.ocp.obstacles`.
+with as many zones. See :mod:`sphere_ocp.ocp.guess.obstacles`.
 
 Parameter ``p`` of the NLP (28 + 3 n_o), the numbers the compiled per-interval Function
 takes as inputs, so that one compiled library serves every robot, drive and motor::
@@ -92,9 +92,11 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV, state_rates, state_rates_p
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS, PARAM_NAMES
 from sphere_ocp.model.robot import parametric_functions
-from sphere_ocp.ocp.collocation import Scheme, make_scheme
-from sphere_ocp.ocp.heading import heading_value
-from sphere_ocp.ocp.nlp_parameters import (
+from sphere_ocp.ocp.guess.routes import via_mesh_indices
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
+from sphere_ocp.ocp.transcriptions.collocation import Scheme, make_scheme
+from sphere_ocp.ocp.transcriptions.heading import heading_value
+from sphere_ocp.ocp.transcriptions.nlp_parameters import (
     N_COST,
     N_MOTOR,
     N_P,
@@ -102,8 +104,6 @@ from sphere_ocp.ocp.nlp_parameters import (
     drive_vector,
     parameter_vector,
 )
-from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.routes import via_mesh_indices
 from sphere_ocp.state import (
     INDEX,
     N_STATE,
@@ -182,7 +182,7 @@ class Layout:
 
 
 class Transcription:
-    """The NLP of one problem: built once, solved by :mod:`sphere_ocp.ocp.solver`.
+    """The NLP of one problem: built once, solved by :mod:`sphere_ocp.ocp.solving.solver`.
 
     Parameters
     ----------
@@ -350,7 +350,7 @@ class Transcription:
             ["geq", "gin", "J"],
             # The solver differentiates with respect to w only: no derivative code for the
             # numbers, which would cost compile and solve time (measured:
-            # docs/benchmarks.md, "sphere_ocp.ocp.transcription: is_diff_in").
+            # docs/benchmarks.md, "sphere_ocp.ocp.transcriptions.lifted: is_diff_in").
             {"is_diff_in": [True] * 7 + [False] * 5},
         )
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.schema import CERTIFICATE_Q4_MAX_Q5_DEG
 from sphere_ocp.state import (
     INDEX,

@@ -15,15 +15,15 @@ import numpy as np
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams
-from sphere_ocp.ocp.obstacles import (
+from sphere_ocp.ocp.guess.obstacles import (
     DEFAULT_MARGIN_M,
     POINT_ALLOWANCE_M,
     Obstacle,
     ViaPoint,
     mesh_with_times,
 )
-from sphere_ocp.ocp.reference import HEADING_KIND_OF_COLUMN, Heading, Reference
-from sphere_ocp.ocp.sections import (
+from sphere_ocp.ocp.problem.reference import HEADING_KIND_OF_COLUMN, Heading, Reference
+from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
     Guess,
@@ -60,7 +60,7 @@ class OcpProblem:
     heading : Heading or None
         The heading term of the cost; None takes the default (:attr:`heading_term`).
     obstacles : tuple of Obstacle
-        Circular keep-out zones (:mod:`sphere_ocp.ocp.obstacles`).
+        Circular keep-out zones (:mod:`sphere_ocp.ocp.guess.obstacles`).
     obstacle_margin : float
         The margin [m] of a zone that gives none.
     via : tuple of ViaPoint
@@ -184,7 +184,8 @@ class OcpProblem:
 
     def keep_out_radii(self, allowance: bool = False) -> np.ndarray:
         """Each zone's keep-out radius ``radius + R + margin`` [m], (n_obstacles,); with
-        ``allowance``, plus the planner's point allowance (:mod:`sphere_ocp.ocp.obstacles`)."""
+        ``allowance``, plus the planner's point allowance
+        (:mod:`sphere_ocp.ocp.guess.obstacles`)."""
         R = self.robot.l + self.robot.r
         extra = POINT_ALLOWANCE_M if allowance else 0.0
         return np.array([ob.keep_out(R, self.obstacle_margin) + extra for ob in self.obstacles])

@@ -25,10 +25,10 @@ from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
-from sphere_ocp.ocp.obstacles import Obstacle, ViaPoint
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.reference import Heading, Reference, spec_initial_state
-from sphere_ocp.ocp.sections import (
+from sphere_ocp.ocp.guess.obstacles import Obstacle, ViaPoint
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.reference import Heading, Reference, spec_initial_state
+from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
     Guess,
@@ -467,7 +467,7 @@ def problem_from_mapping(
     file: str | None = None,
     robot: RobotParams | None = None,
 ) -> OcpProblem:
-    """Build an :class:`~sphere_ocp.ocp.problem.OcpProblem` from a mapping.
+    """Build an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` from a mapping.
 
     Parameters
     ----------

@@ -8,7 +8,7 @@ points included). From that one run:
 
 1. at the mesh points, its states are compared with the plan's (``max_dev_*``);
 2. on the whole grid, its states are compared with the collocation polynomial ``P``,
-   which is what ``solution.csv`` and :meth:`~sphere_ocp.ocp.result.OcpResult.sample`
+   which is what ``solution.csv`` and :meth:`~sphere_ocp.ocp.solving.result.OcpResult.sample`
    give between the mesh points (``max_dense_dev_*``): a polynomial that is right at
    the mesh points but wrong between them (too coarse a mesh for the motion) fails
    here, in metres and radians;
@@ -45,7 +45,7 @@ and why:
   minus its keep-out radius ``radius + R + margin`` (R = l + r). Below zero the robot
   enters a zone's margin between the plan's points or off the plan. The planner keeps
   a point allowance on top of the keep-out radius at its state points, which covers
-  the chord between points and ``max_dev_xy_m`` (:mod:`sphere_ocp.ocp.obstacles`).
+  the chord between points and ``max_dev_xy_m`` (:mod:`sphere_ocp.ocp.guess.obstacles`).
 * ``max_midpoint_residual`` has no threshold (a diagnostic, null in ``thresholds``):
   ``|P' - f(P, tau)|`` halfway between collocation points, each component relative to
   its largest derivative along the plan. It is dimensionless, and a relative slope
@@ -65,10 +65,10 @@ import numpy as np
 
 from sphere_ocp.errors import SphereOcpError
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.heading import shell_angles
-from sphere_ocp.ocp.obstacles import clearances
-from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.guess.obstacles import clearances
+from sphere_ocp.ocp.solving.result import Certificate, OcpResult
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
+from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.schema import (
     CERTIFICATE_FIGURES,
     CERTIFICATE_Q4_MAX_Q5_DEG,
@@ -80,7 +80,7 @@ from sphere_ocp.sim.forward import simulate_sf, state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
 
 if TYPE_CHECKING:
-    from sphere_ocp.ocp.problem import OcpProblem
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 
 log = logging.getLogger(__name__)
 

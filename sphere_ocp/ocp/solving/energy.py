@@ -3,7 +3,7 @@
 The integrals are exact on the plan itself, not sampled. On mesh interval k the
 torque ``tau_j`` is constant and the wheel rate ``q_{6+j}'`` is a state, so on the
 collocation polynomial it is the polynomial ``w(s) = X_k + h sum_l F_l I_l(s)`` of
-the interval's fraction ``s`` (:meth:`sphere_ocp.ocp.result.OcpResult.sample`). Then
+the interval's fraction ``s`` (:meth:`sphere_ocp.ocp.solving.result.OcpResult.sample`). Then
 
 * ``net_work_J``: ``tau_j h int_0^1 w(s) ds``, the polynomial's integral;
 * ``positive_work_J``: the same integral over the parts of [0, 1] where
@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.sections import MotorSpec
+from sphere_ocp.ocp.problem.sections import MotorSpec
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 from sphere_ocp.schema import ENERGY_SUMMARY_KEYS
 from sphere_ocp.state import WHEEL_RATES
 

@@ -1,20 +1,20 @@
 """A problem's route around its zones and through its via-points, and the mesh points
-of its via-points (the geometry: :mod:`sphere_ocp.ocp.obstacles`, whose docstring
+of its via-points (the geometry: :mod:`sphere_ocp.ocp.guess.obstacles`, whose docstring
 says how the route is found and timed)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sphere_ocp.ocp.min_time import minimum_time_estimate
-from sphere_ocp.ocp.obstacles import (
+from sphere_ocp.ocp.guess.obstacles import (
     GUESS_CLEARANCE_M,
     arclength_law,
     shortest_paths,
     smooth_polyline,
     turn_limited_timing,
 )
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
 
 #: A free horizon's guess, without ``horizon.guess``: this many times the robot's
 #: minimum-time estimate along the route (:func:`guess_horizon`).
@@ -97,7 +97,7 @@ def route_length(problem: OcpProblem) -> float:
 def _horizon(problem: OcpProblem, factor: float) -> float:
     """A fixed horizon's duration; a free horizon's ``horizon.guess`` if the file gives
     one, else ``factor`` times the robot's minimum time along the route
-    (:func:`sphere_ocp.ocp.min_time.minimum_time_estimate` of :func:`route_length`),
+    (:func:`sphere_ocp.ocp.solving.min_time.minimum_time_estimate` of :func:`route_length`),
     within ``[min, max]``; without a goal position (no route) the middle of
     ``[min, max]`` [s]."""
     hz = problem.horizon
@@ -134,7 +134,7 @@ def route_count(problem: OcpProblem) -> int:
 def guess_ramp(problem: OcpProblem) -> float:
     """The :func:`arclength_law` ramp of a problem's guess: 0.5, a bell; a near-constant
     speed does not help (measured: docs/benchmarks.md,
-    "sphere_ocp.ocp.routes.guess_ramp")."""
+    "sphere_ocp.ocp.guess.routes.guess_ramp")."""
     return 0.5
 
 
@@ -165,7 +165,7 @@ def timed_route(
 
     For ``guess.kind: inverse`` over a fixed horizon without timed via-points the
     arclength follows :func:`turn_limited_timing` (slowed in turns; the module
-    docstring of :mod:`sphere_ocp.ocp.obstacles` says why and what it gives); otherwise
+    docstring of :mod:`sphere_ocp.ocp.guess.obstacles` says why and what it gives); otherwise
     :func:`arclength_law`, warped to reach each timed via-point at its time."""
     T = guess_horizon(problem)
     path, stops = guess_path(problem, choice)

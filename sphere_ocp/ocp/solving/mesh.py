@@ -26,14 +26,14 @@ The wheel angles are left out: nothing depends on them.
 All intervals are evaluated in one mapped call of the dynamics. With ``nd``
 collocation points ``eps = O(h^nd)`` on a smooth plan, so ``e_k = O(h^(nd + 1))``
 (Radau degree 3: halving ``h`` divides ``e_k`` by 16; measured: docs/benchmarks.md,
-"sphere_ocp.ocp.mesh: the estimate's order").
+"sphere_ocp.ocp.solving.mesh: the estimate's order").
 
 The estimate is taken at the quadrature's points; the certificate also holds the plan
 between them, where a user reads it (``max_dense_dev_*``: the collocation polynomial
 against the re-simulation on a grid of at least 100 Hz). So an interval is also
 refined where its own dense deviation ``d_k`` exceeds the tolerance: the interval
 re-simulated alone from the plan's state at its start, against the polynomial, at
-dense points of the interval (:func:`~sphere_ocp.ocp.certificate.interval_deviations`:
+dense points of the interval (:func:`~sphere_ocp.ocp.solving.certificate.interval_deviations`:
 x, y [m], the platform angles and the shell's rotation angle [rad]; one mapped CVODES
 call for all intervals). It is in the units of ``e_k``, and measures between the points
 what the estimate extrapolates from its own. Started from the plan's state, it leaves
@@ -56,7 +56,7 @@ An interval over either bound (``ratio = max(e_k, d_k) / tol > 1``) is refined:
 On a smooth plan p reaches a tolerance with fewer collocation points than h alone;
 where a torque limit binds, h puts the intervals at the switches
 (``docs/mesh_refinement.png``; measured: docs/benchmarks.md,
-"sphere_ocp.ocp.mesh: p and h refinement").
+"sphere_ocp.ocp.solving.mesh: p and h refinement").
 
 The torques are constant per interval, and their resolution is a discretisation of
 its own that the estimate does not see (it measures the dynamics under the plan's
@@ -64,7 +64,7 @@ torques): where the torque steps by more than :data:`JUMP_SHARE` of its bound be
 neighbouring intervals (a switch of a bang-bang arc, a limit that starts to bind),
 both intervals are halved, down to a quarter of the first mesh's smallest interval
 (:data:`JUMP_LEVELS`). Without it a minimum-time plan's t_f stays above its fine-mesh
-value (measured: docs/benchmarks.md, "sphere_ocp.ocp.mesh.JUMP_SHARE").
+value (measured: docs/benchmarks.md, "sphere_ocp.ocp.solving.mesh.JUMP_SHARE").
 
 The estimate is local: the errors the intervals leave add up along the plan (and the
 motion can amplify them: on a tight circle a heading error becomes a position error
@@ -77,7 +77,7 @@ The tolerance is thus a bound on the certificate's deviations, at the mesh point
 between them; ``max_error_estimate`` reports the local estimate. Without this step a
 plan can meet the tolerance in the local estimate and still lie farther than the
 tolerance from its re-simulation (measured: docs/benchmarks.md,
-"sphere_ocp.ocp.mesh: the deviations' tolerance").
+"sphere_ocp.ocp.solving.mesh: the deviations' tolerance").
 
 Refinement by default
 ---------------------
@@ -94,10 +94,10 @@ tolerance is met. The certificate alone then says whether the plan is good;
 ``mesh_refinement`` has ``automatic`` true and the criteria that set it off.
 
 Each round solves again from the previous plan's collocation polynomial sampled on the
-new mesh (:func:`sphere_ocp.ocp.guess.from_result`), a primal start with the
+new mesh (:func:`sphere_ocp.ocp.guess.guesses.from_result`), a primal start with the
 problem's IPOPT options (:data:`REFINE_OPTIONS`, none): a lower initial barrier makes
 no difference under the adaptive barrier (measured: docs/benchmarks.md,
-"sphere_ocp.ocp.mesh.REFINE_OPTIONS"). Duals are not carried over: their rows change
+"sphere_ocp.ocp.solving.mesh.REFINE_OPTIONS"). Duals are not carried over: their rows change
 with the mesh (not measured).
 """
 
@@ -114,12 +114,12 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.certificate import certify, interval_deviations
-from sphere_ocp.ocp.collocation import make_scheme
-from sphere_ocp.ocp.condensed import make_transcription
-from sphere_ocp.ocp.guess import Trajectory, from_result
-from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.result import Certificate, OcpResult
+from sphere_ocp.ocp.guess.guesses import Trajectory, from_result
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
+from sphere_ocp.ocp.solving.certificate import certify, interval_deviations
+from sphere_ocp.ocp.solving.result import Certificate, OcpResult
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
+from sphere_ocp.ocp.transcriptions.condensed import make_transcription
 from sphere_ocp.schema import DENSE_DEVIATION_CRITERIA, DEVIATION_CRITERIA
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY
@@ -189,7 +189,7 @@ def error_estimate(result: OcpResult, robot: SphereRobot) -> ErrorEstimate:
     ----------
     result : OcpResult
     robot : SphereRobot
-        The model the plan was solved for (:func:`~sphere_ocp.ocp.problem.model_of`).
+        The model the plan was solved for (:func:`~sphere_ocp.ocp.problem.ocp_problem.model_of`).
 
     Returns
     -------
@@ -247,7 +247,7 @@ def next_mesh(
     """The next mesh and Radau degree, or None if every interval is within.
 
     ``deviation`` (N,) is each interval's own dense deviation ``d_k`` [m, rad]
-    (:func:`~sphere_ocp.ocp.certificate.interval_deviations`), held to ``tolerance``
+    (:func:`~sphere_ocp.ocp.solving.certificate.interval_deviations`), held to ``tolerance``
     as the estimate is; None: the estimate alone. ``strategy`` ``"ph"`` raises the
     degree where the error is spread (module docstring), ``"h"`` only splits intervals.
     ``halve`` (N,) marks intervals to split in two in any case (a torque step to
@@ -320,13 +320,13 @@ def solve_refined(
         With ``discretisation.tolerance`` set.
     robot : SphereRobot, optional
     solve_one : callable
-        The one-mesh solve, :func:`sphere_ocp.ocp.solver.solve` (same arguments), for
+        The one-mesh solve, :func:`sphere_ocp.ocp.solving.solver.solve` (same arguments), for
         the first mesh.
     solve_mesh : callable
-        :func:`sphere_ocp.ocp.solver.solve_transcription`, for the later rounds (passed
+        :func:`sphere_ocp.ocp.solving.solver.solve_transcription`, for the later rounds (passed
         in, as ``solve_one``, so that this module does not import the solver's).
     verbose, certificate, guess
-        As for :func:`sphere_ocp.ocp.solver.solve`.
+        As for :func:`sphere_ocp.ocp.solving.solver.solve`.
     strategy : {"ph", "h"}
         Raise the degree where the error is spread, or split intervals only.
     first : OcpResult, optional

@@ -10,10 +10,10 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.reference import Reference
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.routes import guess_horizon, route, timed_route
+from sphere_ocp.ocp.guess.routes import guess_horizon, route, timed_route
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.reference import Reference
+from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.sim.paths import TablePath
 from sphere_ocp.state import (
@@ -180,7 +180,7 @@ def around_obstacles(
     robot: SphereRobot, problem: OcpProblem, choice: int = 0, *, inverse: bool = False
 ) -> Trajectory:
     """The kinematic guess along the route around the zones and through the via-points
-    (:func:`sphere_ocp.ocp.routes.route`, its ``choice``-th side word): the polyline
+    (:func:`sphere_ocp.ocp.guess.routes.route`, its ``choice``-th side word): the polyline
     rounded, then timed from rest to rest over the guess's horizon; spin as at the start.
 
     With ``inverse``, the under-actuated inverse dynamics along that timed route
@@ -188,7 +188,7 @@ def around_obstacles(
 
     Raises
     ------
-    sphere_ocp.ocp.obstacles.NoPathError
+    sphere_ocp.ocp.guess.obstacles.NoPathError
         When no path leads around the zones.
     """
     T = guess_horizon(problem)
@@ -266,7 +266,7 @@ def inverse_domain_deg(problem: OcpProblem) -> float:
     limit plus 15 deg (at most 60 deg), and 60 deg without a limit: a guess that
     overshoots the limit by a few degrees is still far better than a kinematic one,
     while one that swings far past it is worse (measured: docs/benchmarks.md,
-    "sphere_ocp.ocp.guess.inverse_domain_deg").
+    "sphere_ocp.ocp.guess.guesses.inverse_domain_deg").
     """
     lim = problem.limits.tilt_max_deg
     return 60.0 if lim is None else min(lim + 15.0, 60.0)
@@ -333,7 +333,7 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
     Unstretched, the trajectory keeps ``result`` as its ``source``: a problem with the
     same scheme, mesh and constraint rows (a neighbouring robot, motor, reference or
     weights) is then warm-started from the result's primal and dual vectors
-    (:func:`sphere_ocp.ocp.solver.solve`); otherwise from the sampled trajectory.
+    (:func:`sphere_ocp.ocp.solving.solver.solve`); otherwise from the sampled trajectory.
     """
     Tr = result.final_time
     T = Tr if T is None else T
@@ -352,11 +352,11 @@ def from_result(result: OcpResult, T: float | None = None) -> Trajectory:
 
 def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
     """The guess the problem asks for (:attr:`OcpProblem.guess_kind`), over
-    :func:`sphere_ocp.ocp.routes.guess_horizon`.
+    :func:`sphere_ocp.ocp.guess.routes.guess_horizon`.
 
     Raises
     ------
-    sphere_ocp.ocp.obstacles.NoPathError
+    sphere_ocp.ocp.guess.obstacles.NoPathError
         With obstacles, when no path leads from the start to the goal around them.
     """
     g, kind = problem.guess, problem.guess_kind

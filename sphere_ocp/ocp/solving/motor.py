@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.sections import MotorSpec
+from sphere_ocp.ocp.problem.sections import MotorSpec
+from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.state import WHEEL_RATES
 
 

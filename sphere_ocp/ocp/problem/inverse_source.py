@@ -9,7 +9,7 @@ under-actuated inverse (:func:`sphere_ocp.sim.inverse.run_inverse`) on it.
   one is given; its horizon as the duration. The shell's spin w2z is held to the
   heading's reference under ``heading.kind: spin`` (the reference's ``w2z`` column
   or ``heading.value``), and to 0 under ``platform_yaw`` and ``shell_q4``
-  (:func:`sphere_ocp.ocp.guess.inverse_spin`): the platform's yaw and the shell's
+  (:func:`sphere_ocp.ocp.guess.guesses.inverse_spin`): the platform's yaw and the shell's
   Euler heading q4 are then whatever the dynamics make them. So on the S-curve this
   is *not* the paper's run (which holds q4 = 0, i.e. w2z = s5 q6'); ``sphere-ocp
   paper`` is.
@@ -39,10 +39,10 @@ import numpy as np
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import RobotParams, SphereRobot
-from sphere_ocp.ocp.guess import inverse_spin
-from sphere_ocp.ocp.problem import model_of
-from sphere_ocp.ocp.problem_yaml import load_problem
-from sphere_ocp.ocp.reference import Reference
+from sphere_ocp.ocp.guess.guesses import inverse_spin
+from sphere_ocp.ocp.problem.ocp_problem import model_of
+from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.reference import Reference
 from sphere_ocp.schema import SAMPLE_RATE_HZ, TIME_COLUMN
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.state import STATE_NAMES, W2Z

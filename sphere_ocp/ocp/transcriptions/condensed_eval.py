@@ -2,7 +2,7 @@
 
 :class:`Evaluator` solves the intervals (compiled chord Newton steps) at a point and
 gives the NLP's values, exact Jacobian and Hessian by the implicit-function theorem
-(:mod:`sphere_ocp.ocp.condensed` describes the elimination); :class:`NlpCallback`
+(:mod:`sphere_ocp.ocp.transcriptions.condensed` describes the elimination); :class:`NlpCallback`
 hands each piece to IPOPT, and :func:`solve_condensed` runs the solve.
 """
 
@@ -16,8 +16,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sphere_ocp.ocp.condensed import NEWTON_STEPS, CondensedTranscription
-from sphere_ocp.ocp.transcription import NU, NX
+from sphere_ocp.ocp.transcriptions.condensed import NEWTON_STEPS, CondensedTranscription
+from sphere_ocp.ocp.transcriptions.lifted import NU, NX
 from sphere_ocp.state import QUAT
 
 log = logging.getLogger(__name__)
@@ -34,7 +34,7 @@ NEWTON_TOL = 1e-12
 #: of it halves steps; without them the cost's and the path rows' curvature through
 #: the intervals' sensitivities remains (a Gauss-Newton model for tracking), and the
 #: exact Hessian afterwards keeps the fast local convergence (measured:
-#: docs/benchmarks.md, "sphere_ocp.ocp.condensed_eval.GAUSS_NEWTON_HESSIANS").
+#: docs/benchmarks.md, "sphere_ocp.ocp.transcriptions.condensed_eval.GAUSS_NEWTON_HESSIANS").
 GAUSS_NEWTON_HESSIANS = 8
 
 
@@ -155,7 +155,7 @@ class Evaluator:
         self.lu_mats = lu_out[: self.n_lu]
         # Solved block by block, not through an inverse: a batched ``inv`` costs more
         # than a ``solve`` (measured: docs/benchmarks.md,
-        # "sphere_ocp.ocp.condensed.Evaluator").
+        # "sphere_ocp.ocp.transcriptions.condensed.Evaluator").
         self.S = self.tr.lu.sens(lu_out)
         self._S_at = (self.Y, self.Z, self.S)
         self.Jco_y, self.Jco_Z = Jco[:, :, :ny], Jco[:, :, ny:]

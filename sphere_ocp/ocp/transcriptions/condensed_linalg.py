@@ -3,7 +3,8 @@
 :class:`IntervalLU` solves each interval's Newton matrix ``G_Z`` block by block in its
 block-triangular order (the speeds' accelerations eliminated first where they enter
 linearly); :class:`Buffered` evaluates a mapped CasADi Function on numpy arrays in
-place. Both serve :mod:`sphere_ocp.ocp.condensed` and :mod:`sphere_ocp.ocp.condensed_eval`.
+place. Both serve :mod:`sphere_ocp.ocp.transcriptions.condensed` and
+:mod:`sphere_ocp.ocp.transcriptions.condensed_eval`.
 """
 
 from __future__ import annotations

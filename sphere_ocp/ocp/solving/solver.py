@@ -13,22 +13,22 @@ import numpy as np
 
 from sphere_ocp.errors import SingularityError
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.certificate import certify
-from sphere_ocp.ocp.condensed import CondensedTranscription, make_transcription
-from sphere_ocp.ocp.condensed_eval import solve_condensed
-from sphere_ocp.ocp.guess import Trajectory, from_result, make_guess
-from sphere_ocp.ocp.heading import heading_chart_error
-from sphere_ocp.ocp.min_time import (
+from sphere_ocp.ocp.guess.guesses import Trajectory, from_result, make_guess
+from sphere_ocp.ocp.guess.routes import fixed_stage_horizon
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
+from sphere_ocp.ocp.problem.sections import CostWeights, Horizon
+from sphere_ocp.ocp.solving.certificate import certify
+from sphere_ocp.ocp.solving.min_time import (
     FIXED_STAGE_OPTIONS,
     FREE_STAGE_OPTIONS,
     SINGLE_FREE_OPTIONS,
     torque_limited_horizon,
 )
-from sphere_ocp.ocp.problem import OcpProblem, model_of
-from sphere_ocp.ocp.result import OcpResult
-from sphere_ocp.ocp.routes import fixed_stage_horizon
-from sphere_ocp.ocp.sections import CostWeights, Horizon
-from sphere_ocp.ocp.transcription import Transcription
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.transcriptions.condensed_eval import solve_condensed
+from sphere_ocp.ocp.transcriptions.heading import heading_chart_error
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +48,7 @@ WARM_START_OPTIONS = {
 
 #: Warm start from a neighbouring problem (another robot, motor, reference; the same
 #: layout): its active set may differ, so the barrier starts higher (measured:
-#: docs/benchmarks.md, "sphere_ocp.ocp.solver.NEIGHBOUR_WARM_START_OPTIONS").
+#: docs/benchmarks.md, "sphere_ocp.ocp.solving.solver.NEIGHBOUR_WARM_START_OPTIONS").
 NEIGHBOUR_WARM_START_OPTIONS = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.mu_init": 1e-3,
@@ -215,8 +215,8 @@ def _solve_refining(
 ) -> OcpResult:
     """:func:`solve` with mesh refinement: to ``discretisation.tolerance`` if set,
     else (certified, ``discretisation.refine``) on the problem's mesh, refined only if
-    the plan fails its certificate (:func:`sphere_ocp.ocp.mesh.refine_uncertified`)."""
-    from sphere_ocp.ocp import mesh  # refines by calling this module's solves
+    the plan fails its certificate (:func:`sphere_ocp.ocp.solving.mesh.refine_uncertified`)."""
+    from sphere_ocp.ocp.solving import mesh  # refines by calling this module's solves
 
     if problem.discretisation.tolerance is not None:
         return mesh.solve_refined(problem, robot, solve, solve_transcription, verbose=verbose,
@@ -240,29 +240,29 @@ def solve(
     With a free horizon and ``solver.warm_start_fixed_time`` (and no ``guess``), the
     effort-optimal plan at the fixed horizon ``horizon.guess`` is solved first; the
     free-horizon solve starts from it, stretched to the horizon at which its peak
-    torque meets the bound (:mod:`sphere_ocp.ocp.min_time`).
+    torque meets the bound (:mod:`sphere_ocp.ocp.solving.min_time`).
 
     With ``discretisation.tolerance``, the mesh is refined until the error estimate
-    meets it (:func:`sphere_ocp.ocp.mesh.solve_refined`, which calls this function
+    meets it (:func:`sphere_ocp.ocp.solving.mesh.solve_refined`, which calls this function
     once per mesh). Without, a certified plan that fails a deviation or the
     quaternion's norm on its mesh is refined (unless ``discretisation.refine`` is
-    false; :func:`sphere_ocp.ocp.mesh.refine_uncertified`).
+    false; :func:`sphere_ocp.ocp.solving.mesh.refine_uncertified`).
 
     Parameters
     ----------
     problem : OcpProblem
     robot : SphereRobot, optional
-        Replaces ``problem.robot`` (see :func:`sphere_ocp.ocp.problem.model_of`);
+        Replaces ``problem.robot`` (see :func:`sphere_ocp.ocp.problem.ocp_problem.model_of`);
         by default the problem defines the model (robot, and the motor's rotors).
         The compiled code does not depend on the robot's numbers: solving for
         another robot compiles nothing.
     verbose : bool
         Let IPOPT print its iteration log (stdout).
     certificate : bool
-        Certify the result (:func:`sphere_ocp.ocp.certificate.certify`).
+        Certify the result (:func:`sphere_ocp.ocp.solving.certificate.certify`).
     guess : Trajectory, optional
         Replaces the problem's own guess and skips the fixed-time warm start, e.g.
-        :func:`sphere_ocp.ocp.guess.from_result` of a coarser mesh, or of a
+        :func:`sphere_ocp.ocp.guess.guesses.from_result` of a coarser mesh, or of a
         neighbouring problem of the same layout (then a primal-dual warm start).
 
     Returns

@@ -1,7 +1,7 @@
 """The free-horizon (minimum-time) start: IPOPT options of its two stages and the
 horizon the fixed-time stage's plan is stretched to.
 
-A free horizon is solved in two stages by :func:`sphere_ocp.ocp.solver.solve`:
+A free horizon is solved in two stages by :func:`sphere_ocp.ocp.solving.solver.solve`:
 
 1. the effort-optimal plan at the fixed horizon ``horizon.guess`` (IPOPT with
    :data:`FIXED_STAGE_OPTIONS`);
@@ -11,7 +11,7 @@ A free horizon is solved in two stages by :func:`sphere_ocp.ocp.solver.solve`:
 The stretched plan and these options take fewer iterations than IPOPT's defaults from
 the unstretched plan. The problem has several local minima: the path IPOPT takes
 decides which one it finds, and the iteration counts are erratic under small changes
-of options or guess (measured: docs/benchmarks.md, "sphere_ocp.ocp.min_time").
+of options or guess (measured: docs/benchmarks.md, "sphere_ocp.ocp.solving.min_time").
 
 The free stage's iterations depend less on its start than on how IPOPT regularises the
 Hessian: the problem is non-convex (the platform's yaw and the shell's spin grow from
@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.solving.result import OcpResult
 
 #: The fixed-time effort stage: bound multipliers start at mu / slack (measured:
 #: docs/benchmarks.md, "Solver options").

@@ -34,7 +34,7 @@ class Horizon:
 
     ``guess`` is the horizon of the initial guess when the horizon is free; without
     it the planner derives one from the route and the robot's limits
-    (:func:`sphere_ocp.ocp.routes.guess_horizon`).
+    (:func:`sphere_ocp.ocp.guess.routes.guess_horizon`).
     """
 
     duration: float | None = 10.0
@@ -68,7 +68,7 @@ class Horizon:
     def initial(self) -> float:
         """The duration, or a free horizon's ``guess`` (the middle of ``[min, max]``
         without one) [s]. The planner's guess horizon, which knows the route and the
-        robot, is :func:`sphere_ocp.ocp.routes.guess_horizon`."""
+        robot, is :func:`sphere_ocp.ocp.guess.routes.guess_horizon`."""
         if self.duration is not None:
             return self.duration
         if self.guess is not None:
@@ -92,14 +92,14 @@ class Discretisation:
         N + 1 strictly increasing fractions of the horizon from 0 to 1; None is uniform.
     tolerance : float or None
         Refine the mesh until the error estimate of every interval is at most this
-        (:mod:`sphere_ocp.ocp.mesh`; m and rad); None (the default) solves on the mesh
+        (:mod:`sphere_ocp.ocp.solving.mesh`; m and rad); None (the default) solves on the mesh
         as given, and refines it only if the plan fails its certificate (``refine``).
     max_rounds : int
         Largest number of refinements (re-solves) after the first solve, 1..20.
     refine : bool
         Without a ``tolerance``: refine the mesh of a converged plan whose certificate
         fails a deviation or the quaternion's norm
-        (:func:`sphere_ocp.ocp.mesh.refine_uncertified`); False keeps the mesh.
+        (:func:`sphere_ocp.ocp.solving.mesh.refine_uncertified`); False keeps the mesh.
     """
 
     scheme: str = "radau"
@@ -374,7 +374,7 @@ class StateConstraint:
 
 @dataclass(frozen=True)
 class Guess:
-    """Initial guess (:mod:`sphere_ocp.ocp.guess`).
+    """Initial guess (:mod:`sphere_ocp.ocp.guess.guesses`).
 
     ``auto`` (the default): ``reference`` with a reference, else ``inverse``
     (:attr:`OcpProblem.guess_kind`).
@@ -385,14 +385,14 @@ class Guess:
     ``straight``: along the reference's path if there is one, else the straight line
     between the boundary positions (or on at the initial velocity without a final
     position). Among obstacles, ``straight`` follows the route around them
-    (:func:`sphere_ocp.ocp.guess.around_obstacles`); ``route`` picks the route: 0 the
+    (:func:`sphere_ocp.ocp.guess.guesses.around_obstacles`); ``route`` picks the route: 0 the
     shortest, k the (k+1)-th shortest side word (which side of each zone it passes).
     ``inverse``: the under-actuated inverse dynamics along the path ``straight``
     follows (the route among obstacles, the cubic without them; ``reference`` along a
     reference): the platform swings and the torques are those that roll the shell
     along it, where ``straight``'s are zero; over a fixed horizon among obstacles the
     route is timed to slow down in its turns
-    (:func:`sphere_ocp.ocp.obstacles.turn_limited_timing`). The measurements behind
+    (:func:`sphere_ocp.ocp.guess.obstacles.turn_limited_timing`). The measurements behind
     the default are in ``docs/benchmarks.md``."""
 
     kind: str = "auto"
@@ -431,10 +431,10 @@ class SolverOptions:
         horizon once, from the guess).
     transcription : {"lifted", "condensed"}
         The NLP of the collocation: every collocation state a variable (lifted,
-        :mod:`sphere_ocp.ocp.transcription`) or only the mesh states and torques,
+        :mod:`sphere_ocp.ocp.transcriptions.lifted`) or only the mesh states and torques,
         the interval's inner states solved per interval (condensed,
-        :mod:`sphere_ocp.ocp.condensed`; IPOPT only, the default). Same discretisation,
-        same optimum.
+        :mod:`sphere_ocp.ocp.transcriptions.condensed`; IPOPT only, the default). Same
+        discretisation, same optimum.
     mu_globalization : str
         IPOPT's ``adaptive_mu_globalization``. ``auto`` (the default):
         ``never-monotone-mode`` without a reference (minimum time or energy),

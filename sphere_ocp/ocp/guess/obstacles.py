@@ -7,9 +7,9 @@ it when the distance from its centre to the zone's centre is at least the
 *keep-out radius* ``rho = r_o + R + margin``, with ``R = l + r`` the shell radius
 (model-spec). The planner imposes it at every state point (mesh and interior
 collocation points) as ``d^2 / (rho + eps)^2 >= 1``, a row per zone and point of the
-per-interval Function (:mod:`sphere_ocp.ocp.transcription`), with the *point
+per-interval Function (:mod:`sphere_ocp.ocp.transcriptions.lifted`), with the *point
 allowance* ``eps`` = :data:`POINT_ALLOWANCE_M`. The certificate
-(:mod:`sphere_ocp.ocp.certificate`) re-simulates the plan at 100 Hz and reports
+(:mod:`sphere_ocp.ocp.solving.certificate`) re-simulates the plan at 100 Hz and reports
 ``min_clearance_m = min_t min_o (d_o(t) - rho_o)``; it fails below zero.
 
 Why ``eps`` = 3 mm (and why the default margin is :data:`DEFAULT_MARGIN_M`):
@@ -26,7 +26,7 @@ a circle of radius ``rho`` between points where it is outside:
 
 Their sum, 3 mm, is ``eps``: a certified plan's re-simulated path then keeps the
 keep-out radius, margin included (measured: docs/benchmarks.md,
-"sphere_ocp.ocp.obstacles.POINT_ALLOWANCE_M").
+"sphere_ocp.ocp.guess.obstacles.POINT_ALLOWANCE_M").
 
 The margin itself (default 0.01 m, per zone ``margin`` or the problem's
 ``obstacle_margin``) is the clearance a user asks for on top of contact, a few times
@@ -48,12 +48,12 @@ passed (its homotopy class, for paths that wind round no zone). The shortest pat
 of each word is one guess; the shortest of all is the default. A goal that no
 edge reaches (walled in) raises :class:`NoPathError`. The polyline is then rounded by
 a Gaussian over 0.1 m of arclength, pushed back out of the zones where the rounding
-cut into them (:func:`sphere_ocp.ocp.routes.guess_path`), and timed rest to rest
-(:func:`arclength_law`, :func:`sphere_ocp.ocp.routes.timed_route`) for the kinematic guess
-(:func:`sphere_ocp.ocp.guess.around_obstacles`): the corners of the polygon route
+cut into them (:func:`sphere_ocp.ocp.guess.routes.guess_path`), and timed rest to rest
+(:func:`arclength_law`, :func:`sphere_ocp.ocp.guess.routes.timed_route`) for the kinematic guess
+(:func:`sphere_ocp.ocp.guess.guesses.around_obstacles`): the corners of the polygon route
 would otherwise ask for spikes of acceleration that the zero torques of that guess do
 not give, and an effort solve from the corner route takes more iterations (measured:
-docs/benchmarks.md, "sphere_ocp.ocp.obstacles: the rounded route").
+docs/benchmarks.md, "sphere_ocp.ocp.guess.obstacles: the rounded route").
 
 The inverse-dynamics guess (``guess.kind: inverse``) of a fixed horizon times the
 route by :func:`turn_limited_timing` instead, slowing down in the turns. The platform
@@ -63,12 +63,12 @@ guess then asks for torques above ``tau_max`` over much of the horizon; timed by
 turns, only briefly, and the energy solves from it take fewer iterations. The
 minimum-time cases keep the bell law: their optimum is not quasi-static, and the
 turn-limited start gives them no gain beyond the spread of the counts (measured:
-docs/benchmarks.md, "sphere_ocp.ocp.obstacles.turn_limited_timing").
+docs/benchmarks.md, "sphere_ocp.ocp.guess.obstacles.turn_limited_timing").
 
 Iterations
 ----------
 The suite's iteration counts and where IPOPT spends them: docs/benchmarks.md,
-"sphere_ocp.ocp.obstacles: iterations". The energy problem among zones has several
+"sphere_ocp.ocp.guess.obstacles: iterations". The energy problem among zones has several
 local minima per side word, so the plan from the default guess need not be the best
 plan of its side word.
 
@@ -82,10 +82,10 @@ each leg rounded with its ends held.
 
 * At a given ``time`` (fixed horizon), the mesh gets a point at that time
   (:func:`mesh_with_times`, when the problem gives no mesh), and the guess's timing
-  law is warped to reach the point then (:func:`sphere_ocp.ocp.routes.timed_route`).
+  law is warped to reach the point then (:func:`sphere_ocp.ocp.guess.routes.timed_route`).
 * At a free time, the planner chooses the mesh point before the solve: the one
   nearest the time at which the guess reaches the via-point
-  (:func:`sphere_ocp.ocp.routes.via_mesh_indices`). Its *fraction* of the horizon is
+  (:func:`sphere_ocp.ocp.guess.routes.via_mesh_indices`). Its *fraction* of the horizon is
   then fixed, so with a free horizon its time scales with ``t_f``; with a fixed
   horizon the time is that of the guess, a choice documented here rather than an
   optimum over the time.
@@ -397,7 +397,7 @@ def turn_limited_timing(
 
     The platform hangs like an undamped pendulum: the inverse dynamics along a path
     whose lateral acceleration changes quickly sets it swinging, and it keeps swinging
-    with large torques to the end (:func:`sphere_ocp.ocp.guess.along_path`). Slowing
+    with large torques to the end (:func:`sphere_ocp.ocp.guess.guesses.along_path`). Slowing
     down in turns keeps the swing small."""
     pts = np.asarray(points, float)
     s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))]

@@ -1,6 +1,6 @@
 """The condensed transcription: multiple shooting with an implicit Radau integrator.
 
-The discretisation is the lifted one of :mod:`sphere_ocp.ocp.transcription`, the
+The discretisation is the lifted one of :mod:`sphere_ocp.ocp.transcriptions.lifted`, the
 same equations; only the NLP differs. Its variables are, per stage ``k``, the
 block ``v_k = [X_k (18), tau_k (3), s_k (3 nd, only with a work cost), T_k (1,
 only with a free horizon)]`` and then ``X_N``. The interval's inner unknowns
@@ -55,10 +55,10 @@ import numpy as np
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
-from sphere_ocp.ocp.condensed_linalg import Buffered, IntervalLU, dense_T
-from sphere_ocp.ocp.nlp_parameters import N_P, P_SLICES
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.transcription import NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.transcriptions.condensed_linalg import Buffered, IntervalLU, dense_T
+from sphere_ocp.ocp.transcriptions.lifted import NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.ocp.transcriptions.nlp_parameters import N_P, P_SLICES
 from sphere_ocp.state import INDEX, Q2, QUAT, SPEEDS, WHEEL_RATES
 
 log = logging.getLogger(__name__)
@@ -73,7 +73,7 @@ _PIECES: dict[tuple, tuple[ca.Function, ca.Function, ca.Function, IntervalLU]] =
 class CondensedTranscription(Transcription):
     """The condensed NLP of one problem (see the module docstring).
 
-    It is a :class:`~sphere_ocp.ocp.transcription.Transcription` (``layout``,
+    It is a :class:`~sphere_ocp.ocp.transcriptions.lifted.Transcription` (``layout``,
     ``pack``, ``unpack``, ``lbx`` ... describe the lifted vectors a result stores);
     the condensed NLP has its own bounds ``c_lbx, c_ubx, c_lbg, c_ubg``.
     """

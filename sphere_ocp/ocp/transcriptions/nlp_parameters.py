@@ -1,5 +1,5 @@
 """The NLP's parameter vector ``p``: the robot's numbers, the drive, the motor, the cost
-weights and the keep-out zones, in that order (:mod:`sphere_ocp.ocp.transcription`
+weights and the keep-out zones, in that order (:mod:`sphere_ocp.ocp.transcriptions.lifted`
 describes the NLP that reads it).
 """
 
@@ -9,8 +9,8 @@ import numpy as np
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS
-from sphere_ocp.ocp.obstacles import POINT_ALLOWANCE_M
-from sphere_ocp.ocp.problem import OcpProblem
+from sphere_ocp.ocp.guess.obstacles import POINT_ALLOWANCE_M
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 
 #: Entries of ``p_motor`` = (c, b, R_m / (G eta k_t)^2) and ``p_cost`` =
 #: (tracking, effort, work, copper_loss, heading) weights.

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sphere_ocp.ocp.heading import shell_angles
-from sphere_ocp.ocp.problem import OcpProblem
-from sphere_ocp.ocp.result import OcpResult
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.solving.result import OcpResult
+from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.schema import SAMPLE_RATE_HZ
 from sphere_ocp.state import QUAT, WHEEL_RATES, XY
 

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from sphere_ocp.ocp.collocation import make_scheme
+from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 from sphere_ocp.schema import (
     CERTIFICATE_CRITERIA,
     CERTIFICATE_FIGURES,
@@ -39,7 +39,7 @@ def _nan_if_none(v: float | None) -> float:
 
 @dataclass(frozen=True)
 class Certificate:
-    """A-posteriori check of a plan (:func:`sphere_ocp.ocp.certificate.certify`).
+    """A-posteriori check of a plan (:func:`sphere_ocp.ocp.solving.certificate.certify`).
 
     Its figures are :data:`sphere_ocp.schema.CERTIFICATE_FIGURES`; each is a field here.
     A criterion (:data:`~sphere_ocp.schema.CERTIFICATE_CRITERIA`) decides :attr:`passed`
@@ -231,7 +231,7 @@ class OcpResult:
         "free_horizon": n2}`` for a free horizon started from a fixed-time plan;
         their sum is ``iterations``); empty for a single solve.
     mesh_refinement : dict
-        What a refined solve reports (:mod:`sphere_ocp.ocp.mesh`): ``mesh_rounds``,
+        What a refined solve reports (:mod:`sphere_ocp.ocp.solving.mesh`): ``mesh_rounds``,
         ``final_N``, ``max_error_estimate``, ``mesh`` [s], ``tolerance``, ``history``,
         ``tolerance_met``; after a refinement by default also ``automatic`` (true) and
         ``triggers`` (the certificate's failed criteria that set it off); empty when
@@ -278,7 +278,7 @@ class OcpResult:
         """States at any times ``t`` [s] from the collocation polynomial, (n, 18).
 
         ``P(s) = X_k + h sum_l F_l I_l(s)`` on interval k (see
-        :mod:`sphere_ocp.ocp.collocation`); times outside the horizon are clamped.
+        :mod:`sphere_ocp.ocp.transcriptions.collocation`); times outside the horizon are clamped.
         """
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.t[0], self.t[-1])
         k, s = self._interval(t)

@@ -1,0 +1,1 @@
+"""Initial guesses, and the route around the zones and through the via-points."""

@@ -1,0 +1,2 @@
+"""Solving a transcription: IPOPT options, the free horizon, mesh refinement, the
+certificate and the result."""

@@ -1,0 +1,1 @@
+"""The transcriptions of the collocation into an NLP: lifted and condensed."""
