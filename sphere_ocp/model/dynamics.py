@@ -21,6 +21,8 @@ Derivation (docs/model.md has it in full):
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 
 from sphere_ocp.model.kinematics import euler_rates_from_body_rate, rot_zxy, skew, wheel_geometry
@@ -176,9 +178,9 @@ def spd_solve(D, b):
     Written out element by element so the generated code is a short straight line.
     """
     n = D.shape[0]
-    L = [[None] * n for _ in range(n)]
-    dinv = [None] * n
-    d = [None] * n
+    L: list[list[Any]] = [[None] * n for _ in range(n)]
+    dinv: list[Any] = [None] * n
+    d: list[Any] = [None] * n
     for j in range(n):
         dj = D[j, j]
         for m in range(j):
@@ -190,13 +192,13 @@ def spd_solve(D, b):
             for m in range(j):
                 lij = lij - L[i][m] * L[j][m] * d[m]
             L[i][j] = lij * dinv[j]
-    y = [None] * n
+    y: list[Any] = [None] * n
     for i in range(n):
         yi = b[i]
         for m in range(i):
             yi = yi - L[i][m] * y[m]
         y[i] = yi
-    x = [None] * n
+    x: list[Any] = [None] * n
     for i in reversed(range(n)):
         xi = y[i] * dinv[i]
         for m in range(i + 1, n):

@@ -446,6 +446,8 @@ class _GifWriter(animation.PillowWriter):
     the memory.
     """
 
+    _frames: list[Image.Image]  # PillowWriter's grabbed frames (set in its setup)
+
     def grab_frame(self, **savefig_kwargs):
         super().grab_frame(**savefig_kwargs)
         im = self._frames[-1]
