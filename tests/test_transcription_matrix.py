@@ -22,6 +22,7 @@ degree, every row kind) the file's time is its solves'.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -297,3 +298,28 @@ def test_warm_starts_across_forms_and_to_a_neighbour(tmp_path):
             assert r.success, (src, dst, r.status)
             np.testing.assert_allclose(r.objective, cold[dst].objective, rtol=RTOL_OBJ)
             assert r.iterations <= cold[dst].iterations, (src, dst)
+
+
+@pytest.mark.slow
+def test_a_transcription_says_whether_it_has_a_symbolic_nlp():
+    """The lifted NLP is there as CasADi expressions (what co-design embeds), and its
+    objective at a point is the one IPOPT's NLP gives; the condensed one says plainly
+    that it has none."""
+    import casadi as ca
+
+    pb = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=10)
+    solver = dataclasses.replace(pb.solver, transcription="lifted")
+    lifted = make_transcription(pb.replace(solver=solver))
+    assert lifted.has_symbolic_nlp
+    nlp = lifted.symbolic_nlp()
+    assert set(nlp) == {"x", "p", "f", "g"}
+    assert nlp["x"].size1() == lifted.lbx.size and nlp["g"].size1() == lifted.lbg.size
+    g0 = make_guess(lifted.robot, pb)
+    w0 = lifted.pack(g0.T, g0.X_of_t, g0.tau_of_t(g0.T * lifted.fractions[:-1]).reshape(10, 3))
+    f = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
+    fc = ca.Function("fc", [lifted.nlp["x"]], [lifted.nlp["f"]])
+    assert float(f(w0, lifted.p_values)) == pytest.approx(float(fc(w0)), rel=1e-12)
+    condensed = make_transcription(pb)
+    assert not condensed.has_symbolic_nlp
+    with pytest.raises(NotImplementedError, match="solver.transcription: lifted"):
+        condensed.symbolic_nlp()

@@ -120,6 +120,17 @@ class CondensedTranscription(Transcription):
         )  # fmt: skip
 
     # ------------------------------------------------------------------ pieces
+    has_symbolic_nlp = False
+
+    def symbolic_nlp(self) -> dict[str, ca.MX]:
+        """Not available: this NLP is given to IPOPT through callbacks (the intervals'
+        states are solved by Newton's method inside them), so there are no expressions
+        to embed. Raises NotImplementedError naming the transcription that has them."""
+        raise NotImplementedError(
+            "the condensed transcription is evaluated through callbacks and has no symbolic "
+            "NLP; solver.transcription: lifted gives one (Transcription.symbolic_nlp)"
+        )
+
     def _pieces(self) -> tuple[ca.Function, ca.Function, ca.Function, IntervalLU]:
         """``fstep``: (Z, y, ref, p, Ainv_T) -> (Z, err, co, J), :data:`NEWTON_STEPS`
         chord Newton steps ``Z <- Z - Ainv G(Z)`` and, at the last ``Z``, ``max |G|``

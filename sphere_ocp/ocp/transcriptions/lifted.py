@@ -242,6 +242,16 @@ class Transcription:
             self.scheme.name, disc.N, self.layout.nw, self.lbg.size, self.t_build_s,
         )  # fmt: skip
 
+    #: True where :meth:`symbolic_nlp` gives the NLP that IPOPT solves.
+    has_symbolic_nlp = True
+
+    def symbolic_nlp(self) -> dict[str, ca.MX]:
+        """The NLP IPOPT solves, as CasADi expressions: ``x`` (the decision vector ``w``),
+        ``p`` (the parameter vector, :mod:`~sphere_ocp.ocp.transcriptions.nlp_parameters`),
+        ``f`` and ``g``; its bounds are ``lbx``, ``ubx``, ``lbg``, ``ubg`` and ``p``'s value
+        ``p_values``. Another NLP can embed it (co-design)."""
+        return dict(self.nlp_p)
+
     def structure(self) -> tuple:
         """What the per-interval Function's code depends on (not the robot's numbers)."""
         pb, lim, cw = self.problem, self.problem.limits, self.problem.cost
