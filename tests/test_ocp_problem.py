@@ -86,6 +86,26 @@ def test_unknown_key_lists_allowed(tmp_path):
         load_problem(path)
 
 
+def test_section_keys_are_the_dataclass_fields(tmp_path):
+    """A section's keys are its dataclass's fields (``horizon.min`` and ``max`` the
+    aliases of ``t_min`` and ``t_max``): a file key reaches its field, and an unknown
+    key lists them all, in the fields' order."""
+    import dataclasses
+
+    from sphere_ocp.ocp.problem.sections import CostWeights, Horizon
+
+    data = _base() | {"horizon": {"min": 1.0, "max": 9.0}, "cost": {"effort": 1.0, "time": 1.0}}
+    data.pop("reference", None)
+    data["initial"], data["final"] = {"preset": "zero"}, {"preset": "rest", "x": 1.0}
+    p = load_problem(_write(tmp_path, data))
+    assert (p.horizon.t_min, p.horizon.t_max) == (1.0, 9.0) and p.cost.time == 1.0
+    assert [f.name for f in dataclasses.fields(Horizon)] == ["duration", "t_min", "t_max", "guess"]
+    path = _write(tmp_path, _base() | {"cost": {"effrt": 1.0}})
+    fields = ", ".join(f.name for f in dataclasses.fields(CostWeights))
+    with pytest.raises(ConfigError, match=f"allowed keys are: {fields}"):
+        load_problem(path)
+
+
 def test_reference_csv(tmp_path):
     t = np.linspace(0, 10, 11)
     (tmp_path / "ref.csv").write_text(

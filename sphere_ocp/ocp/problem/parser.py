@@ -13,6 +13,7 @@ Relative paths are relative to the problem file's folder.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -52,23 +53,22 @@ PROBLEM_KEYS: tuple[str, ...] = (
 )  # fmt: skip
 """The top-level keys (sections) of a problem file, in order."""
 _PROBLEM_KEYS = PROBLEM_KEYS
-_SECTION_KEYS = {
-    "horizon": ("duration", "min", "max", "guess"),
-    "discretisation": ("scheme", "N", "degree", "mesh", "tolerance", "max_rounds", "refine"),
-    "cost": ("tracking", "effort", "work", "time", "copper_loss"),
-    "limits": ("tau_max", "speed_max", "power_max", "tilt_max_deg"),
-    "guess": ("kind", "file", "route"),
-    "heading": ("kind", "weight", "value"),
-    "solver": (
-        "linear_solver",
-        "max_iter",
-        "tol",
-        "compile",
-        "warm_start_fixed_time",
-        "transcription",
-        "mu_globalization",
-    ),  # fmt: skip
-}
+#: The dataclass of each section; its fields are the section's keys, in order.
+_SECTION_CLASSES: dict[str, type] = {
+    "horizon": Horizon, "discretisation": Discretisation, "cost": CostWeights,
+    "limits": Limits, "guess": Guess, "heading": Heading, "solver": SolverOptions,
+}  # fmt: skip
+#: A section's file key where it differs from its dataclass field: {section: {field: key}}.
+_KEY_ALIASES: dict[str, dict[str, str]] = {"horizon": {"t_min": "min", "t_max": "max"}}
+
+
+def _file_keys(section: str, cls: type) -> tuple[str, ...]:
+    """The keys of a section in the problem file: its dataclass's fields, aliased."""
+    alias = _KEY_ALIASES.get(section, {})
+    return tuple(alias.get(f.name, f.name) for f in dataclasses.fields(cls))
+
+
+_SECTION_KEYS = {name: _file_keys(name, cls) for name, cls in _SECTION_CLASSES.items()}
 _MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")
 _MOTOR_INLINE_KEYS = (
     "name", "k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency", "rotor_dynamics",
