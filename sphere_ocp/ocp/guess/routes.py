@@ -120,7 +120,7 @@ def fixed_stage_horizon(problem: OcpProblem) -> float:
     """The horizon of the fixed-time effort stage of a two-stage free-horizon solve [s]
     (:func:`_horizon` with :data:`FIXED_STAGE_FACTOR`): an effort solve at the minimum
     time itself is nearly infeasible, so this stage gets room (measured:
-    docs/benchmarks.md, "Minimum time")."""
+    docs/benchmarks.md, "Minimum time (former defaults)")."""
     return _horizon(problem, FIXED_STAGE_FACTOR)
 
 
