@@ -86,7 +86,7 @@ def _random_problems(kinds, count: int, seed: int) -> list:
         ocp = template.ocp
         R, margin = ocp.robot.l + ocp.robot.r, ocp.obstacle_margin
         for lay in random_layouts(count, seed, R=R, margin=margin):
-            final = dict(template.to_dict()["final"], x=lay["target"][0], y=lay["target"][1])
+            final = dict(template.to_mapping()["final"], x=lay["target"][0], y=lay["target"][1])
             p = template.replace(name=f"{lay['name']}_{kind}", obstacles=lay["obstacles"],
                                  final=final)  # fmt: skip
             out.append(p.ocp)

@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
@@ -161,9 +163,16 @@ class Problem:
         """The problem file it was read from, or None."""
         return self._file
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_mapping(self) -> dict[str, Any]:
         """The problem's mapping, as a problem file would hold it (a copy)."""
         return copy.deepcopy(self._data)
+
+    def to_yaml(self, path: str | Path) -> Path:
+        """Write the problem file of this problem (its mapping; the files it names keep
+        the paths given, relative to where the problem was read or built) to ``path``."""
+        path = Path(path)
+        path.write_text(yaml.safe_dump(self.to_mapping(), sort_keys=False), encoding="utf-8")
+        return path
 
     def __repr__(self) -> str:
         return f"Problem({self.name!r}, {self._file or 'from Python'})"
@@ -399,6 +408,27 @@ class Result:
         return write_csv(path, solution_columns(self.raw, self.problem),
                          allow_nonfinite=not self.raw.success)  # fmt: skip
 
+    @classmethod
+    def load(cls, out_dir: str | Path) -> Result:
+        """The result in ``out_dir``, as :meth:`save` or ``sphere-ocp solve`` wrote it: the
+        plan from ``solution.npz``, the problem from its self-contained ``problem.yaml``,
+        the certificate from ``summary.json``.
+
+        Raises ConfigError naming the file when either is missing.
+        """
+        out = Path(out_dir)
+        for name in (schema.SOLUTION_NPZ, schema.PROBLEM_FILE):
+            if not (out / name).is_file():
+                raise ConfigError(f"expected a result directory holding {name}", file=str(out))
+        source = Problem.from_yaml(out / schema.PROBLEM_FILE)
+        raw = OcpResult.load(out / schema.SOLUTION_NPZ)
+        summary = out / schema.SUMMARY_FILE
+        if raw.certificate is None and summary.is_file():
+            entry = json.loads(summary.read_text(encoding="utf-8")).get("certificate")
+            if entry:
+                raw = raw.with_certificate(Certificate.from_summary(entry))
+        return cls(raw, source.ocp, source)
+
     def save(self, out_dir: str | Path, *, report: bool = True) -> dict[str, Path]:
         """Write what ``sphere-ocp solve`` writes into ``out_dir``: the solution
         (npz, CSV), ``summary.json``, ``solve_info.json``, the figures, the
@@ -411,8 +441,8 @@ class Result:
                                     extra={"problem_file": src})  # fmt: skip
         if src is not None:
             paths["problem"] = write_problem_file(out, src, self.problem)
-        elif self._source is not None and self._source.to_dict():
-            paths["problem"] = write_problem_file(out, self._source.to_dict(), self.problem)
+        elif self._source is not None and self._source.to_mapping():
+            paths["problem"] = write_problem_file(out, self._source.to_mapping(), self.problem)
         if report:
             from sphere_ocp.outputs.report import write_report
 

@@ -233,6 +233,27 @@ def test_summary_certificate_and_save(coarse, tmp_path):
 
 
 @pytest.mark.slow
+def test_result_loads_from_its_directory(coarse, tmp_path):
+    """``Result.load`` reads what ``sphere-ocp solve`` wrote: the same plan, states and
+    summary figures as the solve in memory; a directory without a result is refused,
+    naming it."""
+    from sphere_ocp import Result
+    from sphere_ocp.errors import ConfigError
+
+    out, problem, r = coarse
+    back = Result.load(out)
+    assert back.problem.reference == problem.ocp.reference
+    assert np.array_equal(back.X, r.X) and np.array_equal(back.torques, r.torques)
+    t = np.array([0.5, 3.25])
+    assert np.allclose(back.state("q2", t), r.state("q2", t), rtol=0, atol=1e-14)
+    assert back.objective == r.objective and back.passed == r.passed
+    assert back.summary["tracking_rms_m"] == r.summary["tracking_rms_m"]
+    with pytest.raises(ConfigError, match="solution.npz") as err:
+        Result.load(tmp_path)
+    assert str(tmp_path) in str(err.value)
+
+
+@pytest.mark.slow
 def test_problem_built_in_python_solves_and_saves(tmp_path):
     from sphere_ocp import Problem, solve
 

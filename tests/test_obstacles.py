@@ -127,7 +127,7 @@ def test_an_obstacle_problem_built_in_python_is_its_yaml(tmp_path):
     vias = [ViaPoint(x=0.8, y=-0.6, tolerance=0.02)]
     p = Problem(**{**_python_sections(zones, vias), "obstacle_margin": 0.02})
     f = tmp_path / "p.yaml"
-    f.write_text(yaml.safe_dump(p.to_dict()))
+    p.to_yaml(f)
     q = Problem.from_yaml(f)
     assert p.ocp.obstacles == q.ocp.obstacles == tuple(zones)
     assert p.ocp.via == q.ocp.via == tuple(vias)
