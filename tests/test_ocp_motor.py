@@ -30,7 +30,8 @@ from sphere_ocp.ocp.problem.sections import CostWeights, Discretisation, Horizon
 from sphere_ocp.ocp.solving.certificate import certify
 from sphere_ocp.ocp.solving.motor import copper_loss_energy, envelope_margins
 from sphere_ocp.ocp.solving.solver import solve
-from sphere_ocp.ocp.transcriptions import nlp_parameters as trmod
+from sphere_ocp.ocp.transcriptions import lifted as trmod
+from sphere_ocp.ocp.transcriptions import nlp_parameters
 from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.state import STATE_NAMES, WHEEL_RATES
 
@@ -125,7 +126,7 @@ def test_parameters_enter_as_nlp_parameters(s_curve):
     b = Transcription(_short(s_curve.replace(robot=dataclasses.replace(s_curve.robot, m2=3.0))))
     assert a.interval is b.interval
     # p_robot (18), p_drive (2), p_motor (3), p_cost (5: four weights and the heading)
-    assert a.nlp_p["p"].size1() == trmod.N_P == 18 + 2 + 3 + 5
+    assert a.nlp_p["p"].size1() == nlp_parameters.N_P == 18 + 2 + 3 + 5
     assert not np.allclose(a.p_values, b.p_values)
     f = ca.Function("f", [a.nlp_p["x"], a.nlp_p["p"]], [a.nlp_p["f"], a.nlp_p["g"]])
     w = np.random.default_rng(0).uniform(-0.1, 0.1, a.layout.nw)
@@ -205,7 +206,7 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
     tr = Transcription(motor_problem)
     f = ca.Function("f", [tr.nlp_p["x"], tr.nlp_p["p"]], [tr.nlp_p["f"]])
     p_off = tr.p_values.copy()
-    p_off[trmod.cost_index("copper_loss")] = 0.0
+    p_off[nlp_parameters.cost_index("copper_loss")] = 0.0
     term = float(f(res.w, tr.p_values)) - float(f(res.w, p_off))
     h = np.diff(res.t)
     current = res.U / (m.ratio * m.efficiency * m.k_t)
