@@ -322,6 +322,17 @@ class Result:
         return float(self.raw.final_time)
 
     @property
+    def N(self) -> int:  # noqa: N802 - the problem file's key
+        """The mesh intervals of the plan (after any refinement)."""
+        return int(self.raw.N)
+
+    @property
+    def mesh_refinement(self) -> dict[str, Any]:
+        """What mesh refinement did (``mesh_rounds``, ``final_N``, ``automatic``,
+        ``triggers``, ...); empty when the plan was not refined."""
+        return dict(self.raw.mesh_refinement)
+
+    @property
     def X(self) -> np.ndarray:  # noqa: N802 - the state matrix's name in the spec
         """The states on the mesh (N + 1, 18), columns in :data:`sphere_ocp.state.STATE_NAMES`."""
         return self.raw.X
