@@ -235,9 +235,16 @@ def test_one_zone(tmp_path, kind):
     """Around one zone (the minimum-time case over a free horizon, the minimum-energy
     one with the work's slacks and the copper loss with a motor). The side of the zone
     is a choice of local optimum; from the same guess (the inverse dynamics along the
-    shortest route) both forms go by the same side to the same optimum (measured)."""
-    res = solve_both(tmp_path, f"obstacles/one_zone_{kind}.yaml", discretisation={"N": 30})
-    assert_same_optimum(res)
+    shortest route) both forms go by the same side. In energy they reach the same
+    optimum; in minimum time, under the non-monotone barrier, the two forms' iterates
+    may settle in different local minima of t_f, so each form's optimum must be one of
+    the other's (:func:`assert_optima_shared`)."""
+    pbs = problems(tmp_path, f"obstacles/one_zone_{kind}.yaml", discretisation={"N": 30})
+    res = {f: solve(p, verbose=False, certificate=False) for f, p in pbs.items()}
+    if kind == "energy":
+        assert_same_optimum(res)
+    else:
+        assert_optima_shared(pbs, res)
 
 
 # ----------------------------------------------------------------------- motor, energy
