@@ -22,10 +22,10 @@ of mappings (the file's keys) or of :class:`Obstacle` and :class:`ViaPoint`, and
 Both ways are validated by the one parser of the problem file
 (:func:`sphere_ocp.ocp.problem.parser.problem_from_mapping`), so the same bad input
 gives the same error (:class:`~sphere_ocp.errors.ConfigError`, same key and reason).
-Every ``with_*`` returns a new problem, parsed again. The planner's own classes stay
-what they were: :attr:`Problem.ocp` is the :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem`
-and :attr:`Result.raw` the :class:`~sphere_ocp.ocp.solving.result.OcpResult` (whose names,
-``X``, ``U``, ``t``, ... a result also answers to).
+Every ``with_*`` returns a new problem, parsed again. :attr:`Problem.ocp` is the
+planner's :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` and :attr:`Result.raw`
+its :class:`~sphere_ocp.ocp.solving.result.OcpResult`; a result's own attributes
+(``success``, ``objective``, ``X``, ``U``, ``t``, ...) are typed properties over it.
 """
 
 from __future__ import annotations
@@ -298,7 +298,7 @@ class Result:
 
     @property
     def success(self) -> bool:
-        """IPOPT converged (``Solve_Succeeded`` or ``Solved_To_Acceptable_Level``)."""
+        """The solver converged (IPOPT's own success flag)."""
         return bool(self.raw.success)
 
     @property
