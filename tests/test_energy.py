@@ -114,8 +114,9 @@ def test_min_copper_loss_with_a_motor_and_its_summary(tmp_path):
     assert result.success, result.status
     m: MotorSpec = problem.motor  # type: ignore[assignment]
     dt, tau, _ = _dense(result, n=2)
-    current = tau / (m.ratio * m.efficiency * m.k_t)
-    copper = (dt[:, None] * m.R_m * current**2).sum(axis=0)
+    g = m.geared
+    current = tau / (g.ratio * g.efficiency * g.motor.k_t)
+    copper = (dt[:, None] * g.motor.R_m * current**2).sum(axis=0)
     e = wheel_energy(result, m)
     assert np.allclose(e["copper_loss_J"], copper, rtol=1e-12, atol=0)
     # the objective is the copper loss alone

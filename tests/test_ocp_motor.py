@@ -159,9 +159,9 @@ def test_warm_start_from_a_neighbour(s_curve, paper_solution, form):
 
 def _envelope(motor: MotorSpec, w, tau):
     """The envelope written out from the data: G eta k_t min(I_max, (V - k_t G |w|) / R_m)."""
-    G, eta = motor.ratio, motor.efficiency
-    current = (motor.V - motor.k_t * G * np.abs(w)) / motor.R_m
-    return G * eta * motor.k_t * np.minimum(motor.I_max, current) - np.abs(tau)
+    G, eta, dc = motor.geared.ratio, motor.geared.efficiency, motor.geared.motor
+    current = (dc.V - dc.k_t * G * np.abs(w)) / dc.R_m
+    return G * eta * dc.k_t * np.minimum(dc.I_max, current) - np.abs(tau)
 
 
 def test_envelope_holds_binds_and_changes_the_plan(motor_problem, motor_solution, free_solution):
@@ -181,23 +181,25 @@ def test_envelope_holds_binds_and_changes_the_plan(motor_problem, motor_solution
     # In the re-simulation, the torques are inside the envelope at the simulated speeds.
     sim = res.certificate.resim_X
     for Xe in (sim[:-1], sim[1:]):
-        assert _envelope(m, Xe[:, WHEEL_RATES], res.U).min() >= -1e-4 * m.current_limit_torque
+        margin = _envelope(m, Xe[:, WHEEL_RATES], res.U).min()
+        assert margin >= -1e-4 * m.geared.current_limit_torque
 
 
 def test_voltage_limit_holds_and_binds(motor_problem):
     """An inline 3 V motor at G = 19: the back-EMF line, not the current, limits."""
-    m = MotorSpec(k_t=0.0135, R_m=3.5, V=3.0, I_max=1.5, rotor_inertia=4e-7, ratio=19.0,
-                  efficiency=0.81)  # fmt: skip
+    m = MotorSpec.from_numbers(k_t=0.0135, R_m=3.5, V=3.0, I_max=1.5, rotor_inertia=4e-7,
+                               ratio=19.0, efficiency=0.81)  # fmt: skip
+    g = m.geared
     # the voltage line is below the current limit everywhere
-    assert m.stall_torque < m.current_limit_torque
+    assert g.stall_torque < g.current_limit_torque
     res = solve(motor_problem.replace(motor=m), verbose=False, certificate=False)
     assert res.success
     pts = np.concatenate([res.X[:-1, None, WHEEL_RATES], res.Xs[:, :, WHEEL_RATES]], axis=1)
-    lhs = np.abs(res.U[:, None, :]) + m.torque_speed_slope * np.abs(pts)
-    assert lhs.max() <= m.stall_torque * (1 + TOL)
-    assert lhs.max() >= m.stall_torque * (1 - TOL)
+    lhs = np.abs(res.U[:, None, :]) + g.torque_speed_slope * np.abs(pts)
+    assert lhs.max() <= g.stall_torque * (1 + TOL)
+    assert lhs.max() >= g.stall_torque * (1 - TOL)
     # the current limit is not what binds
-    assert np.abs(res.U).max() < m.current_limit_torque * 0.99
+    assert np.abs(res.U).max() < g.current_limit_torque * 0.99
 
 
 def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solution):
@@ -209,8 +211,9 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
     p_off[nlp_parameters.cost_index("copper_loss")] = 0.0
     term = float(f(res.w, tr.p_values)) - float(f(res.w, p_off))
     h = np.diff(res.t)
-    current = res.U / (m.ratio * m.efficiency * m.k_t)
-    energy = float(np.sum(h[:, None] * m.R_m * current**2))
+    g = m.geared
+    current = res.U / (g.ratio * g.efficiency * g.motor.k_t)
+    energy = float(np.sum(h[:, None] * g.motor.R_m * current**2))
     assert energy > 1e-3
     assert term == pytest.approx(motor_problem.cost.copper_loss * energy, rel=1e-10)
     assert copper_loss_energy(res, m) == pytest.approx(energy, rel=1e-12)
@@ -219,9 +222,10 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
 
 def test_rotor_dynamics_change_the_torques_and_certify(motor_problem):
     """A 60 W motor at G = 27: G^2 J_rotor = 6.6e-3 kg m^2, 3.3 times a wheel's 2e-3."""
-    m = MotorSpec(name="bldc_24v_60w", k_t=0.035, R_m=0.6, V=24.0, I_max=8.0,
-                  rotor_inertia=9.0e-6, ratio=27.0, efficiency=0.81)  # fmt: skip
-    assert m.ratio**2 * m.rotor_inertia > 3 * 0.002
+    m = MotorSpec.from_numbers(name="bldc_24v_60w", k_t=0.035, R_m=0.6, V=24.0, I_max=8.0,
+                               rotor_inertia=9.0e-6, ratio=27.0, efficiency=0.81)  # fmt: skip
+    assert m.geared.reflected_inertia == pytest.approx(27.0**2 * 9.0e-6, rel=1e-15)
+    assert m.geared.reflected_inertia > 3 * 0.002
     on = solve(motor_problem.replace(motor=m), verbose=False)
     off_pb = motor_problem.replace(motor=dataclasses.replace(m, rotor_dynamics=False))
     off = solve(off_pb, verbose=False, certificate=False)
@@ -230,7 +234,7 @@ def test_rotor_dynamics_change_the_torques_and_certify(motor_problem):
     # The difference is of the size of the rotors' reflected inertia times the wheels'
     # accelerations (most of the torque moves the platform and the shell).
     dU = np.max(np.abs(on.U - off.U))
-    reflected = m.ratio**2 * m.rotor_inertia * np.max(np.abs(off.F[:, :, WHEEL_RATES]))
+    reflected = m.geared.reflected_inertia * np.max(np.abs(off.F[:, :, WHEEL_RATES]))
     assert dU > 5e-3 and 0.3 < dU / reflected < 3.0
     # Without the rotors in the re-simulation the plan would not certify.
     plain = certify(on, SphereRobot(motor_problem.robot))
@@ -240,9 +244,11 @@ def test_rotor_dynamics_change_the_torques_and_certify(motor_problem):
 def test_motor_problem_file():
     p = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml")
     m = p.motor
-    assert (m.name, m.gearhead, m.ratio, m.efficiency) == ("brushed_12v_10w", "planetary_1stage",
+    g = m.geared
+    assert (m.name, m.gearhead, g.ratio, g.efficiency) == ("brushed_12v_10w", "planetary_1stage",
                                                            5.2, 0.9)  # fmt: skip
-    assert m.rotor_dynamics and m.rotor_inertia == 4.0e-7 and p.cost.copper_loss > 0
+    assert m.rotor_dynamics and g.motor.rotor_inertia == 4.0e-7 and p.cost.copper_loss > 0
+    assert m.catalog == str(PROBLEMS / "motors.yaml")
     assert model_of(p).drive == DriveParams(5.2, 4.0e-7)
     data = yaml.safe_load((PROBLEMS / "s_curve_tracking_motor.yaml").read_text())
     assert data["motor"]["catalog"] == "motors.yaml"
@@ -267,13 +273,10 @@ INLINE = {"k_t": 0.0135, "R_m": 3.5, "V": 12.0, "I_max": 1.5, "rotor_inertia": 4
 def test_inline_motor_equals_catalog_motor(tmp_path):
     a = load_problem(_write(tmp_path, CAT)).motor
     b = load_problem(_write(tmp_path, INLINE)).motor
-    for k in ("k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency"):
-        assert getattr(a, k) == getattr(b, k)
-    assert (a.torque_speed_slope, a.stall_torque, a.current_limit_torque) == (
-        b.torque_speed_slope,
-        b.stall_torque,
-        b.current_limit_torque,
-    )
+    # the same physics (the dataclasses compare every number), different provenance
+    assert a.geared == b.geared
+    assert (a.name, a.gearhead) == ("brushed_12v_10w", "planetary_2stage")
+    assert (b.name, b.gearhead, b.catalog) == ("inline", "", "")
 
 
 @pytest.mark.parametrize(
@@ -331,7 +334,7 @@ def test_one_motor_model_for_planner_and_sizing(tmp_path):
     G eta limit_m(G w), and its names mean the same at the shaft and at the wheel."""
     from sphere_ocp.model.catalog import load_catalog
 
-    spec = load_problem(_write(tmp_path, CAT)).motor
+    spec = load_problem(_write(tmp_path, CAT)).motor.geared
     cat = load_catalog(PROBLEMS / "motors.yaml")
     m = cat.motor(CAT["name"])
     G, eta = spec.ratio, spec.efficiency
@@ -343,7 +346,7 @@ def test_one_motor_model_for_planner_and_sizing(tmp_path):
     assert spec.no_load_speed == pytest.approx(m.no_load_speed / G, rel=1e-12)
     assert spec.peak_torque == pytest.approx(G * eta * m.peak_torque, rel=1e-12)
     assert spec.current_limit_torque == pytest.approx(G * eta * m.k_t * m.I_max, rel=1e-12)
-    assert spec.geared_motor.motor == m.dc
+    assert spec.motor == m.dc
     np.testing.assert_allclose(
         spec.torque_margin(w, 0.01), spec.torque_limit(w) - 0.01, rtol=0, atol=0
     )

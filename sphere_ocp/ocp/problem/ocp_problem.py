@@ -182,6 +182,15 @@ class OcpProblem:
                         raise ConfigError(f"the mesh has no point at the via-point's time "
                                           f"{v.time:g} s", key=f"via[{i}].time")  # fmt: skip
 
+    @property
+    def tau_bound(self) -> float:
+        """The bound on each |tau_j| the transcription imposes [N m]: ``limits.tau_max``,
+        or the motor's current-limit torque at the wheel if that is lower."""
+        tau_max = self.limits.tau_max
+        if self.motor is None:
+            return tau_max
+        return min(tau_max, self.motor.geared.current_limit_torque)
+
     def keep_out_radii(self, allowance: bool = False) -> np.ndarray:
         """Each zone's keep-out radius ``radius + R + margin`` [m], (n_obstacles,); with
         ``allowance``, plus the planner's point allowance
@@ -258,7 +267,7 @@ def model_of(problem: OcpProblem, robot: SphereRobot | None = None) -> SphereRob
     if it has no drive and the problem's motor models its rotors, they are added.
     """
     m = problem.motor
-    drive = m.drive() if m is not None and m.rotor_dynamics else None
+    drive = m.geared.drive() if m is not None and m.rotor_dynamics else None
     if robot is None:
         return SphereRobot(problem.robot, drive=drive)
     if robot.drive is None and drive is not None:

@@ -367,7 +367,7 @@ def _read_motor(sec: Any, file: str, base: Path) -> MotorSpec | None:
         kw = {k: sec[k] for k in required}
         kw["name"] = str(sec.get("name", "inline"))
     try:
-        return MotorSpec(rotor_dynamics=rd, **kw)
+        return MotorSpec.from_numbers(rotor_dynamics=rd, **kw)
     except ConfigError as exc:
         raise relocate(exc, file, "motor") from None
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from functools import cached_property
+from typing import Any
 
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.motor import DcMotor, GearedMotor
-from sphere_ocp.model.params import DriveParams
 from sphere_ocp.state import STATE_NAMES
 from sphere_ocp.values import number, optional_positive
 
@@ -222,138 +221,82 @@ class CostWeights:
 
 @dataclass(frozen=True)
 class MotorSpec:
-    """The DC motor and gear driving each wheel (the same for the three wheels).
+    """The problem file's ``motor`` section: the DC motor and gear driving each wheel
+    (the same for the three wheels), with where they came from.
 
-    Wheel torque ``tau`` [N m] and wheel speed ``w`` [rad/s] are limited by the
-    motor's envelope through the gear,
+    The physics is :attr:`geared`, the model's
+    :class:`~sphere_ocp.model.motor.GearedMotor`: wheel torque ``tau`` [N m] and
+    wheel speed ``w`` [rad/s] are limited by the motor's envelope through the gear,
 
         |tau| <= G eta k_t min(I_max, (V - k_e G |w|) / R_m),   k_e = k_t,
 
-    which the planner imposes as the bound ``|tau| <= G eta k_t I_max``
-    (:attr:`current_limit_torque`) and ``|tau| + torque_speed_slope |w| <= stall_torque``.
-    The physics is the model's (:attr:`geared_motor`, a
-    :class:`~sphere_ocp.model.motor.GearedMotor`); this class is the problem file's
-    ``motor`` section, with where the motor came from.
+    which the planner imposes as ``|tau| <= geared.current_limit_torque`` and
+    ``|tau| + geared.torque_speed_slope |w| <= geared.stall_torque``.
 
     Parameters
     ----------
+    geared : GearedMotor
+        The motor through its gear, at the wheel.
     name : str
         The motor's name (catalog entry, or "inline").
-    k_t : float
-        Torque constant [N m/A]; the back-EMF constant k_e [V s/rad] equals it.
-    R_m : float
-        Terminal resistance [ohm].
-    V : float
-        Supply voltage [V].
-    I_max : float
-        Current limit [A].
-    rotor_inertia : float
-        Rotor's axial inertia [kg m^2] (>= 0).
-    ratio : float
-        Gear ratio G (motor speed = G * wheel speed).
-    efficiency : float
-        Gear efficiency eta in (0, 1].
     gearhead : str
         The gearhead's name (catalog entry), or "".
-    rotor_dynamics : bool
-        Model the rotors (``SphereRobot(params, drive=DriveParams(G, rotor_inertia))``).
     catalog : str
         The catalog file the motor came from, or "".
+    rotor_dynamics : bool
+        Model the rotors (``SphereRobot(params, drive=geared.drive())``).
     """
 
+    geared: GearedMotor
     name: str = "inline"
-    k_t: float = 0.0
-    R_m: float = 0.0
-    V: float = 0.0
-    I_max: float = 0.0
-    rotor_inertia: float = 0.0
-    ratio: float = 1.0
-    efficiency: float = 1.0
     gearhead: str = ""
-    rotor_dynamics: bool = True
     catalog: str = ""
+    rotor_dynamics: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("k_t", "R_m", "V", "I_max", "ratio", "efficiency"):
-            v = optional_positive(getattr(self, name), f"motor.{name}")
-            if v is None:
-                raise ConfigError("a positive number is required", key=f"motor.{name}")
-            object.__setattr__(self, name, v)
-        if self.efficiency > 1.0:
+        if not isinstance(self.geared, GearedMotor):
             raise ConfigError(
-                f"expected an efficiency in (0, 1], got {self.efficiency}", key="motor.efficiency"
+                f"expected a GearedMotor, got {type(self.geared).__name__}", key="motor"
             )
-        J = number(self.rotor_inertia, "motor.rotor_inertia")
-        if J < 0:
-            raise ConfigError(f"expected a value >= 0, got {J}", key="motor.rotor_inertia")
-        object.__setattr__(self, "rotor_inertia", J)
         if not isinstance(self.rotor_dynamics, bool):
             raise ConfigError(
                 f"expected true or false, got {self.rotor_dynamics!r}", key="motor.rotor_dynamics"
             )
 
-    @cached_property
-    def geared_motor(self) -> GearedMotor:
-        """The motor's physics through the gear, at the wheel (the model's motor)."""
-        dc = DcMotor(self.k_t, self.R_m, self.V, self.I_max, self.rotor_inertia)
-        return GearedMotor(dc, self.ratio, self.efficiency)
-
-    @property
-    def k_e(self) -> float:
-        """Back-EMF constant [V s/rad] (= k_t in SI units)."""
-        return self.geared_motor.motor.k_e
-
-    @property
-    def current_limit_torque(self) -> float:
-        """Current-limited wheel torque ``G eta k_t I_max`` [N m]."""
-        return self.geared_motor.current_limit_torque
-
-    @property
-    def stall_torque(self) -> float:
-        """Wheel stall torque of the voltage limit ``G eta k_t V / R_m`` [N m]."""
-        return self.geared_motor.stall_torque
-
-    @property
-    def torque_speed_slope(self) -> float:
-        """Slope ``G eta k_t k_e G / R_m`` of the voltage limit at the wheel [N m s/rad]."""
-        return self.geared_motor.torque_speed_slope
-
-    @property
-    def no_load_speed(self) -> float:
-        """Wheel speed where the voltage limit reaches zero torque, ``V / (k_e G)`` [rad/s]."""
-        return self.geared_motor.no_load_speed
-
-    @property
-    def peak_torque(self) -> float:
-        """The envelope's top at the wheel, ``min(current_limit_torque, stall_torque)`` [N m]."""
-        return self.geared_motor.peak_torque
-
-    @property
-    def copper_coefficient(self) -> float:
-        """``R_m / (G eta k_t)^2`` [W/(N m)^2]: copper loss per wheel torque squared."""
-        return self.geared_motor.copper_coefficient
-
-    def drive(self) -> DriveParams:
-        """The rotors as the model's drive, ``DriveParams(G, rotor_inertia)``."""
-        return self.geared_motor.drive()
-
-    def torque_limit(self, w) -> np.ndarray:
-        """Envelope ``G eta k_t min(I_max, (V - k_e G |w|) / R_m)`` [N m] at wheel speeds ``w``."""
-        return self.geared_motor.torque_limit(w)
-
-    def torque_margin(self, w, tau) -> np.ndarray:
-        """``torque_limit(w) - |tau|`` [N m]: >= 0 inside the envelope."""
-        return self.geared_motor.torque_margin(w, tau)
+    @classmethod
+    def from_numbers(
+        cls,
+        *,
+        k_t: float,
+        R_m: float,  # noqa: N803 - the problem file's key
+        V: float,  # noqa: N803
+        I_max: float,  # noqa: N803
+        rotor_inertia: float,
+        ratio: float,
+        efficiency: float,
+        **provenance: Any,
+    ) -> MotorSpec:
+        """The section from the motor's numbers (the problem file's inline keys, SI
+        units) and ``provenance`` (``name``, ``gearhead``, ``catalog``,
+        ``rotor_dynamics``); a bad number names its key under ``motor``."""
+        try:
+            dc = DcMotor(k_t, R_m, V, I_max, rotor_inertia)
+            geared = GearedMotor(dc, ratio, efficiency)
+        except ConfigError as exc:
+            raise ConfigError(exc.reason, key=f"motor.{exc.key}" if exc.key else "motor") from None
+        return cls(geared, **provenance)
 
     def to_dict(self) -> dict:
         """Plain numbers for ``solve_info.json``."""
+        g = self.geared
+        m = g.motor
         return {
-            "name": self.name, "gearhead": self.gearhead, "ratio": self.ratio,
-            "efficiency": self.efficiency, "k_t_Nm_A": self.k_t, "R_m_ohm": self.R_m,
-            "V_V": self.V, "I_max_A": self.I_max, "rotor_inertia_kg_m2": self.rotor_inertia,
+            "name": self.name, "gearhead": self.gearhead, "ratio": g.ratio,
+            "efficiency": g.efficiency, "k_t_Nm_A": m.k_t, "R_m_ohm": m.R_m,
+            "V_V": m.V, "I_max_A": m.I_max, "rotor_inertia_kg_m2": m.rotor_inertia,
             "rotor_dynamics": self.rotor_dynamics, "catalog": self.catalog,
-            "tau_peak_Nm": self.current_limit_torque, "stall_torque_Nm": self.stall_torque,
-            "no_load_wheel_speed_rad_s": self.no_load_speed,
+            "tau_peak_Nm": g.current_limit_torque, "stall_torque_Nm": g.stall_torque,
+            "no_load_wheel_speed_rad_s": g.no_load_speed,
         }  # fmt: skip
 
 

@@ -101,7 +101,8 @@ def wheel_energy(result: OcpResult, motor: MotorSpec | None = None) -> dict[str,
             pos[j] += h[k] * abs(U[k, j]) * _positive_part_integral(coef[k, j], np.sign(U[k, j]))
     copper = None
     if motor is not None:
-        copper = [float(v) for v in motor.copper_coefficient * np.sum(h[:, None] * U**2, axis=0)]
+        c = motor.geared.copper_coefficient
+        copper = [float(v) for v in c * np.sum(h[:, None] * U**2, axis=0)]
     return {
         "positive_work_J": [float(v) for v in pos],
         "net_work_J": [float(v) for v in net],

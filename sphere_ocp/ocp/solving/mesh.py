@@ -360,10 +360,7 @@ def solve_refined(
         deg = src.degree if src.scheme == "radau" else disc.degree
         base = base.with_discretisation(N=len(fr) - 1, mesh=tuple(fr), degree=deg)
     h_min = float(np.min(np.diff(base.discretisation.fractions()))) / 2**JUMP_LEVELS
-    lim = problem.limits
-    tau_bound = lim.tau_max if problem.motor is None else min(
-        lim.tau_max, problem.motor.current_limit_torque
-    )  # fmt: skip
+    tau_bound = problem.tau_bound
     t0 = time.perf_counter()
     if first is None:
         result = solve_one(base, model, verbose=verbose, certificate=False, guess=guess)

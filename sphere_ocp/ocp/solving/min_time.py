@@ -54,8 +54,7 @@ SINGLE_FREE_OPTIONS: dict[str, object] = {"ipopt.obj_scaling_factor": 100.0}
 
 def torque_bound(problem: OcpProblem) -> float:
     """The bound on |tau_j| the transcription imposes [N m] (the motor's peak if lower)."""
-    tau_max = problem.limits.tau_max
-    return tau_max if problem.motor is None else min(tau_max, problem.motor.current_limit_torque)
+    return problem.tau_bound
 
 
 def acceleration_limit(problem: OcpProblem) -> float:
@@ -90,7 +89,7 @@ def acceleration_limit(problem: OcpProblem) -> float:
     J_w = float(p.J_B3[1])
     m = problem.motor
     if m is not None and m.rotor_dynamics:
-        J_w += m.ratio**2 * m.rotor_inertia
+        J_w += m.geared.reflected_inertia
     M_eff = p.m1 + p.m2 + 3.0 * p.m3 + float(p.J_B2) / R**2 + 1.5 * J_w * (sa / p.r) ** 2
     a_tau = torque_bound(problem) * sa * math.sqrt(3.0) / (p.r * M_eff)
     tilt = problem.limits.tilt_max_deg
@@ -107,7 +106,7 @@ def speed_limit(problem: OcpProblem) -> float | None:
     motor's no-load speed; None without either."""
     bounds = [problem.limits.speed_max]
     if problem.motor is not None:
-        bounds.append(problem.motor.no_load_speed)
+        bounds.append(problem.motor.geared.no_load_speed)
     w = [b for b in bounds if b is not None and b > 0]
     if not w:
         return None

@@ -23,13 +23,13 @@ def envelope_margins(result: OcpResult, motor: MotorSpec) -> np.ndarray:
     The torque of interval k is held at all its state points, where the planner
     imposes the envelope; >= 0 (to the solver's tolerance) for a feasible plan.
     """
-    return motor.torque_margin(state_point_speeds(result), result.U[:, None, :])
+    return motor.geared.torque_margin(state_point_speeds(result), result.U[:, None, :])
 
 
 def copper_loss_energy(result: OcpResult, motor: MotorSpec) -> float:
     """``int sum_j R_m (tau_j / (G eta k_t))^2 dt`` [J] of the piecewise-constant torques."""
     h = np.diff(result.t)
-    return float(motor.copper_coefficient * np.sum(h * np.sum(result.U**2, axis=1)))
+    return float(motor.geared.copper_coefficient * np.sum(h * np.sum(result.U**2, axis=1)))
 
 
 def motor_summary(result: OcpResult, motor: MotorSpec) -> dict[str, Any]:
@@ -42,6 +42,6 @@ def motor_summary(result: OcpResult, motor: MotorSpec) -> dict[str, Any]:
     return {
         **motor.to_dict(),
         "min_envelope_margin_Nm": float(np.min(marg)),
-        "min_envelope_margin_rel": float(np.min(marg) / motor.current_limit_torque),
+        "min_envelope_margin_rel": float(np.min(marg) / motor.geared.current_limit_torque),
         "copper_loss_J": copper_loss_energy(result, motor),
     }

@@ -452,9 +452,7 @@ class Transcription:
         blo = np.full(nb, -np.inf)
         bhi = np.full(nb, np.inf)
         blo[sl["X"]], bhi[sl["X"]] = xlo, xhi
-        tau_max = (
-            lim.tau_max if pb.motor is None else min(lim.tau_max, pb.motor.current_limit_torque)
-        )
+        tau_max = pb.tau_bound
         blo[sl["U"]], bhi[sl["U"]] = -tau_max, tau_max
         blo[sl["Xs"]], bhi[sl["Xs"]] = np.tile(xlo, lay.ns), np.tile(xhi, lay.ns)
         blo[sl["s"]] = 0.0

@@ -40,7 +40,7 @@ def parameter_vector(problem: OcpProblem, robot: SphereRobot) -> np.ndarray:
     p_motor = (
         [0.0, 1.0, 0.0]
         if m is None
-        else [m.torque_speed_slope, m.stall_torque, m.copper_coefficient]
+        else [m.geared.torque_speed_slope, m.geared.stall_torque, m.geared.copper_coefficient]
     )
     cw = problem.cost
     p_cost = [cw.tracking, cw.effort, cw.work, cw.copper_loss, problem.heading_weight]
