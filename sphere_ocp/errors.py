@@ -2,7 +2,44 @@
 
 from __future__ import annotations
 
+import reprlib
 from typing import Any
+
+MESSAGE_LIMIT = 1000
+"""The most characters a :class:`ConfigError`'s reason keeps (a longer one is cut)."""
+KEY_LIMIT = 200
+"""The most characters of a key a :class:`ConfigError` names (a key comes from the file)."""
+
+
+class _ShortRepr(reprlib.Repr):
+    """``reprlib`` limits, and no decimal string of a huge integer (Python refuses to
+    make one past 4300 digits, and it would be long anyway)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel = 3
+        self.maxlist = self.maxtuple = self.maxset = self.maxdict = 6
+        self.maxstring = self.maxother = 60
+        self.maxlong = 40
+
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() > 128:
+            digits = int(x.bit_length() * 0.30103) + 1
+            return f"<an integer of about {digits} digits>"
+        return super().repr_int(x, level)
+
+
+_SHORT_REPR = _ShortRepr()
+
+
+def shown(value: object, limit: int = 80) -> str:
+    """A repr of ``value`` for a message: at most ``limit`` characters, and bounded work
+    whatever ``value`` holds (a deep or huge structure shows only its first items)."""
+    return _cut(_SHORT_REPR.repr(value), limit)
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."
 
 
 class SphereOcpError(Exception):
@@ -27,9 +64,12 @@ class ConfigError(SphereOcpError, ValueError):
     """
 
     def __init__(self, message: str, file: str | None = None, key: str | None = None):
+        # The key and the message may quote the file's content: both are capped.
         self.file = None if file is None else str(file)
-        self.key = key
-        self.reason = message
+        self.key = None if key is None else _cut(str(key), KEY_LIMIT)
+        self.reason = _cut(str(message), MESSAGE_LIMIT)
+        key = self.key
+        message = self.reason
         where = []
         if self.file:
             where.append(self.file)
