@@ -43,6 +43,9 @@ def write_csv(path: str | Path, columns: Sequence[Column], *, allow_nonfinite: b
 def read_csv(path: str | Path, *, allow_nonfinite: bool = False) -> dict[str, np.ndarray]:
     """Read a CSV written by :func:`write_csv`; keys are the bare names (no unit).
 
+    The file must be UTF-8; a byte-order mark before the header (as spreadsheets
+    write) is dropped.
+
     Parameters
     ----------
     path : path-like
@@ -52,16 +55,26 @@ def read_csv(path: str | Path, *, allow_nonfinite: bool = False) -> dict[str, np
     Raises
     ------
     ValueError
-        If the file has no data rows, a row of another length, a cell that is not a
-        number, or (unless ``allow_nonfinite``) a NaN or inf; the message names the
-        file, and for a bad value its row (1 = the first data row, line 2) and column.
+        If the file is not UTF-8, has no data rows, a row of another length, a cell
+        that is not a number, or (unless ``allow_nonfinite``) a NaN or inf; the
+        message names the file, and for a bad value its row (1 = the first data row,
+        line 2) and column.
     """
     path = Path(path)
-    with path.open("r", encoding="utf-8") as fh:
-        header = fh.readline().strip().split(",")
-        if not any(line.strip() for line in fh):
-            raise ValueError(f"{path}: no data rows after the header")
-    mat = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ValueError(
+            f"{path}: not UTF-8 text: byte 0x{raw[exc.start]:02x} on line {line} is not UTF-8"
+        ) from None
+    lines = text.splitlines()
+    header = lines[0].strip().split(",") if lines else [""]
+    rows = lines[1:]
+    if not any(line.strip() for line in rows):
+        raise ValueError(f"{path}: no data rows after the header")
+    mat = np.loadtxt(rows, delimiter=",", ndmin=2)
     names = [h.split(" [")[0].strip() for h in header]
     if mat.shape[1] != len(names):
         raise ValueError(f"{path}: header has {len(names)} columns, data has {mat.shape[1]}")
