@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.errors import ConfigError
+from sphere_ocp.errors import ConfigError, shown
 from sphere_ocp.model.motor import DcMotor
 from sphere_ocp.values import number
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping
@@ -32,7 +32,7 @@ from sphere_ocp.yaml_io import check_keys, read_yaml_mapping
 
 def _text(value: object, key: str) -> str:
     if not isinstance(value, str):
-        raise ConfigError(f"expected a string, got {value!r}", key=key)
+        raise ConfigError(f"expected a string, got {shown(value)}", key=key)
     return value
 
 
@@ -223,9 +223,12 @@ class Catalog:
         if not self.gearheads:
             raise ConfigError("the catalog has no gearhead", file=self.source, key="gearheads")
         for kind, items in (("motors", self.motors), ("gearheads", self.gearheads)):
-            names = [m.name for m in items]
-            if len(set(names)) != len(names):
-                raise ConfigError("repeated name", file=self.source, key=kind)
+            seen: set[str] = set()
+            for m in items:
+                if m.name in seen:  # e.g. the keys 1 and "1" of one file
+                    raise ConfigError("the name is given twice; give each entry once",
+                                      file=self.source, key=f"{kind}.{m.name}")  # fmt: skip
+                seen.add(m.name)
 
     def motor(self, name: str) -> Motor:
         """The motor called ``name``."""
@@ -250,7 +253,7 @@ def _entries(data: Mapping[str, Any], kind: str, file: str | None) -> dict[str, 
     section = data[kind]
     if not isinstance(section, Mapping) or not section:
         raise ConfigError(
-            f"expected a non-empty mapping of names to entries, got {section!r}",
+            f"expected a non-empty mapping of names to entries, got {shown(section)}",
             file=file,
             key=kind,
         )
@@ -260,7 +263,7 @@ def _entries(data: Mapping[str, Any], kind: str, file: str | None) -> dict[str, 
 def _entry(kind: str, name: object, entry: object, file: str | None) -> Mapping[str, Any]:
     prefix = f"{kind}.{name}"
     if not isinstance(entry, Mapping):
-        raise ConfigError(f"expected a mapping of keys, got {entry!r}", file=file, key=prefix)
+        raise ConfigError(f"expected a mapping of keys, got {shown(entry)}", file=file, key=prefix)
     return entry
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from sphere_ocp.errors import ConfigError
+from sphere_ocp.values import boolean
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping
 
 #: Names an axis may take, with units (``robot.*`` takes any RobotParams length/mass field).
@@ -209,6 +210,11 @@ def load_sweep(path: str | Path) -> SweepSpec:
     if not isinstance(disc, Mapping):
         raise ConfigError("expected a mapping", file=fname, key="discretisation")
     check_keys(disc, _SWEEP_DISC_KEYS, file=fname, prefix="discretisation")
+    if "refine" in disc:
+        try:
+            boolean(disc["refine"], "discretisation.refine")
+        except ConfigError as exc:
+            raise exc.located(file=fname) from None
     try:
         return SweepSpec(
             name=str(data.get("name", path.stem)),
