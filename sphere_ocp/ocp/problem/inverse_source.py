@@ -13,6 +13,8 @@ under-actuated inverse (:func:`sphere_ocp.sim.inverse.run_inverse`) on it.
   Euler heading q4 are then whatever the dynamics make them. So on the S-curve this
   is *not* the paper's run (which holds q4 = 0, i.e. w2z = s5 q6'); ``sphere-ocp
   paper`` is.
+  A CSV reference must cover the run: the inverse follows the table itself, so a
+  ``reference.extend: hold`` (which lets a plan hold the table) does not apply.
 * **A path CSV.** Columns ``t [s]``, ``x [m]``, ``y [m]`` and optionally
   ``w2z [rad/s]`` (0 without it); ``t`` starts at 0 and increases strictly, and no
   value is NaN. The path is the cubic B-spline through the rows
@@ -42,7 +44,7 @@ from sphere_ocp.model import RobotParams, SphereRobot
 from sphere_ocp.ocp.guess.guesses import inverse_spin
 from sphere_ocp.ocp.problem.ocp_problem import model_of
 from sphere_ocp.ocp.problem.parser import load_problem
-from sphere_ocp.ocp.problem.reference import Reference
+from sphere_ocp.ocp.problem.reference import TABLE_MIN_ROWS, Reference
 from sphere_ocp.schema import SAMPLE_RATE_HZ, TIME_COLUMN
 from sphere_ocp.sim.inverse import InverseRun, run_inverse
 from sphere_ocp.state import STATE_NAMES, W2Z
@@ -116,12 +118,22 @@ def _from_problem(path: Path, robot: RobotParams | None, duration: float | None)
     if duration is not None and duration > horizon + 1e-9:
         raise ConfigError(f"--duration {duration:g} s is longer than the problem's horizon of "
                           f"{horizon:g} s", file=file, key="horizon.duration")  # fmt: skip
+    run = horizon if duration is None else duration
+    ref = problem.reference
+    if not ref.covers(run):
+        # reference.extend: hold lets a plan hold the table; the inverse follows the
+        # table's B-spline itself, so it needs the rows over the whole run.
+        raise ConfigError(
+            f"reference file {ref.source}: the table runs from t = {ref.t[0]:g} to "
+            f"{ref.t[-1]:g} s, but the inverse runs from 0 to {run:g} s; the inverse needs "
+            "the table over its whole run (reference.extend: hold is for planning only)",
+            file=file, key="reference.file",
+        )  # fmt: skip
     hd = problem.heading_term
     spin = inverse_spin(problem)
     if hd is None:
         what = "none (no heading): w2z = 0"
     elif hd.kind == "spin":
-        ref = problem.reference
         column = ref.kind == "table" and bool(ref.heading)
         what = (
             "heading spin: the reference's w2z column"
@@ -131,7 +143,7 @@ def _from_problem(path: Path, robot: RobotParams | None, duration: float | None)
     else:
         what = f"heading {hd.kind}: w2z = 0 (the shell rolls without spinning)"
     return InverseSource(
-        "problem", file, model_of(problem), problem.reference, spin, what,
+        "problem", file, model_of(problem), ref, spin, what,
         horizon if duration is None else duration, problem.limits.tilt_max_deg,
     )  # fmt: skip
 
@@ -159,8 +171,9 @@ def _from_csv(path: Path, robot: RobotParams | None, duration: float | None):
             row = int(np.argmax(bad))
             raise ConfigError(f"not a finite number in data row {row + 1}", file=file, key=name)
     t = cols[TIME_COLUMN]
-    if len(t) < 2:
-        raise ConfigError("a path needs at least 2 rows", file=file, key=TIME_COLUMN)
+    if len(t) < TABLE_MIN_ROWS:
+        raise ConfigError(f"a path needs at least {TABLE_MIN_ROWS} rows (its cubic B-spline), "
+                          f"got {len(t)}", file=file, key=TIME_COLUMN)  # fmt: skip
     if abs(t[0]) > 1e-9:
         raise ConfigError(f"the path must start at t = 0, not {t[0]:g} s", file=file,
                           key=TIME_COLUMN)  # fmt: skip

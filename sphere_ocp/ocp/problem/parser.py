@@ -21,14 +21,19 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from sphere_ocp.errors import ConfigError
+from sphere_ocp.errors import ConfigError, shown
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
 from sphere_ocp.ocp.guess.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-from sphere_ocp.ocp.problem.reference import Heading, Reference, spec_initial_state
+from sphere_ocp.ocp.problem.reference import (
+    TABLE_EXTENDS,
+    Heading,
+    Reference,
+    spec_initial_state,
+)
 from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
@@ -43,6 +48,7 @@ from sphere_ocp.sim.paths import WAYPOINT_KIND, Timing, WaypointPath
 from sphere_ocp.sim.paths import Path as Path_
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import SPEEDS, STATE_NAMES
+from sphere_ocp.values import boolean, number
 from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
 
 PROBLEM_KEYS: tuple[str, ...] = (
@@ -69,6 +75,16 @@ def _file_keys(section: str, cls: type) -> tuple[str, ...]:
 
 
 _SECTION_KEYS = {name: _file_keys(name, cls) for name, cls in _SECTION_CLASSES.items()}
+#: The keys of each section that hold a boolean: true or false, nothing else (not yes/on).
+_BOOLEAN_KEYS = {
+    name: tuple(f.name for f in dataclasses.fields(cls) if f.type in ("bool", bool))
+    for name, cls in _SECTION_CLASSES.items()
+}
+_EMPTY_PROBLEM = (
+    "the problem has no sections (the file is empty or only comments); a problem needs "
+    "at least a reference or a final state, and a cost: e.g. 'reference: {kind: s_curve}' "
+    "and 'cost: {tracking: 1000}' (docs/problem-files.md)"
+)
 _MOTOR_CATALOG_KEYS = ("catalog", "name", "gearhead", "ratio", "rotor_dynamics")
 _MOTOR_INLINE_KEYS = (
     "name", "k_t", "R_m", "V", "I_max", "rotor_inertia", "ratio", "efficiency", "rotor_dynamics",
@@ -128,18 +144,10 @@ def _read_list(
 
 
 def _number(sec: Mapping[str, Any], key: str, file: str, prefix: str = "reference") -> float:
-    v = sec[key]
-    if isinstance(v, bool):
-        raise ConfigError(f"expected a number, got {v!r}", file=file, key=f"{prefix}.{key}")
     try:
-        out = float(v)
-    except (TypeError, ValueError):
-        raise ConfigError(f"expected a number, got {v!r}", file=file,
-                          key=f"{prefix}.{key}") from None  # fmt: skip
-    if not math.isfinite(out):
-        raise ConfigError(f"expected a finite number, got {v!r}", file=file,
-                          key=f"{prefix}.{key}")  # fmt: skip
-    return out
+        return number(sec[key], f"{prefix}.{key}")
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, file=file, key=exc.key) from None
 
 
 def _read_path(sec: Mapping[str, Any], file: str, duration: float | None) -> Reference:
@@ -244,7 +252,11 @@ def _waypoint_horizon(h: Mapping[str, Any], horizon: Horizon, path: WaypointPath
 
 def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
     """A CSV reference: columns t, x, y and at most one heading column (w2z, q1, q4)."""
-    check_keys(sec, ("kind", "file"), ("file",), file=file, prefix="reference")
+    check_keys(sec, ("kind", "file", "extend"), ("file",), file=file, prefix="reference")
+    extend = sec.get("extend", "none")
+    if extend not in TABLE_EXTENDS:
+        raise ConfigError(f"expected one of {', '.join(TABLE_EXTENDS)}, got {shown(extend)}",
+                          file=file, key="reference.extend")  # fmt: skip
     path = relative_path(sec["file"], base)
     if not path.is_file():
         raise ConfigError(f"reference file {path} not found", file=file, key="reference.file")
@@ -286,6 +298,7 @@ def _read_table(sec: Mapping[str, Any], file: str, base: Path) -> Reference:
         return Reference(
             kind="table", t=tuple(cols["t"]), x=tuple(cols["x"]), y=tuple(cols["y"]),
             heading=tuple(cols[hcol]) if hcol else (), heading_column=hcol, source=str(path),
+            extend=extend,
         )  # fmt: skip
     except ConfigError as exc:
         raise ConfigError(
@@ -486,10 +499,19 @@ def problem_from_mapping(
     """
     fname = file or "<problem>"
     base = Path(file).parent if file else Path.cwd()
+    if not data:
+        raise ConfigError(_EMPTY_PROBLEM, file=fname)
     check_keys(data, _PROBLEM_KEYS, file=fname)
     if robot is None:
         robot = _read_robot(data, fname, base)
     secs = {k: section(data, k, fname, allowed) for k, allowed in _SECTION_KEYS.items()}
+    for name, keys in _BOOLEAN_KEYS.items():
+        for key in keys:
+            if key in secs[name]:
+                try:
+                    boolean(secs[name][key], f"{name}.{key}")
+                except ConfigError as exc:
+                    raise ConfigError(exc.reason, file=fname, key=exc.key) from None
 
     def build(name: str, fn: Callable[..., T], **kw: Any) -> T:
         try:
@@ -522,6 +544,13 @@ def problem_from_mapping(
         raise relocate(exc, fname, "reference") from None
     if reference is not None and isinstance(reference.path, WaypointPath):
         horizon = _waypoint_horizon(h, horizon, reference.path, fname)
+    end = horizon.duration if horizon.duration is not None else horizon.t_max
+    if reference is not None and end is not None:
+        try:
+            reference.check_covers(end)
+        except ConfigError as exc:
+            raise ConfigError(f"reference file {reference.source}: {exc.reason}", file=fname,
+                              key="reference.file") from None  # fmt: skip
     d = secs["discretisation"]
     mesh = d.get("mesh")
     if "max_rounds" in d and d.get("tolerance") is None and d.get("refine") is False:

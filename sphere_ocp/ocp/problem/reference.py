@@ -13,7 +13,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from sphere_ocp.errors import ConfigError
+from sphere_ocp.errors import ConfigError, shown
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.sim.paper import initial_wheel_rates
 from sphere_ocp.sim.paths import Path, TablePath, WaypointPath, clamp_time
@@ -22,6 +22,14 @@ from sphere_ocp.state import INDEX, STATE_NAMES, W2Z, WHEEL_RATES, XY, XY_RATES
 from sphere_ocp.values import number
 
 REFERENCE_KINDS: tuple[str, ...] = ("s_curve", "table", "path")
+TABLE_EXTENDS: tuple[str, ...] = ("none", "hold")
+"""What a table does outside its rows: ``none``, it must cover the horizon; ``hold``, it
+is held at its first row before it and at its last row after it."""
+TABLE_MIN_ROWS = 4
+"""The fewest rows a table may have: its cubic B-spline needs four."""
+_COVER_TOL = 1e-9
+"""Relative slack [s per s of horizon] on a table's first and last times (a CSV's
+12 significant digits)."""
 HEADING_KINDS: tuple[str, ...] = ("spin", "platform_yaw", "shell_q4")
 HEADING_COLUMNS: dict[str, tuple[str, str]] = {
     "spin": ("w2z", "rad/s"),
@@ -91,8 +99,9 @@ class Reference:
     s_curve : SCurve or None
         The analytic curve (``kind == "s_curve"``).
     t, x, y : tuple of float
-        Tabulated samples [s, m, m] (``kind == "table"``), linearly interpolated
-        and held constant outside their range.
+        Tabulated samples [s, m, m] (``kind == "table"``), at least
+        :data:`TABLE_MIN_ROWS`, linearly interpolated (and along a cubic B-spline where
+        the acceleration is needed), held constant outside their range.
     heading : tuple of float
         The table's heading column (``heading_column``), or empty.
     heading_column : str
@@ -104,6 +113,9 @@ class Reference:
         The built-in path (``kind == "path"``).
     source : str
         Where the table came from (for messages).
+    extend : {"none", "hold"}
+        A table's behaviour outside its rows (see :data:`TABLE_EXTENDS`); a problem
+        checks it against its horizon (:meth:`check_covers`).
     """
 
     kind: str = "s_curve"
@@ -116,6 +128,7 @@ class Reference:
     heading: tuple[float, ...] = ()
     heading_column: str = ""
     path: Path | WaypointPath | None = None
+    extend: str = "none"
 
     def __post_init__(self) -> None:
         if self.kind not in REFERENCE_KINDS:
@@ -133,8 +146,14 @@ class Reference:
             t = np.asarray(self.t, dtype=float)
             n = len(t)
             cols = ("x", "y", "heading") if self.heading else ("x", "y")
-            if n < 2 or any(len(getattr(self, k)) != n for k in cols):
-                raise ConfigError("a table needs >= 2 rows of t, x, y", file=self.source)
+            if any(len(getattr(self, k)) != n for k in cols):
+                raise ConfigError("the table's columns have different lengths", file=self.source)
+            if n < TABLE_MIN_ROWS:
+                raise ConfigError(
+                    f"a table needs at least {TABLE_MIN_ROWS} rows of t, x, y (its cubic "
+                    f"B-spline), got {n}",
+                    file=self.source,
+                )
             if not np.all(np.diff(t) > 0):
                 raise ConfigError("the column t must increase strictly", file=self.source)
             if self.heading and self.heading_column not in ("w2z", "q1", "q4"):
@@ -142,6 +161,37 @@ class Reference:
                     f"expected a heading column w2z, q1 or q4, got {self.heading_column!r}",
                     file=self.source,
                 )
+        if self.extend not in TABLE_EXTENDS:
+            raise ConfigError(
+                f"expected one of {', '.join(TABLE_EXTENDS)}, got {shown(self.extend)}",
+                key="extend",
+            )
+
+    def covers(self, end: float) -> bool:
+        """Whether the reference is defined over ``[0, end]`` [s] without extension: always
+        for an analytic reference or a path, for a table if its rows span it."""
+        if self.kind != "table":
+            return True
+        slack = _COVER_TOL * max(1.0, abs(end))
+        return float(self.t[0]) <= slack and float(self.t[-1]) >= end - slack
+
+    def check_covers(self, end: float) -> None:
+        """Refuse a table that does not cover ``[0, end]`` [s] unless it is extended
+        (``extend="hold"``).
+
+        Raises
+        ------
+        ConfigError
+            Naming the table's source, its first and last times and ``end``.
+        """
+        if self.extend == "hold" or self.covers(end):
+            return
+        raise ConfigError(
+            f"the table runs from t = {self.t[0]:g} to {self.t[-1]:g} s, but the horizon from "
+            f"0 to {end:g} s; cover the horizon, or set reference.extend: hold to hold its "
+            "first and last rows",
+            file=self.source or None,
+        )
 
     def _table(self, t: np.ndarray, names: tuple[str, ...], derivative: bool = False):
         tt = np.asarray(self.t)
