@@ -23,10 +23,14 @@ class _ShortRepr(reprlib.Repr):
         self.maxlong = 40
 
     def repr_int(self, x: int, level: int) -> str:
-        if x.bit_length() > 128:
-            digits = int(x.bit_length() * 0.30103) + 1
+        if x.bit_length() <= 128:
+            return super().repr_int(x, level)
+        digits = int(x.bit_length() * 0.30102999566398) + 1  # exact, or one too many
+        if digits > 20_000:  # not worth a power of ten that large
             return f"<an integer of about {digits} digits>"
-        return super().repr_int(x, level)
+        if abs(x) < 10 ** (digits - 1):
+            digits -= 1
+        return f"<an integer of {digits} digits>"
 
 
 _SHORT_REPR = _ShortRepr()

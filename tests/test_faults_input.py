@@ -275,7 +275,7 @@ def test_messages_quote_values_capped():
     assert err.value.key == "limits.tau_max" and len(str(err.value)) < 200
     with pytest.raises(ConfigError) as err:
         number(10**5000, "limits.tau_max")
-    assert "an integer of about 5001 digits" in str(err.value)
+    assert "<an integer of 5001 digits>" in str(err.value)
     big = ConfigError("x" * 10**6, file="f.yaml", key="k" * 10**6)
     assert len(str(big)) < 1500 and len(big.key) <= 200
 
@@ -467,7 +467,7 @@ def test_400_digit_number_names_its_key(tmp_path, old, new, key):
     with pytest.raises(ConfigError) as err:
         load_problem(_problem(tmp_path, text.replace(old, new)))
     assert err.value.key == key and "finite number" in err.value.reason
-    assert "an integer of about" in err.value.reason and len(err.value.reason) < 100
+    assert "<an integer of 400 digits>" in err.value.reason and len(err.value.reason) < 100
 
 
 # ---------------------------------------------------------------- 16: size cap
