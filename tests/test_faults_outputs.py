@@ -240,17 +240,21 @@ def test_a_run_that_writes_nothing_leaves_the_old_result(tmp_path, monkeypatch, 
     assert [p.name for p in tmp_path.iterdir()] == ["p"]
 
 
-def test_a_run_that_breaks_mid_write_is_moved_into_place_marked_failed(tmp_path, monkeypatch):
+def test_a_computation_that_fails_mid_write_is_moved_into_place_marked_failed(
+    tmp_path, monkeypatch, capsys
+):
+    """A failed computation still writes what it has, marked failed (a failed *write*,
+    an OSError, keeps the previous result instead: tests/test_faults_results.py)."""
     import sphere_ocp.outputs.paper as paper_out
 
     out = tmp_path / "p"
 
     def figures(run, out_dir):
-        raise OSError("disk full (injected)")
+        raise SphereOcpError("the figures failed (injected)")
 
     monkeypatch.setattr(paper_out, "paper_figures", figures)
-    with pytest.raises(OSError, match="injected"):
-        cli.main(["paper", "--out", str(out), "--duration", "0.2", "--no-compile"])
+    assert cli.main(["paper", "--out", str(out), "--duration", "0.2", "--no-compile"]) == 1
+    assert "injected" in capsys.readouterr().err
     assert len(read_csv(out / schema.PAPER_CSV)["t"]) == 21  # what was written is kept
     summary = json.loads((out / schema.SUMMARY_FILE).read_text())
     assert summary["success"] is False and "injected" in summary["status"]

@@ -6,7 +6,13 @@ exit status (:mod:`sphere_ocp.cli.common`):
 * 0: success;
 * 1: the computation failed (a singular motion, a failed solve); whatever was
   computed is still written, marked as failed;
-* 2: bad input (a file, a key, a value), with one message naming them.
+* 1 also: a result could not be written (a full disk, a file size limit, an I/O
+  error), with one line saying what was kept: the previous result, or nothing;
+* 2: bad input (a file, a key, a value), with one message naming them; also a
+  ``--out`` that another run holds;
+* 130: Ctrl-C, with one line saying what was kept.
+
+No command ends in a traceback for any of these.
 
 A new command is a new module here with ``add_parser(sub)`` and ``run(args)``, listed
 in :data:`COMMANDS`. The CLI, not the library, picks matplotlib's backend (Agg).
@@ -23,6 +29,7 @@ from sphere_ocp.cli import animate, export_c, inverse, paper, report, size, solv
 from sphere_ocp.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
+    EXIT_INTERRUPTED,
     PROG,
     ArgumentParser,
     add_quiet_option,
@@ -70,11 +77,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     configure_logging(args.verbose, quiet=bool(getattr(args, "quiet", False)))
     _use_agg()
+    from sphere_ocp.outputs.staging import OutputWriteError
+
     try:
         return args.func(args)
     except ConfigError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OutputWriteError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except SphereOcpError as exc:
         print(f"{PROG}: failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
+    except KeyboardInterrupt as exc:
+        kept = getattr(exc, "kept", None)
+        print(f"{PROG}: interrupted" + (f": {kept}" if kept else ""), file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as exc:  # a disk error outside any result's writing
+        print(f"{PROG}: error: {_os_error(exc)}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def _os_error(exc: OSError) -> str:
+    """``exc`` in one line: what failed and on which file."""
+    where = f" ({exc.filename})" if exc.filename else ""
+    return f"{exc.strerror or exc}{where}"

@@ -19,6 +19,8 @@ EXIT_FAILED = 1
 whatever was computed is still written, marked as failed."""
 EXIT_BAD_INPUT = 2
 """Bad input (a file, a key, a value), with one message naming them."""
+EXIT_INTERRUPTED = 130
+"""Ctrl-C (128 + SIGINT, as a shell reports it), with one line saying what was kept."""
 
 PROG = "sphere-ocp"
 

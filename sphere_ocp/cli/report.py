@@ -27,13 +27,16 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``sphere-ocp report``: its two files are written into ``--out`` in place (it may
-    be RESULT itself), after ``--out`` is checked."""
+    be RESULT itself), after ``--out`` is checked, holding ``--out``'s lock."""
     from sphere_ocp.outputs.report import SUMMARY_PNG, certificate_verdict, write_report
-    from sphere_ocp.outputs.staging import check_output_dir
+    from sphere_ocp.outputs.staging import check_output_dir, output_lock, write_errors
     from sphere_ocp.results import read_summary
+    from sphere_ocp.schema import REPORT_FILE
 
-    check_output_dir(args.out, force=True)
-    path = write_report(args.result, args.out, motors=args.motors)
+    out = check_output_dir(args.out, force=True)
+    kept = f"a previous {REPORT_FILE} in {out} is kept"
+    with output_lock(out, "report", in_place=True), write_errors(out, kept):
+        path = write_report(args.result, args.out, motors=args.motors)
     print(
         f"wrote {path} and {Path(args.out) / SUMMARY_PNG} "
         f"(certificate: {certificate_verdict(read_summary(args.result))})"
