@@ -93,9 +93,15 @@ def _nm(row: dict, key: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the sweep and write its files; exit 1 if a point did not solve or certify."""
+    """Run the sweep and write its files; exit 1 if a point did not solve or certify.
+
+    ``--out`` is checked before any work and locked for the run (a second sweep on it
+    is refused, exit 2); a disk error or Ctrl-C keeps the points that finished, and the
+    same command resumes."""
     from sphere_ocp.model.catalog import load_catalog
+    from sphere_ocp.outputs.staging import check_output_dir, output_lock, write_errors
     from sphere_ocp.outputs.sweep import write_sweep_outputs
+    from sphere_ocp.schema import SWEEP_RESULTS_CSV
     from sphere_ocp.sweep import run_sweep
     from sphere_ocp.sweep.points import (
         check_points,
@@ -119,17 +125,20 @@ def run(args: argparse.Namespace) -> int:
         robot_file=args.robot,
     )
     check_points(spec, payload)
-    out = Path(args.out)
-    t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
-    run_ = run_sweep(
-        spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
-        progress=ProgressLine(), settings=sweep_settings(spec, payload),
-        meta={"robot": robot_record(payload, args.robot)},
-    )  # fmt: skip
-    axis = spec.axes[0]
-    rows, paths = write_sweep_outputs(
-        run_, axis, out, extra={"scheduler": args.scheduler, "warm_cache_s": t_warm}
-    )
+    out = check_output_dir(args.out, force=True)  # written in place: nothing else is deleted
+    kept = (f"the finished points are kept in {out / SWEEP_RESULTS_CSV}; the same command "
+            "resumes the sweep")  # fmt: skip
+    with output_lock(out, "sweep", in_place=True), write_errors(out, kept):
+        t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
+        run_ = run_sweep(
+            spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
+            progress=ProgressLine(), settings=sweep_settings(spec, payload),
+            meta={"robot": robot_record(payload, args.robot)},
+        )  # fmt: skip
+        axis = spec.axes[0]
+        rows, paths = write_sweep_outputs(
+            run_, axis, out, extra={"scheduler": args.scheduler, "warm_cache_s": t_warm}
+        )
     ok = [r for r in rows if not point_failed(r)]
     print(f"{len(rows)} points ({run_.computed} computed, {run_.skipped} already done) in "
           f"{run_.wall_s:.1f} s on {run_.workers} worker(s); "

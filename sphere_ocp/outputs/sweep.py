@@ -2,7 +2,8 @@
 
 The engine (:func:`sphere_ocp.sweep.run_sweep`) writes ``results.csv`` (one row per
 point, appended as points finish) and ``sweep.json`` (the sweep's metadata); this
-module adds ``results.json`` (metadata, timings and rows) and ``requirements.png``.
+module adds ``results.json`` (metadata, timings and rows) and ``requirements.png``, each
+written whole (a temporary file beside it, renamed into place).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sphere_ocp import schema
+from sphere_ocp.outputs.staging import atomic_path, write_text_atomic
 from sphere_ocp.plots.sweep import requirements_figure
 from sphere_ocp.sweep import Axis, SweepRun
 
@@ -52,7 +54,9 @@ def write_sweep_outputs(
     """
     out = Path(out_dir)
     rows = read_rows(out)
-    png = requirements_figure(rows, axis.name, axis.unit, out / schema.SWEEP_REQUIREMENTS_PNG)
+    png = out / schema.SWEEP_REQUIREMENTS_PNG
+    with atomic_path(png) as tmp:
+        requirements_figure(rows, axis.name, axis.unit, tmp)
     meta = {
         **run.meta,
         "wall_s": run.wall_s,
@@ -63,6 +67,5 @@ def write_sweep_outputs(
         **(extra or {}),
         "rows": rows,
     }
-    path = out / schema.SWEEP_RESULTS_JSON
-    path.write_text(json.dumps(meta, indent=2) + "\n")
+    path = write_text_atomic(out / schema.SWEEP_RESULTS_JSON, json.dumps(meta, indent=2) + "\n")
     return rows, {"csv": out / schema.SWEEP_RESULTS_CSV, "json": path, "png": png}
