@@ -93,29 +93,104 @@ def load_result(result_dir: str | Path) -> ResultFiles:
     ConfigError
         If the directory, its CSV or a readable ``summary.json`` is missing or bad; a
         NaN or inf in the CSV is bad (naming its row and column) unless the summary
-        marks the run failed (``success: false``).
+        marks the run failed (``success: false``); so is a CSV cut short
+        (:func:`check_complete`).
     """
     root = Path(result_dir)
     if not root.is_dir():
         raise ConfigError("result directory not found", file=str(root))
-    csv_path = next((root / n for n in CSV_NAMES if (root / n).is_file()), None)
+    csv_path = _result_csv(root)
     if csv_path is None:
         raise ConfigError(f"no result CSV: expected one of {', '.join(CSV_NAMES)}", file=str(root))
     spath = root / schema.SUMMARY_FILE
     summary = read_json(spath)
     if not spath.is_file():
         log.warning("%s: no %s", root, schema.SUMMARY_FILE)
-    failed = summary.get("success") is False
-    try:
-        # A result marked failed may hold NaN by design (a failed solve's last iterate).
-        columns = read_csv(csv_path, allow_nonfinite=failed)
-    except (OSError, ValueError) as exc:
-        why = str(exc).removeprefix(f"{csv_path}: ")
-        raise ConfigError(f"cannot read the CSV: {why}", file=str(csv_path)) from None
+    columns = _read_columns(csv_path, summary)
+    check_complete(csv_path, columns, summary)
     info = read_json(root / schema.SOLVE_INFO_FILE)
     problem_path, problem = _find_problem(root, info)
     kind = schema.RESULT_KINDS[csv_path.name]
     return ResultFiles(root, kind, csv_path, columns, summary, problem_path, problem, info)
+
+
+def _result_csv(root: Path) -> Path | None:
+    return next((root / n for n in CSV_NAMES if (root / n).is_file()), None)
+
+
+def _read_columns(csv_path: Path, summary: Mapping[str, Any]) -> dict[str, np.ndarray]:
+    failed = summary.get("success") is False
+    try:
+        # A result marked failed may hold NaN by design (a failed solve's last iterate).
+        return read_csv(csv_path, allow_nonfinite=failed)
+    except (OSError, ValueError) as exc:
+        why = str(exc).removeprefix(f"{csv_path}: ")
+        raise ConfigError(f"cannot read the CSV: {why}", file=str(csv_path)) from None
+
+
+def _number(value: Any) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    return float(value)
+
+
+def check_complete(
+    csv_path: str | Path, columns: Mapping[str, np.ndarray], summary: Mapping[str, Any]
+) -> None:
+    """Refuse a result CSV that holds fewer rows than its ``summary.json`` describes.
+
+    A CSV cut at a row boundary (a copy or a write cut short) reads as a shorter run;
+    its last time is compared with the summary's ``duration_s`` (a paper or inverse
+    run, which also records its ``samples``) or ``final_time_s`` (a solve, whose last
+    row is the horizon's end). Without a summary there is nothing to compare.
+
+    Raises
+    ------
+    ConfigError
+        Naming the CSV, its rows and last time, and what the summary says.
+    """
+    t = columns.get(schema.TIME_COLUMN)
+    if t is None:
+        return
+    samples = summary.get("samples")
+    expected_n = samples if isinstance(samples, int) and not isinstance(samples, bool) else None
+    end = _number(summary.get("duration_s"))
+    if end is None:
+        end = _number(summary.get("final_time_s"))
+    n = len(t)
+    last = float(t[-1]) if n else float("nan")
+    short = expected_n is not None and n != expected_n
+    if end is not None and not (abs(last - end) <= 1e-6 * max(1.0, abs(end))):
+        short = True
+    if not short:
+        return
+    said = [f"{expected_n} rows"] if expected_n is not None else []
+    if end is not None:
+        said.append(f"an end at t = {end:g} s")
+    raise ConfigError(
+        f"holds {n} rows up to t = {last:g} s, but {schema.SUMMARY_FILE} says "
+        f"{' and '.join(said)}: the file is cut short (or not this result's); "
+        "run the command that wrote it again",
+        file=str(csv_path),
+    )
+
+
+def check_result_dir(result_dir: str | Path) -> None:
+    """Check a RESULT directory's CSV against its ``summary.json`` (:func:`check_complete`),
+    for readers that do not go through :func:`load_result` (the motor sizing). A
+    directory without a result CSV is left to the caller to refuse.
+
+    Raises
+    ------
+    ConfigError
+        The CSV or the summary is bad, or the CSV is cut short.
+    """
+    root = Path(result_dir)
+    csv_path = _result_csv(root)
+    if csv_path is None:
+        return
+    summary = read_json(root / schema.SUMMARY_FILE)
+    check_complete(csv_path, _read_columns(csv_path, summary), summary)
 
 
 def read_json(path: str | Path) -> dict[str, Any]:

@@ -63,25 +63,36 @@ class StderrProgress:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``sphere-ocp animate``; ConfigError (exit 2) on bad input or MP4 without ffmpeg."""
-    from sphere_ocp.outputs.animate import animate_result
+    """Run ``sphere-ocp animate``; ConfigError (exit 2) on bad input or MP4 without ffmpeg.
+
+    ``--out`` is checked before rendering and written whole: the frames go to a
+    temporary file beside it, renamed to ``--out`` at the end (a failed write or Ctrl-C
+    leaves a previous file there as it was)."""
+    from sphere_ocp.outputs.animate import OUTPUT_SUFFIXES, animate_result
+    from sphere_ocp.outputs.staging import check_output_file, write_errors
 
     out = Path(args.out)
+    if out.suffix.lower() not in OUTPUT_SUFFIXES:
+        raise ConfigError("expected an output file ending in .gif or .mp4", file=str(out),
+                          key="--out")  # fmt: skip
+    check_output_file(out)
     if out.suffix.lower() == ".mp4" and shutil.which("ffmpeg") is None:
         raise ConfigError(
             "writing MP4 needs ffmpeg, which was not found on PATH; install it "
             "(e.g. 'apt-get install ffmpeg') or write a .gif instead",
             file=str(out),
         )
-    info = animate_result(
-        args.result,
-        out,
-        speed=args.speed,
-        fps=args.fps,
-        robot_file=args.robot,
-        dpi=getattr(args, "dpi", 100.0),
-        progress=StderrProgress(),
-    )
+    kept = f"the previous file {out} is kept" if out.exists() else f"nothing was written to {out}"
+    with write_errors(out, kept):
+        info = animate_result(
+            args.result,
+            out,
+            speed=args.speed,
+            fps=args.fps,
+            robot_file=args.robot,
+            dpi=getattr(args, "dpi", 100.0),
+            progress=StderrProgress(),
+        )
     print(
         f"wrote {info.path}: {info.n_frames} frames at {info.fps:g} fps, speed {info.speed:g} "
         f"({info.wall_time_s:.1f} s, {info.frames_per_second_rendered:.1f} frames/s rendered)"

@@ -7,7 +7,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from sphere_ocp.cli.common import EXIT_OK
+from sphere_ocp.cli.common import EXIT_OK, add_out_option
+from sphere_ocp.errors import ConfigError
 from sphere_ocp.state import WHEELS
 
 
@@ -22,7 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("result", metavar="RESULT", help="RESULT directory, or a CSV or NPZ file")
     p.add_argument("--motors", required=True, metavar="FILE", help="motor catalog YAML file")
-    p.add_argument("--out", required=True, help="output directory")
+    add_out_option(p)
     p.add_argument(
         "--wheels",
         default=",".join(map(str, WHEELS)),
@@ -36,28 +37,43 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Handler of ``sphere-ocp size``: returns 0 (also when nothing is feasible).
 
+    The verdicts are written whole (:func:`~sphere_ocp.outputs.staging.staged_output`),
+    like a result: ``--out`` is checked before any work and replaced at the end.
+
     Raises
     ------
     ConfigError
-        On a bad RESULT, catalog or wheel list.
+        On a bad RESULT, catalog, wheel list or ``--out`` (also one that would replace
+        RESULT), or a RESULT whose CSV is cut short.
     """
     from sphere_ocp.analysis.requirements import load_trajectory, parse_wheels, result_status
     from sphere_ocp.analysis.sizing import size_motors
     from sphere_ocp.model.catalog import load_catalog
     from sphere_ocp.outputs.size import format_table, write_size_outputs
+    from sphere_ocp.outputs.staging import check_output_dir, staged_output
+    from sphere_ocp.results import check_result_dir
 
     wheels = parse_wheels(args.wheels)
     catalog = load_catalog(args.motors)
-    traj = load_trajectory(args.result, wheels)
+    source, out = Path(args.result), Path(args.out)
+    check_output_dir(out, force=args.force)
+    if out.resolve() == source.resolve() or out.resolve() in source.resolve().parents:
+        raise ConfigError(f"would replace {source}, which it reads; choose another directory",
+                          file=str(out), key="--out")  # fmt: skip
+    if source.is_dir():
+        check_result_dir(source)
+    traj = load_trajectory(source, wheels)
     result = size_motors(traj, catalog)
     extra: dict[str, Any] = {}
-    if Path(args.result).is_dir():
-        status = result_status(args.result)
+    if source.is_dir():
+        status = result_status(source)
         if status is not None:
             extra["source_status"] = status
-    paths = write_size_outputs(
-        result, args.out, extra=extra, figures=not getattr(args, "no_figures", False)
-    )
+    with staged_output(out, "size", force=args.force) as stage:
+        written = write_size_outputs(
+            result, stage.path, extra=extra, figures=not getattr(args, "no_figures", False)
+        )
+    paths = {k: out / p.name for k, p in written.items()}
     print(
         f"motor sizing of {traj.source} ({traj.duration:g} s, wheels "
         f"{','.join(map(str, traj.wheels))}) against {catalog.source}:"

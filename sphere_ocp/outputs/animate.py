@@ -8,6 +8,7 @@ here for the scripts that import them from this module.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Mapping
 from pathlib import Path
@@ -15,6 +16,7 @@ from pathlib import Path
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.params import RobotParams
+from sphere_ocp.outputs.staging import atomic_path
 from sphere_ocp.plots.animate import (
     AnimationInfo,
     ProgressCallback,
@@ -45,6 +47,9 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+OUTPUT_SUFFIXES: tuple[str, ...] = (".gif", ".mp4")
+"""What an animation can be written as."""
 
 
 def robot_for_result(res: ResultFiles, robot_file: str | Path | None = None) -> RobotParams:
@@ -94,19 +99,24 @@ def animate_result(
     """Render the animation of a RESULT directory; see
     :func:`~sphere_ocp.plots.animate.render_animation`.
 
+    The file is written whole: the frames go to a temporary file beside ``out_path``,
+    renamed to it at the end (on any exception, a previous file there is as it was).
+
     Raises
     ------
     ConfigError
         On an output name other than ``.gif`` or ``.mp4``, or a bad RESULT.
     """
     out_path = Path(out_path)
-    if out_path.suffix.lower() not in (".gif", ".mp4"):
+    if out_path.suffix.lower() not in OUTPUT_SUFFIXES:
         raise ConfigError("expected an output file ending in .gif or .mp4", file=str(out_path))
     res = load_result(result_dir)
     params = robot_for_result(res, robot_file)
     traj = load_trajectory(res)
     marks = from_problem_mapping(res.problem, params.R)
-    return render_animation(
-        traj, params, out_path, fps=fps, speed=speed, dpi=dpi, figsize=figsize, progress=progress,
-        annotations=marks,
-    )  # fmt: skip
+    with atomic_path(out_path) as tmp:
+        info = render_animation(
+            traj, params, tmp, fps=fps, speed=speed, dpi=dpi, figsize=figsize,
+            progress=progress, annotations=marks,
+        )  # fmt: skip
+    return dataclasses.replace(info, path=out_path)
