@@ -11,6 +11,15 @@ The library never prints; the CLI shows these records unless ``--quiet``.
 :func:`compile_count` and :func:`compile_seconds` count the compiler's runs in
 this process.
 
+Killed compiles
+---------------
+A compile writes ``.<library stem>.<pid>-<hex>.c`` and ``...<suffix>.tmp`` beside the
+library, holding the library's lock file (``<library stem>.lock``), and removes them
+whatever happens in Python. A process killed meanwhile (SIGKILL) cannot: the next
+compile into the cache removes the temporary files of every library whose lock nobody
+holds (:func:`remove_stale_temps`). The compiler itself dies with the process that ran
+it (:func:`~sphere_ocp.codegen.compiler.child_dies_with_parent`).
+
 Failures
 --------
 A compiler that fails raises a :class:`~sphere_ocp.errors.CompileError` that
@@ -25,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import secrets
 import shlex
 import subprocess
@@ -33,9 +43,15 @@ import time
 from pathlib import Path
 
 from sphere_ocp.codegen.cache import _CHECKSUM_SUFFIX, _Build, _checksum_path, _sha256_file
+from sphere_ocp.codegen.compiler import child_dies_with_parent
 from sphere_ocp.errors import CompileError
 
-__all__ = ["KEEP_FAILED_ENV", "compile_count", "compile_seconds"]
+try:  # POSIX; without it stale temporary files are left for good
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
+__all__ = ["KEEP_FAILED_ENV", "compile_count", "compile_seconds", "remove_stale_temps"]
 
 _log = logging.getLogger("sphere_ocp.codegen")
 
@@ -120,6 +136,62 @@ def _keep_failed() -> bool:
     return bool(value) and value != "0"
 
 
+# A compile's temporary files: ".<stem>.<pid>-<8 hex>" then ".c", or a suffix and ".tmp".
+_TEMP = re.compile(r"\.(?P<stem>.+)\.\d+-[0-9a-f]{8}(\.c|\.[A-Za-z0-9]+\.tmp)")
+
+
+def _unheld(lock: Path) -> bool:
+    """True if nobody holds ``lock`` (it is taken and released again to tell)."""
+    try:
+        with open(lock, "a") as handle:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
+    except OSError:  # held (BlockingIOError), or the cache cannot be written
+        return False
+    return True
+
+
+def remove_stale_temps(cache: Path, *, held: str | None = None) -> list[str]:
+    """Remove the temporary files that killed compiles left in ``cache``.
+
+    Parameters
+    ----------
+    cache : Path
+        The cache directory.
+    held : str, optional
+        The stem of a library whose lock the caller holds: its temporary files are
+        stale too (the caller has not written its own yet).
+
+    Returns
+    -------
+    list of str
+        The names removed.
+    """
+    if fcntl is None:  # pragma: no cover - Windows
+        return []
+    try:
+        names = os.listdir(cache)
+    except OSError:
+        return []
+    stale: dict[str, bool] = {}
+    removed = []
+    for name in names:
+        m = _TEMP.fullmatch(name)
+        if m is None:
+            continue
+        stem = m["stem"]
+        if stem not in stale:
+            stale[stem] = stem == held or _unheld(cache / f"{stem}.lock")
+        if stale[stem]:
+            with contextlib.suppress(OSError):
+                (cache / name).unlink()
+                removed.append(name)
+    if removed:
+        _log.info("removed %d temporary files of killed compiles from %s: %s", len(removed),
+                  cache, ", ".join(sorted(removed)))  # fmt: skip
+    return removed
+
+
 def _build(build: _Build, library: Path) -> None:
     """Compile to temporary files next to ``library``; install it and its checksum atomically.
 
@@ -139,6 +211,7 @@ def _build(build: _Build, library: Path) -> None:
     argv = [*cmd, *build.compile_flags, "-o", str(tmp_lib), str(src_path), *build.link_flags]
     opt = build.compile_flags[0]
     kb = len(source) // 1024
+    remove_stale_temps(library.parent, held=stem)
     try:
         src_path.write_text(source)
         _log.info(
@@ -152,7 +225,9 @@ def _build(build: _Build, library: Path) -> None:
         )
         t0 = time.perf_counter()
         try:
-            proc = subprocess.run(argv, capture_output=True, text=True, check=False)
+            # run() kills the compiler on any exception here, Ctrl-C included
+            proc = subprocess.run(argv, capture_output=True, text=True, check=False,
+                                  preexec_fn=child_dies_with_parent())  # fmt: skip
         except OSError as exc:
             _log.info("compiling %s failed: could not run the compiler", name)
             raise CompileError(f"could not run the C compiler {shlex.join(argv)}: {exc}") from exc

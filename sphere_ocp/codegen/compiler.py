@@ -12,18 +12,28 @@ A command that is asked for (an argument or ``$CC``) is authoritative: if it
 cannot be found, the search stops there instead of silently running another
 compiler. :func:`compiler_identity` names the compiler that was found (its
 resolved path and ``--version`` output) for the compile cache's key.
+
+A compiler run by this package dies with it: :func:`child_dies_with_parent` gives the
+``preexec_fn`` that asks Linux to kill the child when its parent dies (a SIGKILL of
+the parent included), and a child is killed on any exception in the parent
+(``subprocess.run`` does so, Ctrl-C included).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shlex
 import shutil
+import signal
 import subprocess
+import sys
 import threading
+from collections.abc import Callable
 
 __all__ = [
     "CANDIDATES",
+    "child_dies_with_parent",
     "compiler_available",
     "compiler_identity",
     "find_compiler",
@@ -126,6 +136,47 @@ def compiler_identity(cmd: list[str]) -> str:
     with _lock:
         _identities[key] = identity
     return identity
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_prctl_fn: list = []
+
+
+def _prctl():
+    """The C library's ``prctl`` on Linux, else None."""
+    with _lock:
+        if not _prctl_fn:
+            fn = None
+            if sys.platform.startswith("linux"):
+                try:
+                    fn = ctypes.CDLL(None, use_errno=True).prctl
+                    fn.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong,
+                                   ctypes.c_ulong, ctypes.c_ulong]  # fmt: skip
+                    fn.restype = ctypes.c_int
+                except (OSError, AttributeError):
+                    fn = None
+            _prctl_fn.append(fn)
+        return _prctl_fn[0]
+
+
+def child_dies_with_parent() -> Callable[[], None] | None:
+    """A ``preexec_fn`` for ``subprocess`` that has the child killed when this process
+    dies (Linux's ``PR_SET_PDEATHSIG``, SIGKILL); None where there is no such call.
+
+    The signal follows the thread that starts the child: start it from the thread
+    that waits for it (as ``subprocess.run`` does).
+    """
+    prctl = _prctl()
+    if prctl is None:
+        return None
+    parent = os.getpid()
+
+    def preexec() -> None:
+        prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before the call: go too
+            os._exit(1)
+
+    return preexec
 
 
 def _forget_identities() -> None:
