@@ -45,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
             with_params=args.with_params,
             robot_source=args.robot or "paper",
         )
-        built = None if args.no_compile else build_export(stage.path)
+        built = None if args.no_compile else build_export(stage.path, shown_as=args.out)
     print(f"wrote {len(result.files)} files to {args.out}")
     if built is None:
         print("not compiled (--no-compile): build with 'make' or CMake in that directory")

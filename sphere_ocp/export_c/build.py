@@ -31,7 +31,7 @@ class BuildResult:
 find_c_compiler = find_compiler
 
 
-def _run(cmd: list[str], cwd: Path, timeout: float) -> None:
+def _run(cmd: list[str], cwd: Path, timeout: float, shown: str | Path) -> None:
     try:
         proc = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired as exc:
@@ -39,7 +39,7 @@ def _run(cmd: list[str], cwd: Path, timeout: float) -> None:
     if proc.returncode != 0:
         output = (proc.stdout + proc.stderr).strip() or "(no output)"
         raise CompileError(
-            f"building the C export in {cwd} failed: {shlex.join(cmd)} "
+            f"building the C export in {shown} failed: {shlex.join(cmd)} "
             f"(exit {proc.returncode}):\n{output}"
         )
 
@@ -51,6 +51,7 @@ def build_export(
     cflags: Sequence[str] = STRICT_CFLAGS,
     example: bool = True,
     timeout: float = 300.0,
+    shown_as: str | Path | None = None,
 ) -> BuildResult:
     """Compile an export directly (no make): ``libsphere.a``, ``libsphere.so``, ``example``.
 
@@ -68,6 +69,9 @@ def build_export(
         Also build the example program.
     timeout : float
         Seconds allowed per compiler call.
+    shown_as : str or Path, optional
+        The directory as messages name it, when ``out_dir`` is a staging directory
+        that moves there afterwards (:mod:`sphere_ocp.outputs.staging`).
 
     Raises
     ------
@@ -75,6 +79,7 @@ def build_export(
         No compiler, or a compiler call failed (its output is in the message).
     """
     out = Path(out_dir)
+    shown = out if shown_as is None else shown_as
     compiler = find_compiler(cc)
     if compiler is None:
         raise CompileError(
@@ -113,19 +118,20 @@ def build_export(
             errors.append(f"{shlex.join(cmd)} (exit {proc.returncode}):\n{output}")
     if errors:
         raise CompileError(
-            f"building the C export in {out} failed (the sources are written; "
+            f"building the C export in {shown} failed (the sources are written; "
             "fix the compiler or build them with make):\n" + "\n".join(errors)
         )
     static_lib = out / "libsphere.a"
     static_lib.unlink(missing_ok=True)
-    _run([ar, "rcs", static_lib.name, *objects], out, timeout)
-    _run([*compiler, *flags, "-shared", "-o", "libsphere.so", *objects, "-lm"], out, timeout)
+    _run([ar, "rcs", static_lib.name, *objects], out, timeout, shown)
+    _run([*compiler, *flags, "-shared", "-o", "libsphere.so", *objects, "-lm"], out, timeout, shown)
     exe: Path | None = None
     if example:
         _run(
             [*compiler, *flags, "-o", "example", EXAMPLE_SOURCE, static_lib.name, "-lm"],
             out,
             timeout,
+            shown,
         )
         exe = out / "example"
     return BuildResult(
