@@ -44,7 +44,7 @@ import sphere_ocp.ocp.transcriptions.condensed as cond
 import sphere_ocp.ocp.transcriptions.condensed_eval as cond_eval
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.guess.guesses import make_guess
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.solver import solve_transcription
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

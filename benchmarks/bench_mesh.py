@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from sphere_ocp.ocp import model_of, solve
-from sphere_ocp.ocp.problem.parser import load_problem, problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, problem_from_mapping
 from sphere_ocp.ocp.solving.mesh import error_estimate, solve_refined
 from sphere_ocp.ocp.solving.solver import solve_transcription
 from sphere_ocp.ocp.transcriptions.collocation import make_scheme

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.guess.guesses import from_result, make_guess
-from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import problem_from_mapping
 from sphere_ocp.ocp.problem.sections import CostWeights, Horizon
 from sphere_ocp.ocp.solving.solver import solve, solve_transcription
 from sphere_ocp.ocp.transcriptions.lifted import Transcription

@@ -45,7 +45,7 @@ import numpy as np
 from sphere_ocp.api import Problem
 from sphere_ocp.ocp.guess.guesses import from_result
 from sphere_ocp.ocp.guess.routes import route_count
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.solver import solve
 
 SUITE = Path(__file__).resolve().parents[1] / "problems" / "obstacles"
@@ -83,13 +83,13 @@ def _random_problems(kinds, count: int, seed: int) -> list:
     out = []
     for kind in kinds:
         template = Problem.from_yaml(SUITE / f"two_zones_{kind}.yaml")
-        ocp = template.ocp
+        ocp = template
         R, margin = ocp.robot.l + ocp.robot.r, ocp.obstacle_margin
         for lay in random_layouts(count, seed, R=R, margin=margin):
             final = dict(template.to_mapping()["final"], x=lay["target"][0], y=lay["target"][1])
             p = template.replace(name=f"{lay['name']}_{kind}", obstacles=lay["obstacles"],
                                  final=final)  # fmt: skip
-            out.append(p.ocp)
+            out.append(p)
     return out
 
 
@@ -100,7 +100,7 @@ def variants(path: Path) -> dict[str, object]:
     ``horizon x1.25`` (a fixed horizon's duration, or a free one's guess, within its
     bounds)."""
     p = Problem.from_yaml(path)
-    ocp = p.ocp
+    ocp = p
     N = ocp.discretisation.N
     h = ocp.horizon
 
@@ -119,7 +119,7 @@ def variants(path: Path) -> dict[str, object]:
         "horizon x0.75": timed(0.75),
         "horizon x1.25": timed(1.25),
     }
-    return {label: q.ocp for label, q in out.items()}
+    return {label: q for label, q in out.items()}
 
 
 def _with_transcription(problem, transcription: str | None):

@@ -44,8 +44,8 @@ import numpy as np
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.guess.guesses import make_guess
-from sphere_ocp.ocp.problem.parser import load_problem
-from sphere_ocp.ocp.problem.parser import load_problem as load_suite_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem as load_suite_problem
 from sphere_ocp.ocp.solving.solver import ipopt_options, solve_transcription
 from sphere_ocp.ocp.transcriptions.condensed import make_transcription
 from sphere_ocp.ocp.transcriptions.lifted import Transcription

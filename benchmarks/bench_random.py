@@ -220,7 +220,7 @@ def obstacle_case(rng, seed: int, k: int, kind: str) -> Case:
             "final": {"preset": "rest", "x": float(goal[0]), "y": float(goal[1])},
         }
         energy = Problem(horizon={"duration": 1.0}, cost={"work": 1.0, "copper_loss": 1.0},
-                         motor=dict(MOTOR), **common).ocp  # fmt: skip
+                         motor=dict(MOTOR), **common)  # fmt: skip
         try:
             route_m = route_length(energy)
         except NoPathError:
@@ -369,7 +369,7 @@ def _solve(problem: Problem) -> dict[str, Any]:
     """Solve from the problem's settings; a row of figures (an error is a row too)."""
     t0 = time.perf_counter()
     try:
-        r = solve(problem.ocp, verbose=False)
+        r = solve(problem, verbose=False)
     except Exception as exc:  # a case that fails is reported, and the run goes on
         return {"status": f"error {type(exc).__name__}: {exc}".replace("\n", " ")[:160],
                 "success": False, "certified": False, "failed": [], "iterations": None,
@@ -411,7 +411,7 @@ def _baseline(case: Case, workdir: Path, default: dict) -> tuple[Problem, str, s
     disc = dict(case.mapping["discretisation"])
     where = "start mesh"
     first = build(case, workdir)
-    if not _on_start_mesh(default, first.ocp.discretisation):
+    if not _on_start_mesh(default, first.discretisation):
         disc.update(N=default["N"], mesh=default["fractions"], degree=default["degree"])
         where = f"default's final mesh (N {default['N']}, degree {default['degree']})"
     try:
@@ -438,7 +438,7 @@ def run_case(case: Case, workdir: str | Path, baseline: bool = True) -> dict[str
         if baseline:
             row["baseline"] = {**row["default"], "mesh": "no problem"}
         return row
-    row["start_N"] = problem.ocp.discretisation.N
+    row["start_N"] = problem.discretisation.N
     row["default"] = _solve(problem)
     if baseline:
         pb, where, note = _baseline(case, workdir, row["default"])

@@ -35,7 +35,7 @@ import numpy as np
 
 from sphere_ocp.model.params import RobotParams, load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.reference import Heading
 from sphere_ocp.ocp.problem.sections import Guess
 from sphere_ocp.ocp.solving.sampling import tracking_errors

@@ -37,7 +37,7 @@ CASE = ROOT / "problems" / "suite" / "waypoints.yaml"
 
 
 def _csv(path: Path, problem: Problem, t: np.ndarray) -> Path:
-    ref = problem.ocp.reference
+    ref = problem.reference
     assert ref is not None
     xy = ref.evaluate(t)
     return write_csv(path, [("t", "s", t), ("x", "m", xy[:, 0]), ("y", "m", xy[:, 1])])
@@ -47,7 +47,7 @@ def run(N: int | None) -> list[dict]:
     wp = Problem.from_yaml(CASE)
     if N is not None:
         wp = wp.with_N(N)
-    ocp = wp.ocp
+    ocp = wp
     initial = {c.name: c.lower for c in ocp.initial}
     wp = wp.replace(initial=initial)
     T = ocp.horizon.initial

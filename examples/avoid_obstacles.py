@@ -1,6 +1,7 @@
 """Plan around obstacles: from rest at the origin to rest at (4, 1) m in 10 s with the
 least energy from the battery (positive work and the motor's copper loss), around two
-keep-out zones; write a figure of the path.
+keep-out zones (grey; dotted: where the shell's centre must stay out); write a
+figure of the path.
 
 Run: ``python examples/avoid_obstacles.py [--N 60] [--out avoid_obstacles.png]``
 (``--N 20`` is a coarse, quick run).
@@ -11,11 +12,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sphere_ocp.ocp.problem.parser import load_problem
-from sphere_ocp.ocp.solving.solver import solve
-from sphere_ocp.plots.annotations import draw_on_plan, from_problem
-from sphere_ocp.plots.figures import new_figure, save
-from sphere_ocp.state import XY
+import numpy as np
+from matplotlib.figure import Figure
+
+from sphere_ocp import Problem
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "obstacles" / "two_zones_energy.yaml"
 
@@ -30,27 +30,31 @@ def main() -> int:
     )
     args = ap.parse_args()
 
-    problem = load_problem(PROBLEM)
+    problem = Problem.from_yaml(PROBLEM)
     if args.N is not None:
-        problem = problem.with_discretisation(N=args.N)
-    result = solve(problem, verbose=False)
+        problem = problem.with_N(args.N)
+    result = problem.solve()
     cert = result.certificate
     clearance = None if cert is None else cert.min_clearance_m
 
-    fig = new_figure(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4), layout="constrained")
     ax = fig.subplots()
-    xy = result.X[:, XY]
-    ax.plot(xy[:, 0], xy[:, 1], ".-", ms=3, label="plan (mesh points)")
-    draw_on_plan(ax, from_problem(problem))
+    ax.plot(result.state("x"), result.state("y"), ".-", ms=3, label="plan (mesh points)")
+    turn = np.linspace(0.0, 2.0 * np.pi, 181)
+    for zone, keep_out in zip(problem.obstacles, problem.keep_out_radii(), strict=True):
+        ax.fill(zone.x + zone.radius * np.cos(turn), zone.y + zone.radius * np.sin(turn),
+                color="0.7")  # fmt: skip
+        ax.plot(zone.x + keep_out * np.cos(turn), zone.y + keep_out * np.sin(turn), "k:", lw=1)
     ax.set(xlabel="x [m]", ylabel="y [m]", title=f"{problem.name}: {result.objective:.4g} J")
     ax.axis("equal")
     ax.grid(True)
     ax.legend(fontsize=7)
-    save(fig, Path(args.out))
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
     print(
         f"{result.status} after {result.iterations} iterations; energy "
         f"{result.objective:.4g} J; min clearance {clearance} m; certified "
-        f"{bool(cert is not None and cert.passed)}; wrote {args.out}"
+        f"{result.passed}; wrote {args.out}"
     )
     return 0 if result.success else 1
 

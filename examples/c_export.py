@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     t = np.arange(0.0, r.time[-1] - 0.5 * h, h)
     tau = r.torque(t + 0.5 * h)  # the plan's torque over each step
     with tempfile.TemporaryDirectory() as tmp:
-        X = replay_in_c(SphereRobot(problem.ocp.robot), r.raw.X[0], tau, Path(tmp))
+        X = replay_in_c(SphereRobot(problem.robot), r.raw.X[0], tau, Path(tmp))
     tc = t + h
     dev = np.hypot(X[:, 0] - r.state("x", tc), X[:, 1] - r.state("y", tc))
     print(f"{r.status}, {r.iterations} iterations; C replay of {len(tau)} steps: largest "

@@ -27,7 +27,7 @@ def main(argv: list[str] | None = None) -> int:
 
     problem = Problem.from_yaml(ROOT / "problems" / "point_to_point_min_time.yaml").with_N(args.N)
     r = solve(problem)
-    tau_max = problem.ocp.limits.tau_max
+    tau_max = problem.limits.tau_max
     print(f"{r.status}, {r.iterations} iterations, t_f = {r.time[-1]:.4f} s, "
           f"certificate {'passed' if r.passed else 'NOT passed'}")  # fmt: skip
 

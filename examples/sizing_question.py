@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     answer = f"up to {max(good):g} m/s" if good else "not even the slowest speed tried"
     print(f"answer: {answer}")
 
-    peak = circle(speeds[0], args.N).ocp.motor.geared.peak_torque  # type: ignore[union-attr]
+    peak = circle(speeds[0], args.N).motor.geared.peak_torque  # type: ignore[union-attr]
     fig = Figure(figsize=(10, 3.8), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     ax1.semilogy([r[0] for r in rows], [r[1] for r in rows], "o-")

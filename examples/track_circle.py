@@ -6,18 +6,17 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from sphere_ocp import Problem
+from sphere_ocp import Circle, CostWeights, Discretisation, Horizon, Problem
 
 ap = argparse.ArgumentParser(description=__doc__)
 ap.add_argument("--N", type=int, default=120)
 ap.add_argument("--out", type=Path, default=Path(__file__).parent / "figures" / "track_circle.png")
 args = ap.parse_args()
-circle = {"kind": "circle", "radius": 0.5, "speed": 0.3, "ramp_s": 2.0}
-r = Problem(horizon={"duration": 12.0}, discretisation={"N": args.N}, reference=circle,
-            cost={"tracking": 1000.0, "effort": 0.01}, limits={"tau_max": 1.0},
+r = Problem(horizon=Horizon(duration=12.0), discretisation=Discretisation(N=args.N),
+            reference=Circle(radius=0.5, speed=0.3, ramp_s=2.0),
+            cost=CostWeights(tracking=1000.0, effort=0.01),
             initial={"preset": "reference_start"}).solve()  # fmt: skip
 print(f"{r.status}, {r.iterations} iterations, certified: {r.passed}")
-
 t = np.linspace(0.0, r.final_time, 1201)
 fig = Figure(figsize=(10, 4.2), layout="constrained")
 ax1, ax2 = fig.subplots(1, 2)

@@ -1,8 +1,7 @@
 """Planning from Python: :class:`Problem`, :func:`solve` and the :class:`Result`.
 
-A problem is its problem file's mapping: :meth:`Problem.from_yaml` reads one, and
-the constructor takes the same sections as keyword arguments, so that a script reads
-like the YAML::
+A problem's sections are typed dataclasses, or the problem file's mappings of them;
+:meth:`Problem.from_yaml` reads a problem file::
 
     from sphere_ocp import Problem, solve
 
@@ -11,34 +10,28 @@ like the YAML::
     r.state("q2"), r.torques, r.time
     r.to_csv("plan.csv")              # exactly the solution.csv of ``sphere-ocp solve``
 
-Keep-out zones and via-points are sections too: ``obstacles`` and ``via`` take a list
-of mappings (the file's keys) or of :class:`Obstacle` and :class:`ViaPoint`, and
-``obstacle_margin`` the default margin [m]::
+Keep-out zones and via-points are sections too: ``obstacles`` and ``via`` take
+:class:`Obstacle` and :class:`ViaPoint` (or mappings of their keys)::
 
-    p = Problem(horizon={"duration": 8.0}, cost={"work": 1.0, "effort": 1e-3},
-                final={"preset": "rest", "x": 3.0}, guess={"kind": "straight"},
+    p = Problem(horizon=Horizon(duration=8.0), cost=CostWeights(work=1.0, effort=1e-3),
+                final={"preset": "rest", "x": 3.0}, guess=Guess("straight"),
                 obstacles=[Obstacle(x=1.5, y=0.1, radius=0.3)], obstacle_margin=0.01)
 
-Both ways are validated by the one parser of the problem file
-(:func:`sphere_ocp.ocp.problem.parser.problem_from_mapping`), so the same bad input
+Mappings are validated by the one parser of the problem file
+(:func:`sphere_ocp.ocp.problem.ocp_problem.problem_from_mapping`), so the same bad input
 gives the same error (:class:`~sphere_ocp.errors.ConfigError`, same key and reason).
-Every ``with_*`` returns a new problem, parsed again. :attr:`Problem.ocp` is the
-planner's :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` and :attr:`Result.raw`
-its :class:`~sphere_ocp.ocp.solving.result.OcpResult`; a result's own attributes
+Every ``with_*`` returns a new problem, validated again. :attr:`Result.raw` is the
+planner's :class:`~sphere_ocp.ocp.solving.result.OcpResult`; a result's own attributes
 (``success``, ``objective``, ``X``, ``U``, ``t``, ...) are typed properties over it.
 """
 
 from __future__ import annotations
 
-import copy
-import dataclasses
 import json
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
@@ -46,229 +39,56 @@ from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import RobotParams
 from sphere_ocp.ocp.guess.obstacles import Obstacle, ViaPoint
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-from sphere_ocp.ocp.problem.parser import PROBLEM_KEYS, problem_from_mapping
+from sphere_ocp.ocp.problem.path_sections import Circle, FigureEight, LaneChange, Line
+from sphere_ocp.ocp.problem.reference import Heading, Reference
+from sphere_ocp.ocp.problem.sections import (
+    CostWeights,
+    Discretisation,
+    Guess,
+    Horizon,
+    Limits,
+    MotorSpec,
+    SolverOptions,
+    StateConstraint,
+)
 from sphere_ocp.ocp.solving.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
-from sphere_ocp.yaml_io import read_yaml_mapping
 
-__all__ = ["Obstacle", "Problem", "Result", "ViaPoint", "solve"]
+__all__ = [
+    "Circle", "CostWeights", "Discretisation", "FigureEight", "Guess", "Heading", "Horizon",
+    "LaneChange", "Limits", "Line", "MotorSpec", "Obstacle", "Problem", "Reference", "Result",
+    "RobotParams", "SolverOptions", "StateConstraint", "ViaPoint", "solve",
+]  # fmt: skip
 
-#: The sections of a problem file, in its order (each a keyword of :class:`Problem`).
-SECTIONS: tuple[str, ...] = PROBLEM_KEYS
 _SHELL_EULER = tuple(n for n, _ in schema.SHELL_EULER_COLUMNS)
 
 
-def _plain(value: Any) -> Any:
-    """A section value as the YAML would hold it (a RobotParams becomes its mapping, an
-    Obstacle or a ViaPoint its keys, the unset ``margin`` or ``time`` left out)."""
-    if isinstance(value, RobotParams):
-        return value.to_dict()
-    if isinstance(value, (Obstacle, ViaPoint)):
-        return {k: v for k, v in dataclasses.asdict(value).items() if v is not None}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return copy.deepcopy(value)
+class Problem(OcpProblem):
+    """A planning problem: typed sections, validated when built, and :meth:`solve`.
 
+    Each section is a frozen dataclass (:class:`Horizon`, :class:`Discretisation`,
+    :class:`Limits`, :class:`CostWeights`, :class:`Reference` or a built-in path
+    such as :class:`Circle` (``Circle(radius=0.5, speed=0.3)``), :class:`Guess`,
+    :class:`SolverOptions`, :class:`MotorSpec`, :class:`Heading`, tuples of
+    :class:`Obstacle` and :class:`ViaPoint`), or the problem file's mapping of it::
 
-class Problem:
-    """A planning problem, as its problem file says it.
+        Problem(horizon=Horizon(duration=8.0), cost=CostWeights(work=1.0, effort=1e-3),
+                final={"preset": "rest", "x": 3.0}, guess=Guess("straight"),
+                obstacles=[Obstacle(x=1.5, y=0.1, radius=0.3)])
 
-    Parameters
-    ----------
-    name : str, optional
-    robot : str, mapping or RobotParams, optional
-        A robot file, the parameters (the file's keys), or a
-        :class:`~sphere_ocp.model.params.RobotParams`; default the paper's robot.
-    horizon, discretisation, reference, cost, limits : mapping, optional
-    initial, final, guess, solver, motor, heading : mapping, optional
-        The sections of ``problems/*.yaml``, with their keys (e.g.
-        ``horizon={"duration": 10.0}``, ``reference={"kind": "circle", "radius": 0.5,
-        "speed": 0.3}``, ``final={"preset": "rest", "x": 2.0}``).
-    obstacles : sequence of mapping or Obstacle, optional
-        Keep-out zones (keys ``x``, ``y``, ``radius``, ``margin``).
-    obstacle_margin : float, optional
-        The zones' default margin [m].
-    via : sequence of mapping or ViaPoint, optional
-        Via-points (keys ``x``, ``y``, ``tolerance``, ``time``).
-    base_dir : str or Path, optional
-        Folder that relative file names (robot, reference.file, motor.catalog,
-        guess.file) are relative to; default the working directory.
+    With a mapping among them the problem is parsed whole by the problem file's
+    parser, so the same bad input gives the same
+    :class:`~sphere_ocp.errors.ConfigError` (same key, same reason). The sections,
+    their keys and their defaults are those of ``docs/problem-files.md``; the
+    parameters below are inherited from
+    :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem`, the planner's view of
+    the same data, which every planner function takes.
 
-    Raises
-    ------
-    ConfigError
-        As the problem file's parser raises it, naming the key and what was expected.
+    Reading and writing: :meth:`from_yaml`, :meth:`from_mapping`, :meth:`to_mapping`,
+    :meth:`to_yaml`. Changing: :meth:`replace` (whole sections) and the ``with_*``
+    methods, each returning a new problem, validated again.
     """
-
-    def __init__(self, *, base_dir: str | Path | None = None, **sections: Any) -> None:
-        unknown = [k for k in sections if k not in SECTIONS]
-        if unknown:
-            raise ConfigError(
-                f"unknown key(s) {', '.join(map(repr, unknown))}; allowed: {', '.join(SECTIONS)}",
-                file="<problem>",
-                key=unknown[0],
-            )
-        data = {k: _plain(sections[k]) for k in SECTIONS if sections.get(k) is not None}
-        base = Path(base_dir) if base_dir is not None else Path.cwd()
-        self._init(data, file=None, base=base)
-
-    def _init(self, data: dict[str, Any], file: str | None, base: Path) -> None:
-        self._data = data
-        self._file = file
-        self._base = base
-        # Without a file the parser takes relative paths from the working directory:
-        # name a file in ``base`` (never read) so that they are relative to it.
-        where = file if file is not None else str(base / "<problem>")
-        try:
-            self._ocp = problem_from_mapping(data, file=where)
-        except ConfigError as exc:
-            if file is None and exc.file == where:
-                raise ConfigError(exc.reason, file="<problem>", key=exc.key) from None
-            raise
-
-    @classmethod
-    def _of(cls, data: dict[str, Any], file: str | None, base: Path) -> Problem:
-        new = cls.__new__(cls)
-        new._init(data, file, base)
-        return new
-
-    @classmethod
-    def from_yaml(cls, path: str | Path) -> Problem:
-        """Read a problem file (relative paths in it are relative to its folder)."""
-        data = read_yaml_mapping(path)
-        return cls._of(dict(data), str(path), Path(path).parent)
-
-    @classmethod
-    def from_ocp(cls, problem: OcpProblem) -> Problem:
-        """Wrap an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` (its mapping is rebuilt
-        only for :meth:`Result.save`'s ``problem.yaml``; ``with_*`` need a mapping)."""
-        new = cls.__new__(cls)
-        new._data, new._file, new._base, new._ocp = {}, None, Path.cwd(), problem
-        return new
-
-    # ----------------------------------------------------------------- reading
-    @property
-    def ocp(self) -> OcpProblem:
-        """The validated planner problem."""
-        return self._ocp
-
-    @property
-    def name(self) -> str:
-        """The problem's name."""
-        return self._ocp.name
-
-    @property
-    def file(self) -> str | None:
-        """The problem file it was read from, or None."""
-        return self._file
-
-    def to_mapping(self) -> dict[str, Any]:
-        """The problem's mapping, as a problem file would hold it (a copy)."""
-        return copy.deepcopy(self._data)
-
-    def to_yaml(self, path: str | Path) -> Path:
-        """Write the problem file of this problem (its mapping; the files it names keep
-        the paths given, relative to where the problem was read or built) to ``path``."""
-        path = Path(path)
-        path.write_text(yaml.safe_dump(self.to_mapping(), sort_keys=False), encoding="utf-8")
-        return path
-
-    def __repr__(self) -> str:
-        return f"Problem({self.name!r}, {self._file or 'from Python'})"
-
-    # ---------------------------------------------------------------- changing
-    def _changed(self, section: str, values: Mapping[str, Any] | Any, merge: bool) -> Problem:
-        return self._with({section: values}, merge=merge)
-
-    def _with(self, sections: Mapping[str, Any], merge: bool) -> Problem:
-        """A new problem with ``sections`` changed at once, parsed again as a whole."""
-        if not self._data and self._file is None:
-            raise ConfigError("a problem wrapped from an OcpProblem has no mapping to change")
-        data = copy.deepcopy(self._data)
-        for section, values in sections.items():
-            if section not in SECTIONS:
-                raise ConfigError(
-                    f"unknown section {section!r}; allowed: {', '.join(SECTIONS)}",
-                    file="<problem>",
-                    key=section,
-                )
-            if merge and isinstance(values, Mapping):
-                old = data.get(section)
-                merged = dict(old) if isinstance(old, Mapping) else {}
-                merged.update(copy.deepcopy(dict(values)))
-                data[section] = merged
-            elif values is None:
-                data.pop(section, None)
-            else:
-                data[section] = _plain(values)
-        return Problem._of(data, self._file, self._base)
-
-    def replace(self, **sections: Any) -> Problem:
-        """A new problem with whole sections replaced at once (None removes a section),
-        e.g. ``replace(horizon={"duration": 6.0}, cost={"effort": 1.0})``; each
-        ``with_*`` changes one section, and the problem must be valid after it."""
-        return self._with(sections, merge=False)
-
-    def with_limits(self, **limits: Any) -> Problem:
-        """A new problem with some ``limits`` changed (``tau_max``, ``speed_max``,
-        ``power_max``, ``tilt_max_deg``; None lifts a limit)."""
-        return self._changed("limits", limits, merge=True)
-
-    def with_cost(self, **weights: Any) -> Problem:
-        """A new problem with some ``cost`` weights changed."""
-        return self._changed("cost", weights, merge=True)
-
-    def with_solver(self, **options: Any) -> Problem:
-        """A new problem with some ``solver`` options changed."""
-        return self._changed("solver", options, merge=True)
-
-    def with_horizon(
-        self,
-        duration: float | None = None,
-        *,
-        min: float | None = None,  # noqa: A002 - the problem file's key
-        max: float | None = None,  # noqa: A002
-        guess: float | None = None,
-    ) -> Problem:
-        """A new problem with the horizon given anew: a fixed ``duration`` [s], or a
-        free one between ``min`` and ``max`` (``guess``: the first solve's)."""
-        given = {"duration": duration, "min": min, "max": max, "guess": guess}
-        return self._changed("horizon", {k: v for k, v in given.items() if v is not None},
-                             merge=False)  # fmt: skip
-
-    def with_discretisation(self, **changes: Any) -> Problem:
-        """A new problem with some ``discretisation`` keys changed (``scheme``, ``N``,
-        ``degree``, ``mesh``); a new ``N`` drops a user mesh."""
-        disc = dict(self._data.get("discretisation") or {})
-        if "N" in changes and "mesh" not in changes:
-            disc.pop("mesh", None)
-        disc.update(changes)
-        return self._changed("discretisation", disc, merge=False)
-
-    def with_N(self, N: int) -> Problem:  # noqa: N802 - the problem file's key
-        """A new problem with ``N`` mesh intervals."""
-        return self.with_discretisation(N=N)
-
-    def with_reference(self, **reference: Any) -> Problem:
-        """A new problem with the ``reference`` section given anew."""
-        return self._changed("reference", reference, merge=False)
-
-    def with_robot(self, robot: str | Mapping[str, Any] | RobotParams) -> Problem:
-        """A new problem with another robot (a file, the parameters or a RobotParams)."""
-        return self._changed("robot", robot, merge=False)
-
-    def with_initial(self, **initial: Any) -> Problem:
-        """A new problem with the ``initial`` section given anew (``preset``, states)."""
-        return self._changed("initial", initial, merge=False)
-
-    def with_final(self, **final: Any) -> Problem:
-        """A new problem with the ``final`` section given anew (``preset``, states)."""
-        return self._changed("final", final, merge=False)
-
-    def with_motor(self, **motor: Any) -> Problem:
-        """A new problem with the ``motor`` section given anew (no keys: no motor)."""
-        return self._changed("motor", motor or None, merge=False)
 
     def solve(self, *, verbose: bool = False, refine: bool | None = None, **options: Any) -> Result:
         """Plan this problem: :func:`solve` (``sphere_ocp.solve(problem)``)."""
@@ -283,13 +103,12 @@ class Result:
     raw : OcpResult
         The planner's result (every array and figure of the solve).
     problem : OcpProblem
-        The problem solved.
+        The problem solved (a :class:`Problem` when it was one).
     """
 
-    def __init__(self, raw: OcpResult, problem: OcpProblem, source: Problem | None = None):
+    def __init__(self, raw: OcpResult, problem: OcpProblem):
         self.raw = raw
         self.problem = problem
-        self._source = source
 
     def __repr__(self) -> str:
         r = self.raw
@@ -431,14 +250,14 @@ class Result:
         for name in (schema.SOLUTION_NPZ, schema.PROBLEM_FILE):
             if not (out / name).is_file():
                 raise ConfigError(f"expected a result directory holding {name}", file=str(out))
-        source = Problem.from_yaml(out / schema.PROBLEM_FILE)
+        problem = Problem.from_yaml(out / schema.PROBLEM_FILE)
         raw = OcpResult.load(out / schema.SOLUTION_NPZ)
         summary = out / schema.SUMMARY_FILE
         if raw.certificate is None and summary.is_file():
             entry = json.loads(summary.read_text(encoding="utf-8")).get("certificate")
             if entry:
                 raw = raw.with_certificate(Certificate.from_summary(entry))
-        return cls(raw, source.ocp, source)
+        return cls(raw, problem)
 
     def save(self, out_dir: str | Path, *, report: bool = True) -> dict[str, Path]:
         """Write what ``sphere-ocp solve`` writes into ``out_dir``: the solution
@@ -447,13 +266,11 @@ class Result:
         from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
 
         out = Path(out_dir)
-        src = self._source.file if self._source is not None else None
+        src = self.problem.file
         paths = write_solve_outputs(self.raw, self.problem, out,
                                     extra={"problem_file": src})  # fmt: skip
-        if src is not None:
-            paths["problem"] = write_problem_file(out, src, self.problem)
-        elif self._source is not None and self._source.to_mapping():
-            paths["problem"] = write_problem_file(out, self._source.to_mapping(), self.problem)
+        source = src if src is not None else self.problem.to_mapping()
+        paths["problem"] = write_problem_file(out, source, self.problem)
         if report:
             from sphere_ocp.outputs.report import write_report
 
@@ -462,7 +279,7 @@ class Result:
 
 
 def solve(
-    problem: Problem | OcpProblem,
+    problem: OcpProblem,
     *,
     verbose: bool = False,
     refine: bool | None = None,
@@ -472,7 +289,7 @@ def solve(
 
     Parameters
     ----------
-    problem : Problem or OcpProblem
+    problem : Problem (or the planner's OcpProblem)
     verbose : bool
         Show IPOPT's iteration log (stdout). Default False.
     refine : bool, optional
@@ -491,9 +308,6 @@ def solve(
     """
     from sphere_ocp.ocp.solving.solver import solve as _solve
 
-    src = problem if isinstance(problem, Problem) else None
-    ocp = problem.ocp if isinstance(problem, Problem) else problem
     if refine is not None:
-        ocp = ocp.with_discretisation(refine=bool(refine))
-    raw = _solve(ocp, verbose=verbose, **options)
-    return Result(raw, ocp, src)
+        problem = problem.with_discretisation(refine=bool(refine))
+    return Result(_solve(problem, verbose=verbose, **options), problem)

@@ -56,16 +56,40 @@ def test_public_names_are_plain_attributes():
         sphere_ocp.no_such_name  # noqa: B018
 
 
+def _sections(problem):
+    return {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem) if f.compare}
+
+
 def test_problem_in_python_is_the_problem_file():
     from sphere_ocp import Problem
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, load_problem
 
     py = Problem(**S_CURVE_SECTIONS)
-    assert py.ocp == Problem.from_yaml(S_CURVE).ocp
-    # the old names keep working and give the same problem
-    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-    from sphere_ocp.ocp.problem.parser import load_problem
+    assert py == Problem.from_yaml(S_CURVE)
+    # the planner's view of the file has the same sections; a Problem is one
+    assert isinstance(py, OcpProblem) and _sections(py) == _sections(load_problem(S_CURVE))
 
-    assert isinstance(py.ocp, OcpProblem) and py.ocp == load_problem(S_CURVE)
+
+def test_one_problem_class_with_typed_sections():
+    """``sphere_ocp.Problem`` is the planner's problem (its typed sections) with
+    ``solve``; sections given typed and given as mappings make the same problem."""
+    from sphere_ocp import CostWeights, Horizon, Limits, Problem, Reference
+    from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+    from sphere_ocp.sim.reference import SCurve
+
+    assert Problem.__mro__[1] is OcpProblem and set(vars(Problem)) <= {
+        "__doc__", "__module__", "solve", "__static_attributes__", "__firstlineno__",
+    }  # fmt: skip
+    typed = Problem(
+        name="s_curve_tracking", horizon=Horizon(duration=10.0),
+        reference=Reference(kind="s_curve", s_curve=SCurve()),
+        cost=CostWeights(tracking=1000.0, effort=0.01), limits=Limits(tau_max=1.0),
+        initial={"preset": "reference_start"},
+    )  # fmt: skip
+    assert typed == Problem(**S_CURVE_SECTIONS)
+    for name, kind in (("horizon", Horizon), ("cost", CostWeights), ("limits", Limits),
+                       ("reference", Reference)):  # fmt: skip
+        assert isinstance(getattr(typed, name), kind)
 
 
 def test_with_methods_return_new_problems():
@@ -73,21 +97,21 @@ def test_with_methods_return_new_problems():
 
     p = Problem.from_yaml(S_CURVE)
     q = p.with_limits(tau_max=0.3, speed_max=25.0)
-    assert (q.ocp.limits.tau_max, q.ocp.limits.speed_max) == (0.3, 25.0)
-    assert p.ocp.limits.tau_max == 1.0 and p.ocp.limits.speed_max is None
-    assert q.with_limits(speed_max=None).ocp.limits.speed_max is None
-    assert p.with_N(40).ocp.discretisation.N == 40 and p.ocp.discretisation.N == 100
-    assert p.with_horizon(12.0).ocp.horizon.duration == 12.0
-    assert p.with_cost(effort=0.5).ocp.cost == dataclasses.replace(p.ocp.cost, effort=0.5)
-    assert p.with_solver(max_iter=7).ocp.solver.max_iter == 7
+    assert (q.limits.tau_max, q.limits.speed_max) == (0.3, 25.0)
+    assert p.limits.tau_max == 1.0 and p.limits.speed_max is None
+    assert q.with_limits(speed_max=None).limits.speed_max is None
+    assert p.with_N(40).discretisation.N == 40 and p.discretisation.N == 100
+    assert p.with_horizon(12.0).horizon.duration == 12.0
+    assert p.with_cost(effort=0.5).cost == dataclasses.replace(p.cost, effort=0.5)
+    assert p.with_solver(max_iter=7).solver.max_iter == 7
     free = Problem.from_yaml(PROBLEMS / "point_to_point_min_time.yaml")
     fixed = free.replace(horizon={"duration": 6.0}, cost={"effort": 1.0})
-    assert fixed.ocp.horizon.duration == 6.0 and not fixed.ocp.horizon.free
+    assert fixed.horizon.duration == 6.0 and not fixed.horizon.free
     # no guess given: the planner derives one (routes.guess_horizon); the horizon alone
     # falls back to the middle of its bounds
-    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.guess is None
-    assert free.with_horizon(min=2.0, max=9.0).ocp.horizon.initial == 5.5
-    assert free.with_horizon(min=2.0, max=9.0, guess=3.0).ocp.horizon.initial == 3.0
+    assert free.with_horizon(min=2.0, max=9.0).horizon.guess is None
+    assert free.with_horizon(min=2.0, max=9.0).horizon.initial == 5.5
+    assert free.with_horizon(min=2.0, max=9.0, guess=3.0).horizon.initial == 3.0
     # a new problem is validated as a whole, as a file would be
     with pytest.raises(ConfigError) as exc:
         free.with_horizon(6.0)  # the time cost needs a free horizon
@@ -141,8 +165,11 @@ def test_api_and_yaml_give_the_same_error(tmp_path, changes, key):
 def test_unknown_section_is_refused():
     from sphere_ocp import Problem
 
-    with pytest.raises(ConfigError, match="unknown key.*'limit'") as exc:
-        Problem(limit={"tau_max": 1.0})
+    # the constructor's keywords are the sections: Python's own error names the typo
+    with pytest.raises(TypeError, match="'limit'"):
+        Problem(limit={"tau_max": 1.0})  # type: ignore[call-arg]
+    with pytest.raises(ConfigError, match="key 'limit': unknown key") as exc:
+        Problem.from_mapping({"limit": {"tau_max": 1.0}})
     assert exc.value.key == "limit"
     with pytest.raises(ConfigError, match="unknown section 'limit'") as exc:
         Problem.from_yaml(S_CURVE).replace(limit={"tau_max": 1.0})
@@ -229,7 +256,7 @@ def test_summary_certificate_and_save(coarse, tmp_path):
     from sphere_ocp import Problem
 
     again = Problem.from_yaml(tmp_path / "saved" / schema.PROBLEM_FILE)
-    assert again.ocp.discretisation.N == 50 and again.ocp.reference == problem.ocp.reference
+    assert again.discretisation.N == 50 and again.reference == problem.reference
 
 
 @pytest.mark.slow
@@ -242,7 +269,7 @@ def test_result_loads_from_its_directory(coarse, tmp_path):
 
     out, problem, r = coarse
     back = Result.load(out)
-    assert back.problem.reference == problem.ocp.reference
+    assert back.problem.reference == problem.reference
     assert np.array_equal(back.X, r.X) and np.array_equal(back.torques, r.torques)
     t = np.array([0.5, 3.25])
     assert np.allclose(back.state("q2", t), r.state("q2", t), rtol=0, atol=1e-14)
@@ -277,4 +304,4 @@ def test_problem_built_in_python_solves_and_saves(tmp_path):
     text = (tmp_path / "line" / schema.PROBLEM_FILE).read_text()
     assert text.startswith("# The problem as solved: short_line, built in Python.")
     again = Problem.from_yaml(tmp_path / "line" / schema.PROBLEM_FILE)
-    assert again.ocp.reference == p.ocp.reference and again.ocp.cost == p.ocp.cost
+    assert again.reference == p.reference and again.cost == p.cost

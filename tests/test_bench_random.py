@@ -98,7 +98,7 @@ def test_obstacle_layouts_are_what_the_benchmark_says(bench, obstacle_cases):
 
 def test_obstacle_mesh_and_energy_horizon_follow_the_route(bench, obstacle_cases, tmp_path):
     for case in obstacle_cases["energy"]:
-        p = bench.build(case, tmp_path).ocp
+        p = bench.build(case, tmp_path)
         pts = route(p)
         L = float(np.sum(np.hypot(*np.diff(pts, axis=0).T)))
         assert p.discretisation.N == max(40, math.ceil(12.0 * L - 1e-9)), case.name
@@ -107,7 +107,7 @@ def test_obstacle_mesh_and_energy_horizon_follow_the_route(bench, obstacle_cases
         assert 1.5 - 1e-9 <= ratio <= 2.5 + 1e-9, case.name
         assert p.cost.work == 1.0 and p.cost.copper_loss == 1.0 and p.cost.time == 0.0
         mot = p.motor
-        assert (mot.name, mot.gearhead, mot.ratio, mot.rotor_dynamics) == (
+        assert (mot.name, mot.gearhead, mot.geared.ratio, mot.rotor_dynamics) == (
             "bldc_24v_30w", "planetary_2stage", 14.0, True)  # fmt: skip
 
 
@@ -117,7 +117,7 @@ def test_time_cases_share_the_energy_layouts(bench, obstacle_cases, tmp_path):
         assert {k: t_case.mapping[k] for k in keys} == {k: e_case.mapping[k] for k in keys}
         assert set(t_case.mapping["horizon"]) == {"min", "max"}  # no horizon.guess
         assert "motor" not in t_case.mapping and "guess" not in t_case.mapping
-    p = bench.build(obstacle_cases["time"][0], tmp_path).ocp
+    p = bench.build(obstacle_cases["time"][0], tmp_path)
     assert p.horizon.free and (p.horizon.t_min, p.horizon.t_max) == (0.5, 60.0)
     assert (p.cost.time, p.cost.effort) == (1.0, 1e-4)
 
@@ -128,7 +128,7 @@ def test_tracking_references_stay_within_the_robots_centripetal_bound(bench, tmp
     for case in bench.generate(SEEDS[0], 24, "track"):
         m = case.mapping
         assert "solver" not in m and "guess" not in m
-        p = bench.build(case, tmp_path).ocp
+        p = bench.build(case, tmp_path)
         ref = p.reference
         T = p.horizon.duration
         t = np.linspace(0.0, T, 8001)

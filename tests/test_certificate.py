@@ -23,8 +23,7 @@ from support.paths import PROBLEMS
 
 from sphere_ocp import schema
 from sphere_ocp.cli import main
-from sphere_ocp.ocp.problem.ocp_problem import model_of
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, model_of
 from sphere_ocp.ocp.solving.certificate import certify, dense_grid, q4_defined, rotation_angle
 from sphere_ocp.ocp.solving.result import Certificate
 from sphere_ocp.ocp.transcriptions.collocation import make_scheme

@@ -16,7 +16,7 @@ from support.paths import PROBLEMS
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp.guess.guesses import make_guess
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.sections import Guess, SolverOptions
 from sphere_ocp.ocp.solving.solver import solve, solve_transcription
 from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription

@@ -26,8 +26,7 @@ from support.paths import PROBLEMS
 
 import sphere_ocp.ocp.solving.solver as solver_mod
 from sphere_ocp import schema
-from sphere_ocp.ocp.problem.ocp_problem import model_of
-from sphere_ocp.ocp.problem.parser import load_problem, problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, model_of, problem_from_mapping
 from sphere_ocp.ocp.problem.sections import CostWeights, MotorSpec
 from sphere_ocp.ocp.solving.energy import _positive_part_integral, wheel_energy
 from sphere_ocp.ocp.solving.solver import solve

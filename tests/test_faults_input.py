@@ -33,7 +33,7 @@ from sphere_ocp.io import read_csv, write_csv
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp.problem.inverse_source import load_inverse_source
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.sweep.spec import load_sweep
 from sphere_ocp.values import number
 from sphere_ocp.yaml_io import read_yaml_mapping

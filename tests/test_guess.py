@@ -13,8 +13,7 @@ import pytest
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams, load_robot
 from sphere_ocp.ocp.guess import guesses as G
-from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, load_problem, model_of
 from sphere_ocp.ocp.problem.sections import CostWeights, Guess, Horizon, fixed
 from sphere_ocp.sim.inverse import run_inverse
 from sphere_ocp.state import PLATFORM, SPEEDS, W2Z, WHEEL_RATES, XY, XY_RATES

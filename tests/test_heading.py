@@ -14,7 +14,7 @@ from support.paths import PROBLEMS, load_script
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.reference import Heading
 from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.ocp.transcriptions.nlp_parameters import cost_index

@@ -23,7 +23,7 @@ from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.ocp import model_of, solve
 from sphere_ocp.ocp.guess.guesses import from_result
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.sections import CostWeights
 from sphere_ocp.ocp.solving.certificate import certify, interval_deviations
 from sphere_ocp.ocp.solving.mesh import (

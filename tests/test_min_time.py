@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from support.paths import PROBLEMS
 
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.min_time import torque_limited_horizon
 from sphere_ocp.ocp.solving.solver import solve
 from sphere_ocp.state import Q2, SPEEDS, WHEEL_RATES, XY, XY_RATES, index

@@ -28,7 +28,7 @@ from sphere_ocp.ocp.guess.obstacles import (
     shortest_paths,
     turn_limited_timing,
 )
-from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import problem_from_mapping
 from sphere_ocp.ocp.solving.result import Certificate
 from sphere_ocp.state import XY
 
@@ -129,10 +129,10 @@ def test_an_obstacle_problem_built_in_python_is_its_yaml(tmp_path):
     f = tmp_path / "p.yaml"
     p.to_yaml(f)
     q = Problem.from_yaml(f)
-    assert p.ocp.obstacles == q.ocp.obstacles == tuple(zones)
-    assert p.ocp.via == q.ocp.via == tuple(vias)
+    assert p.obstacles == q.obstacles == tuple(zones)
+    assert p.via == q.via == tuple(vias)
     # keep-out radius = radius + (l + r) + margin, the problem's margin where none is given
-    np.testing.assert_allclose(p.ocp.keep_out_radii(), [0.3 + R_PAPER + 0.02, 0.2 + R_PAPER + 0.05])
+    np.testing.assert_allclose(p.keep_out_radii(), [0.3 + R_PAPER + 0.02, 0.2 + R_PAPER + 0.05])
 
 
 @pytest.mark.parametrize("as_dataclass", [True, False])
@@ -384,7 +384,7 @@ def test_battery_energy_plan_around_a_zone_from_its_file():
     """one_zone_energy as shipped (positive work + copper loss with a motor, the inverse
     guess): certified and out of the zone, and its objective is the energy the summary
     states, computed apart from the NLP (``sphere_ocp.ocp.solving.energy``)."""
-    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
     from sphere_ocp.ocp.solving.energy import wheel_energy
     from sphere_ocp.ocp.solving.solver import solve
 
@@ -405,7 +405,7 @@ def test_minimum_time_around_a_zone_from_its_file():
     coarse mesh: certified, out of the zone, no faster than the rest-to-rest bound over
     the straight distance at the plan's own peaks, and faster than its guess."""
     from sphere_ocp.ocp.guess.routes import guess_horizon
-    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
     from sphere_ocp.ocp.solving.solver import solve
     from sphere_ocp.state import XY_RATES
 
@@ -462,7 +462,7 @@ def test_example_runs_coarse(tmp_path):
 
 def test_a_waypoint_problem_marks_its_points_from_the_loaded_problem_and_its_file():
     """The marks of a loaded ``waypoints`` problem are the points its file lists."""
-    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
     from sphere_ocp.plots.annotations import from_problem, from_problem_mapping
 
     path = ROOT / "problems" / "suite" / "waypoints.yaml"

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from sphere_ocp.ocp.guess.guesses import from_result
-from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, load_problem
 from sphere_ocp.ocp.problem.reference import Reference, spec_initial_state
 from sphere_ocp.ocp.problem.sections import (
     CostWeights,

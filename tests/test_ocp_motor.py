@@ -23,8 +23,7 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import DriveParams, SphereRobot
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.guess.guesses import from_result
-from sphere_ocp.ocp.problem.ocp_problem import model_of
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, model_of
 from sphere_ocp.ocp.problem.reference import Reference, spec_initial_state
 from sphere_ocp.ocp.problem.sections import CostWeights, Discretisation, Horizon, MotorSpec, fixed
 from sphere_ocp.ocp.solving.certificate import certify

@@ -11,7 +11,7 @@ import yaml
 
 from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.sections import Discretisation, Limits
 from sphere_ocp.ocp.transcriptions.collocation import make_scheme
 

@@ -14,7 +14,7 @@ from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.ocp.solving.solver import ipopt_options
 from sphere_ocp.schema import CERTIFICATE_SUMMARY_KEYS, SOLVE_SUMMARY_KEYS

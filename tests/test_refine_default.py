@@ -19,7 +19,7 @@ from support.paths import PROBLEMS
 from sphere_ocp import schema
 from sphere_ocp.cli import main
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.mesh import AUTO_TOLERANCE_SHARE, REFINE_CRITERIA, refine_uncertified
 from sphere_ocp.ocp.solving.result import Certificate
 

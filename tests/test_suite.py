@@ -19,7 +19,7 @@ import yaml
 from sphere_ocp.cli import main
 from sphere_ocp.model.params import load_robot
 from sphere_ocp.ocp import solve
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.reference import Heading
 from sphere_ocp.ocp.problem.sections import CostWeights, Guess
 from sphere_ocp.ocp.solving.sampling import tracking_errors

@@ -12,7 +12,7 @@ from support.paths import PROBLEMS
 
 from sphere_ocp import cli
 from sphere_ocp.errors import ConfigError
-from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import problem_from_mapping
 from sphere_ocp.sweep.points import apply_point, make_payload
 from sphere_ocp.sweep.spec import load_sweep
 

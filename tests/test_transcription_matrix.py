@@ -32,8 +32,7 @@ import yaml
 from support.paths import PROBLEMS
 
 from sphere_ocp.ocp.guess.guesses import from_result, make_guess
-from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, load_problem
 from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.ocp.solving.solver import solve, solve_transcription
 from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription

@@ -17,7 +17,7 @@ from sphere_ocp.cli import main
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.guess import guesses as G
-from sphere_ocp.ocp.problem.parser import load_problem, problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, problem_from_mapping
 from sphere_ocp.sim.paths import WaypointPath
 
 CASE = PROBLEMS / "suite" / "waypoints.yaml"

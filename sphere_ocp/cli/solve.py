@@ -54,7 +54,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def _problem(args: argparse.Namespace):
     """The problem file with the command line's changes."""
     from sphere_ocp.cli.common import load_robot
-    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
 
     robot = None if args.robot is None else load_robot(args.robot)
     problem = load_problem(args.problem, robot=robot)

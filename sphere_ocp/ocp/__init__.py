@@ -2,7 +2,7 @@
 
 Typical use::
 
-    from sphere_ocp.ocp.problem.parser import load_problem
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
     from sphere_ocp.ocp import solve
 
     result = solve(load_problem("problems/s_curve_tracking.yaml"))

@@ -22,7 +22,7 @@ from sphere_ocp.analysis.sizing import size_motors
 from sphere_ocp.codegen import compile_count, compile_seconds
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.catalog import Catalog
-from sphere_ocp.ocp.problem.parser import problem_from_mapping
+from sphere_ocp.ocp.problem.ocp_problem import problem_from_mapping
 from sphere_ocp.state import SPEEDS
 from sphere_ocp.sweep.keys import file_digest, flatten
 from sphere_ocp.sweep.rows import FAILED_CRITERIA, point_failed, point_verdict

@@ -42,8 +42,7 @@ from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
 from sphere_ocp.model import RobotParams, SphereRobot
 from sphere_ocp.ocp.guess.guesses import inverse_spin
-from sphere_ocp.ocp.problem.ocp_problem import model_of
-from sphere_ocp.ocp.problem.parser import load_problem
+from sphere_ocp.ocp.problem.ocp_problem import load_problem, model_of
 from sphere_ocp.ocp.problem.reference import TABLE_MIN_ROWS, Reference
 from sphere_ocp.schema import SAMPLE_RATE_HZ, TIME_COLUMN
 from sphere_ocp.sim.inverse import InverseRun, run_inverse

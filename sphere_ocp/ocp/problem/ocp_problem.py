@@ -6,11 +6,16 @@ Units: SI throughout (m, s, rad, N m, W); the tilt limit is in degrees
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import os
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
+import yaml
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model import SphereRobot
@@ -22,7 +27,11 @@ from sphere_ocp.ocp.guess.obstacles import (
     ViaPoint,
     mesh_with_times,
 )
+from sphere_ocp.ocp.problem.mapping import problem_to_mapping, section_to_mapping
+from sphere_ocp.ocp.problem.parser import parse_sections
+from sphere_ocp.ocp.problem.path_sections import PathSection
 from sphere_ocp.ocp.problem.reference import HEADING_KIND_OF_COLUMN, Heading, Reference
+from sphere_ocp.ocp.problem.sections import KEY_ALIASES as _KEY_ALIASES
 from sphere_ocp.ocp.problem.sections import (
     CostWeights,
     Discretisation,
@@ -34,24 +43,54 @@ from sphere_ocp.ocp.problem.sections import (
     StateConstraint,
 )
 from sphere_ocp.values import number
+from sphere_ocp.yaml_io import read_yaml_mapping
+
+PathLike = str | os.PathLike[str]
+_NO_FILE = "<problem>"
+_TUPLE_FIELDS = ("initial", "final", "obstacles", "via")
+_MAPPED = {"horizon", "discretisation", "limits", "cost", "reference", "guess", "solver",
+           "motor", "heading", "initial", "final"}  # fmt: skip
 
 
 @dataclass(frozen=True)
+class _Source:
+    """The mapping a problem was parsed from, its file (or None) and the folder its
+    relative file names are relative to."""
+
+    mapping: dict[str, Any]
+    file: str | None
+    base: PathLike
+
+
+@dataclass(frozen=True, init=False)
 class OcpProblem:
-    """One planning problem.
+    """One planning problem: its sections, each a typed, validated dataclass.
+
+    Every section may also be given as the problem file's mapping of it (e.g.
+    ``horizon={"duration": 10.0}``, ``reference={"kind": "circle", "radius": 0.5,
+    "speed": 0.3}``, ``robot="robot.yaml"``); the problem is then parsed whole by the
+    problem file's parser, so the same bad input gives the same error. ``base_dir``
+    is the folder that relative file names in mappings are relative to (default the
+    working directory). :meth:`from_yaml` reads a problem file, :meth:`to_mapping` and
+    :meth:`to_yaml` write one, and each ``with_*`` returns a changed copy, validated
+    again. :class:`sphere_ocp.Problem` is this class with ``solve()``.
 
     Parameters
     ----------
     name : str
     robot : RobotParams
+        Default the paper's robot.
     horizon : Horizon
     discretisation : Discretisation
     limits : Limits
     cost : CostWeights
     reference : Reference or None
-        Needed when ``cost.tracking > 0`` (and then the horizon must be fixed).
+        Needed when ``cost.tracking > 0`` (and then the horizon must be fixed). A
+        built-in path may be given typed (:class:`~sphere_ocp.ocp.problem.path_sections.Circle`,
+        ``Line``, ``FigureEight``, ``LaneChange``): it is timed over the fixed horizon.
     initial, final : tuple of StateConstraint
-        Boundary conditions; states not named are free.
+        Boundary conditions; states not named are free (a mapping may name a
+        ``preset``: ``rest``, ``zero`` or ``reference_start``).
     guess : Guess
     solver : SolverOptions
     motor : MotorSpec or None
@@ -84,8 +123,87 @@ class OcpProblem:
     obstacles: tuple[Obstacle, ...] = ()
     obstacle_margin: float = DEFAULT_MARGIN_M
     via: tuple[ViaPoint, ...] = ()
+    _source: _Source | None = field(default=None, init=False, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
+    def __init__(
+        self,
+        *,
+        name: str = "problem",
+        robot: RobotParams | Mapping[str, Any] | str | None = None,
+        horizon: Horizon | Mapping[str, Any] | None = None,
+        discretisation: Discretisation | Mapping[str, Any] | None = None,
+        limits: Limits | Mapping[str, Any] | None = None,
+        cost: CostWeights | Mapping[str, Any] | None = None,
+        reference: Reference | PathSection | Mapping[str, Any] | None = None,
+        initial: Sequence[StateConstraint] | Mapping[str, Any] = (),
+        final: Sequence[StateConstraint] | Mapping[str, Any] = (),
+        guess: Guess | Mapping[str, Any] | None = None,
+        solver: SolverOptions | Mapping[str, Any] | None = None,
+        motor: MotorSpec | Mapping[str, Any] | None = None,
+        heading: Heading | Mapping[str, Any] | None = None,
+        obstacles: Sequence[Obstacle | Mapping[str, Any]] = (),
+        obstacle_margin: float = DEFAULT_MARGIN_M,
+        via: Sequence[ViaPoint | Mapping[str, Any]] = (),
+        base_dir: PathLike | None = None,
+    ) -> None:
+        given = {
+            "name": name, "robot": robot, "horizon": horizon,
+            "discretisation": discretisation, "reference": reference, "cost": cost,
+            "limits": limits, "initial": initial, "final": final, "guess": guess,
+            "solver": solver, "motor": motor, "heading": heading, "obstacles": obstacles,
+            "obstacle_margin": obstacle_margin, "via": via,
+        }  # fmt: skip
+        if any(_is_mapping(k, v) for k, v in given.items()):
+            self._parse_sections(given, Path(base_dir) if base_dir is not None else Path.cwd())
+            return
+        defaults: dict[str, Callable[[], Any]] = {
+            "robot": RobotParams.paper, "horizon": Horizon, "limits": Limits,
+            "discretisation": Discretisation, "cost": CostWeights, "guess": Guess,
+            "solver": SolverOptions,
+        }  # fmt: skip
+        for key, value in given.items():
+            if value is None and key in defaults:
+                object.__setattr__(self, key, defaults[key]())
+            elif key in _TUPLE_FIELDS:
+                object.__setattr__(self, key, tuple(value))  # type: ignore[arg-type]
+            else:
+                object.__setattr__(self, key, value)
+        object.__setattr__(self, "_source", None)
+        self._validate()
+
+    def _parse_sections(self, given: dict[str, Any], base: Path) -> None:
+        """Build from sections of which some are mappings: all of them as the problem
+        file's mapping, through its parser."""
+        data: dict[str, Any] = {}
+        for key, value in given.items():
+            if value is None or (key in ("initial", "final", "obstacles", "via") and not value):
+                continue
+            if key in ("obstacles", "via"):
+                data[key] = [dict(v) if isinstance(v, Mapping) else section_to_mapping(key, [v])[0]
+                             for v in value]  # fmt: skip
+            elif key == "obstacle_margin" and value == DEFAULT_MARGIN_M:
+                continue
+            elif isinstance(value, PathSection):
+                data[key] = value.to_mapping()
+            elif _is_mapping(key, value):
+                data[key] = copy.deepcopy(dict(value)) if isinstance(value, Mapping) else value
+            else:
+                data[key] = section_to_mapping(key, value)
+        where = str(base / _NO_FILE)
+        try:
+            parsed = problem_from_mapping(data, file=where)
+        except ConfigError as exc:
+            if exc.file == where:
+                raise ConfigError(exc.reason, file=_NO_FILE, key=exc.key) from None
+            raise
+        parsed._adopt_into(self, _Source(data, None, base))
+
+    def _adopt_into(self, other: OcpProblem, source: _Source | None) -> None:
+        for f in dataclasses.fields(self):
+            object.__setattr__(other, f.name, getattr(self, f.name))
+        object.__setattr__(other, "_source", source)
+
+    def _validate(self) -> None:
         self._check_obstacles_and_via()
         ref, hd = self.reference, self.heading_term
         if ref is not None and ref.kind == "table" and ref.heading and hd is not None:
@@ -240,16 +358,205 @@ class OcpProblem:
         value = 0.0 if hd is None or hd.value is None else hd.value
         return np.full(t.shape, value)
 
-    def replace(self, **changes: Any) -> OcpProblem:
-        """A copy with some fields replaced (validated again)."""
-        return dataclasses.replace(self, **changes)
+    # ------------------------------------------------------------ problem files
+    @classmethod
+    def from_mapping(
+        cls: type[P],
+        data: Mapping[str, Any],
+        *,
+        file: str | None = None,
+        base_dir: PathLike | None = None,
+        robot: RobotParams | None = None,
+    ) -> P:
+        """The problem of a problem file's mapping.
 
-    def with_discretisation(self, **changes: Any) -> OcpProblem:
-        """A copy with some discretisation fields replaced."""
-        disc = dataclasses.replace(self.discretisation, **changes)
+        ``file`` names the file in messages, and relative file names in it are
+        relative to its folder (else to ``base_dir``, default the working
+        directory); ``robot`` replaces the mapping's (the CLI's ``--robot``).
+        """
+        base = Path(file).parent if file else Path(base_dir or Path.cwd())
+        where = file or str(base / _NO_FILE)
+        try:
+            parsed = problem_from_mapping(data, file=where, robot=robot)
+        except ConfigError as exc:
+            if file is None and exc.file == where:
+                raise ConfigError(exc.reason, file=_NO_FILE, key=exc.key) from None
+            raise
+        mapping = copy.deepcopy(dict(data))
+        if robot is not None:
+            mapping["robot"] = robot.to_dict()
+        new = cls.__new__(cls)
+        parsed._adopt_into(new, _Source(mapping, file, base))
+        return new
+
+    @classmethod
+    def from_yaml(cls: type[P], path: PathLike, *, robot: RobotParams | None = None) -> P:
+        """Read a problem file (relative file names in it are relative to its folder)."""
+        return cls.from_mapping(read_yaml_mapping(Path(path)), file=str(path), robot=robot)
+
+    @property
+    def file(self) -> str | None:
+        """The problem file this problem was read from, unchanged since, or None."""
+        return None if self._source is None else self._source.file
+
+    @property
+    def base_dir(self) -> Path:
+        """The folder that relative file names in its mapping are relative to."""
+        return Path.cwd() if self._source is None else Path(self._source.base)
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The problem file's mapping of this problem (a copy): the mapping it was
+        read from if it is unchanged since, else its sections written out
+        (:func:`~sphere_ocp.ocp.problem.mapping.problem_to_mapping`)."""
+        if self._source is not None:
+            return copy.deepcopy(self._source.mapping)
+        return problem_to_mapping(self)
+
+    def to_yaml(self, path: PathLike) -> Path:
+        """Write :meth:`to_mapping` as a problem file at ``path``."""
+        path = Path(path)
+        path.write_text(yaml.safe_dump(self.to_mapping(), sort_keys=False), encoding="utf-8")
+        return path
+
+    # ---------------------------------------------------------------- changing
+    def replace(self: P, **sections: Any) -> P:
+        """A copy with whole sections replaced (typed, or mappings of the file's keys;
+        None restores a section's default), validated again."""
+        unknown = [k for k in sections if k not in _FIELD_NAMES]
+        if unknown:
+            raise ConfigError(f"unknown section {unknown[0]!r}; allowed: "
+                              f"{', '.join(_FIELD_NAMES)}", file=_NO_FILE,
+                              key=unknown[0])  # fmt: skip
+        current = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
+        for key, value in sections.items():
+            current[key] = () if value is None and key in _TUPLE_FIELDS else value
+        if not any(_is_mapping(k, v) for k, v in sections.items()):
+            return type(self)(**current)
+        return type(self)(**current, base_dir=self.base_dir)
+
+    def _merged(self: P, section: str, changes: Mapping[str, Any]) -> P:
+        old = getattr(self, section)
+        alias = {v: k for k, v in _KEY_ALIASES.get(section, {}).items()}
+        names = [f.name for f in dataclasses.fields(old)]
+        kw = {alias.get(k, k): v for k, v in changes.items()}
+        for key in kw:
+            if key not in names:
+                allowed = ", ".join(_KEY_ALIASES.get(section, {}).get(n, n) for n in names)
+                raise ConfigError(f"unknown key; allowed keys are: {allowed}",
+                                  file=self.file or _NO_FILE, key=f"{section}.{key}")  # fmt: skip
+        return self.replace(**{section: dataclasses.replace(old, **kw)})
+
+    def with_limits(self: P, **limits: Any) -> P:
+        """A copy with some ``limits`` changed (``tau_max``, ``speed_max``,
+        ``power_max``, ``tilt_max_deg``; None lifts a limit)."""
+        return self._merged("limits", limits)
+
+    def with_cost(self: P, **weights: Any) -> P:
+        """A copy with some ``cost`` weights changed."""
+        return self._merged("cost", weights)
+
+    def with_solver(self: P, **options: Any) -> P:
+        """A copy with some ``solver`` options changed."""
+        return self._merged("solver", options)
+
+    def with_horizon(
+        self: P,
+        duration: float | None = None,
+        *,
+        min: float | None = None,  # noqa: A002 - the problem file's key
+        max: float | None = None,  # noqa: A002
+        guess: float | None = None,
+    ) -> P:
+        """A copy with the horizon given anew: a fixed ``duration`` [s], or a free one
+        between ``min`` and ``max`` (``guess``: the first solve's)."""
+        return self.replace(horizon=Horizon(duration=duration, t_min=min, t_max=max,
+                                            guess=guess))  # fmt: skip
+
+    def with_discretisation(self: P, **changes: Any) -> P:
+        """A copy with some ``discretisation`` keys changed (``scheme``, ``N``,
+        ``degree``, ``mesh``, ...); a new ``N`` drops a given mesh."""
+        new = self._merged("discretisation", changes)
         if "N" in changes and self.discretisation.mesh is not None and "mesh" not in changes:
-            disc = dataclasses.replace(disc, mesh=None)
-        return self.replace(discretisation=disc)
+            disc = dataclasses.replace(new.discretisation, mesh=None)
+            return self.replace(discretisation=disc)
+        return new
+
+    def with_N(self: P, N: int) -> P:  # noqa: N802 - the problem file's key
+        """A copy with ``N`` mesh intervals."""
+        return self.with_discretisation(N=N)
+
+    def with_reference(self: P, **reference: Any) -> P:
+        """A copy with the ``reference`` section given anew (the file's keys)."""
+        return self.replace(reference=reference)
+
+    def with_robot(self: P, robot: RobotParams | Mapping[str, Any] | str) -> P:
+        """A copy with another robot (a RobotParams, its parameters or a robot file)."""
+        return self.replace(robot=robot)
+
+    def with_initial(self: P, **initial: Any) -> P:
+        """A copy with the ``initial`` section given anew (``preset``, states)."""
+        return self.replace(initial=initial)
+
+    def with_final(self: P, **final: Any) -> P:
+        """A copy with the ``final`` section given anew (``preset``, states)."""
+        return self.replace(final=final)
+
+    def with_motor(self: P, **motor: Any) -> P:
+        """A copy with the ``motor`` section given anew (the file's keys; none: no motor)."""
+        return self.replace(motor=motor or None)
+
+
+P = TypeVar("P", bound=OcpProblem)
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(OcpProblem) if f.init)
+
+
+def _is_mapping(key: str, value: Any) -> bool:
+    """Whether a section's value is given as the problem file gives it (to be parsed)."""
+    if key == "robot":
+        return isinstance(value, (Mapping, str, os.PathLike))
+    if key in ("obstacles", "via"):
+        return any(isinstance(v, Mapping) for v in value)
+    if key == "reference" and isinstance(value, PathSection):
+        return True
+    return key in _MAPPED and isinstance(value, Mapping)
+
+
+def problem_from_mapping(
+    data: Mapping[str, Any],
+    *,
+    file: str | None = None,
+    robot: RobotParams | None = None,
+) -> OcpProblem:
+    """Build an :class:`OcpProblem` from a problem file's mapping.
+
+    Parameters
+    ----------
+    data : mapping
+        The problem file's content (keys: see ``docs/problem-files.md``).
+    file : str, optional
+        Its path: errors name it, and relative paths (``robot``, ``reference.file``,
+        ``guess.file``, ``motor.catalog``) are relative to its folder.
+    robot : RobotParams, optional
+        Overrides the problem's ``robot`` entry (the CLI's ``--robot``).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the dotted key and what was expected.
+    """
+    sections = parse_sections(data, file=file, robot=robot)
+    try:
+        return OcpProblem(**sections)
+    except ConfigError as exc:
+        raise ConfigError(exc.reason, file=exc.file or file or _NO_FILE, key=exc.key) from None
+
+
+def load_problem(path: str | Path, robot: RobotParams | None = None) -> OcpProblem:
+    """Read a planning problem file (see :func:`problem_from_mapping`).
+
+    ``robot`` overrides the file's ``robot`` entry (the CLI's ``--robot``).
+    """
+    return problem_from_mapping(read_yaml_mapping(path), file=str(path), robot=robot)
 
 
 def _fixed_value(cons: tuple[StateConstraint, ...], name: str) -> float | None:

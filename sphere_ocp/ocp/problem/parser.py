@@ -1,4 +1,5 @@
-"""The planning problem's file: a YAML mapping becomes a validated :class:`OcpProblem`.
+"""The planning problem's file: a YAML mapping becomes the validated sections of an
+:class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem`.
 
 Every error is a :class:`~sphere_ocp.errors.ConfigError` naming the file, the
 (dotted) key and what was expected. The keys are those of ``problems/*.yaml``:
@@ -27,7 +28,6 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.catalog import load_catalog
 from sphere_ocp.model.params import RobotParams, load_robot, robot_from_mapping
 from sphere_ocp.ocp.guess.obstacles import Obstacle, ViaPoint
-from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.problem.reference import (
     TABLE_EXTENDS,
     Heading,
@@ -35,6 +35,7 @@ from sphere_ocp.ocp.problem.reference import (
     spec_initial_state,
 )
 from sphere_ocp.ocp.problem.sections import (
+    KEY_ALIASES,
     CostWeights,
     Discretisation,
     Guess,
@@ -49,7 +50,7 @@ from sphere_ocp.sim.paths import Path as Path_
 from sphere_ocp.sim.reference import SCurve
 from sphere_ocp.state import SPEEDS, STATE_NAMES
 from sphere_ocp.values import boolean, number
-from sphere_ocp.yaml_io import check_keys, read_yaml_mapping, relative_path, relocate, section
+from sphere_ocp.yaml_io import check_keys, relative_path, relocate, section
 
 PROBLEM_KEYS: tuple[str, ...] = (
     "name", "robot", "horizon", "discretisation", "reference", "cost", "limits",
@@ -64,13 +65,11 @@ _SECTION_CLASSES: dict[str, type] = {
     "horizon": Horizon, "discretisation": Discretisation, "cost": CostWeights,
     "limits": Limits, "guess": Guess, "heading": Heading, "solver": SolverOptions,
 }  # fmt: skip
-#: A section's file key where it differs from its dataclass field: {section: {field: key}}.
-_KEY_ALIASES: dict[str, dict[str, str]] = {"horizon": {"t_min": "min", "t_max": "max"}}
 
 
 def _file_keys(section: str, cls: type) -> tuple[str, ...]:
     """The keys of a section in the problem file: its dataclass's fields, aliased."""
-    alias = _KEY_ALIASES.get(section, {})
+    alias = KEY_ALIASES.get(section, {})
     return tuple(alias.get(f.name, f.name) for f in dataclasses.fields(cls))
 
 
@@ -474,13 +473,15 @@ def _read_robot(data: Mapping[str, Any], file: str, base: Path) -> RobotParams:
     return robot_from_mapping(rob, file=file, prefix="robot")
 
 
-def problem_from_mapping(
+def parse_sections(
     data: Mapping[str, Any],
     *,
     file: str | None = None,
     robot: RobotParams | None = None,
-) -> OcpProblem:
-    """Build an :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem` from a mapping.
+) -> dict[str, Any]:
+    """The sections of a problem file's mapping, each parsed and validated: the keyword
+    arguments of :class:`~sphere_ocp.ocp.problem.ocp_problem.OcpProblem`, which checks
+    them together (:func:`~sphere_ocp.ocp.problem.ocp_problem.problem_from_mapping`).
 
     Parameters
     ----------
@@ -585,21 +586,9 @@ def problem_from_mapping(
     extra: dict[str, Any] = {}
     if "obstacle_margin" in data:
         extra["obstacle_margin"] = data["obstacle_margin"]
-    try:
-        return OcpProblem(
-            name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
-            discretisation=disc, limits=limits, cost=cost, reference=reference,
-            initial=initial, final=final, guess=guess, solver=solver, motor=motor,
-            heading=heading, obstacles=obstacles, via=via, **extra,
-        )  # fmt: skip
-    except ConfigError as exc:
-        raise ConfigError(exc.reason, file=exc.file or fname, key=exc.key) from None
-
-
-def load_problem(path: str | Path, robot: RobotParams | None = None) -> OcpProblem:
-    """Read a planning problem file (see :func:`problem_from_mapping`).
-
-    ``robot`` overrides the file's ``robot`` entry (the CLI's ``--robot``).
-    """
-    data = read_yaml_mapping(path)
-    return problem_from_mapping(data, file=str(path), robot=robot)
+    return dict(
+        name=str(data.get("name", Path(fname).stem)), robot=robot, horizon=horizon,
+        discretisation=disc, limits=limits, cost=cost, reference=reference,
+        initial=initial, final=final, guess=guess, solver=solver, motor=motor,
+        heading=heading, obstacles=obstacles, via=via, **extra,
+    )  # fmt: skip

@@ -27,6 +27,11 @@ MU_GLOBALIZATIONS: tuple[str, ...] = (
 )  # fmt: skip
 
 
+#: A section's problem-file key where it differs from its dataclass field:
+#: ``{section: {field: key}}``.
+KEY_ALIASES: dict[str, dict[str, str]] = {"horizon": {"t_min": "min", "t_max": "max"}}
+
+
 @dataclass(frozen=True)
 class Horizon:
     """Fixed horizon (``duration``) or free between ``t_min`` and ``t_max`` [s].
