@@ -57,17 +57,18 @@ SUITE = PROBLEM.parent / "suite"
 def _solve_with_timing(tr, guess):
     """One solve with IPOPT's timing statistics (captured from the C stdout), the
     condensed form's own counters and IPOPT's evaluation counts."""
-    import sphere_ocp.ocp.solving.solver as solver_mod
+    from sphere_ocp.ocp.transcriptions import registry
 
     opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}
     spy: dict = {}
     logs: list[str] = []
+    kind = registry.TRANSCRIPTIONS["condensed"]
     with c_stdout(logs):
-        solver_mod.solve_condensed = _Spy(cond_eval.solve_condensed, spy)
+        registry.TRANSCRIPTIONS["condensed"] = dataclasses.replace(kind, run=_Spy(kind.run, spy))
         try:
             res = solve_transcription(tr, guess, verbose=False, certificate=False, options=opts)
         finally:
-            solver_mod.solve_condensed = cond_eval.solve_condensed
+            registry.TRANSCRIPTIONS["condensed"] = kind
     text = logs[0]
     split = {
         "total": _ipopt_timing(text, "OverallAlgorithm"),

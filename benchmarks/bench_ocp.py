@@ -47,8 +47,8 @@ from sphere_ocp.ocp.guess.guesses import make_guess
 from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.ocp_problem import load_problem as load_suite_problem
 from sphere_ocp.ocp.solving.solver import ipopt_options, solve_transcription
-from sphere_ocp.ocp.transcriptions.condensed import make_transcription
 from sphere_ocp.ocp.transcriptions.lifted import Transcription
+from sphere_ocp.ocp.transcriptions.registry import make_transcription
 
 PROBLEM = Path(__file__).resolve().parents[1] / "problems" / "s_curve_tracking.yaml"
 SUITE = PROBLEM.parent / "suite"
@@ -171,8 +171,7 @@ class _Spy:
 
 def profile(base, robot, guess, Ns) -> None:
     """Section 7: IPOPT's timing statistics of one solve per transcription and N."""
-    import sphere_ocp.ocp.solving.solver as solver_mod
-    import sphere_ocp.ocp.transcriptions.condensed_eval as cond
+    from sphere_ocp.ocp.transcriptions import registry
 
     print("\n[7] where the time goes (IPOPT timing statistics, wall clock, s)")
     opts = {"ipopt.print_timing_statistics": "yes", "ipopt.print_level": 5}
@@ -185,13 +184,15 @@ def profile(base, robot, guess, Ns) -> None:
             split: dict = {}
             logs: list[str] = []
             with c_stdout(logs):  # IPOPT prints to the C stdout
-                solver_mod.solve_condensed = _Spy(cond.solve_condensed, split)
+                kind = registry.TRANSCRIPTIONS["condensed"]
+                spied = dataclasses.replace(kind, run=_Spy(kind.run, split))
+                registry.TRANSCRIPTIONS["condensed"] = spied
                 try:
                     res = solve_transcription(
                         tr, guess, verbose=False, certificate=False, options=opts
                     )
                 finally:
-                    solver_mod.solve_condensed = cond.solve_condensed
+                    registry.TRANSCRIPTIONS["condensed"] = kind
             text = logs[0]
             tot = _ipopt_timing(text, "OverallAlgorithm")
             ev = _ipopt_timing(text, "Function Evaluations")

@@ -19,8 +19,9 @@ from sphere_ocp.ocp.guess.guesses import make_guess
 from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.problem.sections import Guess, SolverOptions
 from sphere_ocp.ocp.solving.solver import solve, solve_transcription
-from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription
 from sphere_ocp.ocp.transcriptions.condensed_eval import Evaluator
+from sphere_ocp.ocp.transcriptions.registry import make_transcription
 
 RTOL_OBJ = 1e-7  # IPOPT's tol is 1e-8; the two NLPs' iterates differ in rounding only
 

@@ -35,7 +35,8 @@ from sphere_ocp.ocp.guess.guesses import from_result, make_guess
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, load_problem
 from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.ocp.solving.solver import solve, solve_transcription
-from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription
+from sphere_ocp.ocp.transcriptions.registry import make_transcription
 from sphere_ocp.state import XY
 
 pytestmark = pytest.mark.slow  # every case solves plans (about 90 s in all on 2 cores)

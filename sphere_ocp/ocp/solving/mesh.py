@@ -119,7 +119,7 @@ from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
 from sphere_ocp.ocp.solving.certificate import certify, interval_deviations
 from sphere_ocp.ocp.solving.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcriptions.collocation import make_scheme
-from sphere_ocp.ocp.transcriptions.condensed import make_transcription
+from sphere_ocp.ocp.transcriptions.registry import make_transcription
 from sphere_ocp.schema import DENSE_DEVIATION_CRITERIA, DEVIATION_CRITERIA
 from sphere_ocp.sim.forward import state_derivative
 from sphere_ocp.state import N_STATE, PLATFORM, QUAT, XY

@@ -5,10 +5,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
-import time
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from sphere_ocp.errors import SingularityError
@@ -25,10 +23,9 @@ from sphere_ocp.ocp.solving.min_time import (
     torque_limited_horizon,
 )
 from sphere_ocp.ocp.solving.result import OcpResult
-from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription, make_transcription
-from sphere_ocp.ocp.transcriptions.condensed_eval import solve_condensed
 from sphere_ocp.ocp.transcriptions.heading import heading_chart_error
 from sphere_ocp.ocp.transcriptions.lifted import Transcription
+from sphere_ocp.ocp.transcriptions.registry import make_transcription, run_ipopt
 
 log = logging.getLogger(__name__)
 
@@ -153,16 +150,8 @@ def solve_transcription(
         w0 = tr.pack(guess.T, guess.X_of_t, U0)
     if options:
         opts.update(options)
-    if isinstance(tr, CondensedTranscription):
-        sol = solve_condensed(tr, w0, opts, duals)
-        st, t_make, w = sol["stats"], sol["t_make"], sol["w"]
-    else:
-        t0 = time.perf_counter()
-        solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
-        t_make = time.perf_counter() - t0
-        sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg, **duals)
-        st = solver.stats()
-        w = np.array(sol["x"]).ravel()
+    sol = run_ipopt(tr, w0, opts, duals)
+    st, t_make, w = sol["stats"], sol["t_make"], sol["w"]
     parts = tr.unpack(w)
     F = tr.derivatives(parts)
     T = parts["T"]
@@ -181,8 +170,8 @@ def solve_transcription(
         scheme=tr.scheme.name,
         degree=tr.problem.discretisation.degree if tr.scheme.name == "radau" else 0,
         w=w,
-        lam_g=np.array(sol["lam_g"]).ravel(),
-        lam_x=np.array(sol["lam_x"]).ravel(),
+        lam_g=np.asarray(sol["lam_g"]).ravel(),
+        lam_x=np.asarray(sol["lam_x"]).ravel(),
         stats={k: st[k] for k in _STAT_KEYS if k in st},
     )
     log.info(

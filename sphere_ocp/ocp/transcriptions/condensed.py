@@ -452,11 +452,4 @@ class CondensedTranscription(Transcription):
         return np.concatenate(out), np.r_[V.ravel(), np.asarray(lam_x, float)[N * nb :]]
 
 
-def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) -> Transcription:
-    """The transcription ``problem.solver.transcription`` names (lifted or condensed)."""
-    if problem.solver.transcription == "condensed":
-        return CondensedTranscription(problem, robot)
-    return Transcription(problem, robot)
-
-
-__all__ = ["CondensedTranscription", "make_transcription"]
+__all__ = ["CondensedTranscription"]

@@ -584,3 +584,25 @@ class Transcription:
         pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
         F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, N_DV).T, pr, pd)
         return np.array(F).T.reshape(lay.N, lay.nd, NX)
+
+
+def solve_lifted(
+    tr: Transcription,
+    w0: np.ndarray,
+    opts: dict[str, Any],
+    duals: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Run IPOPT on the lifted NLP from ``w0`` (and the duals ``lam_x0``, ``lam_g0``).
+
+    Returns ``{"w", "lam_g", "lam_x", "f", "stats", "t_make"}``.
+    """
+    t0 = time.perf_counter()
+    solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
+    t_make = time.perf_counter() - t0
+    sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
+                 **(duals or {}))  # fmt: skip
+    return {
+        "w": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
+        "lam_x": np.array(sol["lam_x"]).ravel(), "f": float(sol["f"]),
+        "stats": dict(solver.stats()), "t_make": t_make,
+    }  # fmt: skip

@@ -1,0 +1,63 @@
+"""The transcriptions by name: how each is built and how IPOPT runs on it.
+
+``solver.transcription`` names one of :data:`TRANSCRIPTIONS`. A new transcription is
+one more entry: a class built from ``(problem, robot)`` (a
+:class:`~sphere_ocp.ocp.transcriptions.lifted.Transcription`, whose vectors a result
+stores) and a function that runs IPOPT on it from a lifted start, returning the
+lifted ``{"w", "lam_g", "lam_x", "f", "stats", "t_make"}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription
+from sphere_ocp.ocp.transcriptions.condensed_eval import solve_condensed
+from sphere_ocp.ocp.transcriptions.lifted import Transcription, solve_lifted
+
+Runner = Callable[[Any, np.ndarray, dict[str, Any], dict[str, np.ndarray] | None], dict[str, Any]]
+
+
+@dataclass(frozen=True)
+class TranscriptionKind:
+    """One transcription: its class and how IPOPT runs on it."""
+
+    name: str
+    build: type[Transcription]
+    run: Runner
+
+
+TRANSCRIPTIONS: dict[str, TranscriptionKind] = {
+    "lifted": TranscriptionKind("lifted", Transcription, solve_lifted),
+    "condensed": TranscriptionKind("condensed", CondensedTranscription, solve_condensed),
+}
+"""Every transcription, by the name ``solver.transcription`` gives it."""
+
+
+def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) -> Transcription:
+    """The transcription ``problem.solver.transcription`` names."""
+    return TRANSCRIPTIONS[problem.solver.transcription].build(problem, robot)
+
+
+def kind_of(tr: Transcription) -> TranscriptionKind:
+    """The entry of a built transcription (its exact class)."""
+    for kind in TRANSCRIPTIONS.values():
+        if type(tr) is kind.build:
+            return kind
+    raise TypeError(f"{type(tr).__name__} is not a registered transcription")
+
+
+def run_ipopt(
+    tr: Transcription,
+    w0: np.ndarray,
+    options: dict[str, Any],
+    duals: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Run IPOPT on ``tr`` from the lifted start ``w0`` (and lifted ``duals``)."""
+    return kind_of(tr).run(tr, w0, options, duals)
