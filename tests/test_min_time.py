@@ -151,7 +151,7 @@ def test_one_stage_free_horizon_scales_t_f_and_returns_the_unscaled_multipliers(
     lam = ca.MX.sym("lam", nlp["g"].shape[0])
     grad = ca.Function("grad_L", [nlp["x"], nlp["p"], lam],
                        [ca.gradient(nlp["f"] + ca.dot(lam, nlp["g"]), nlp["x"])])  # fmt: skip
-    stationarity = np.asarray(grad(raw.w, tr.p_values, raw.lam_g)).ravel() + raw.lam_x
+    stationarity = np.asarray(grad(raw.w, tr.nlp_parameter_values, raw.lam_g)).ravel() + raw.lam_x
     assert np.max(np.abs(stationarity)) < 1e-6
 
 

@@ -124,12 +124,14 @@ def test_parameters_enter_as_nlp_parameters(s_curve):
     a = Transcription(_short(s_curve))
     b = Transcription(_short(s_curve.replace(robot=dataclasses.replace(s_curve.robot, m2=3.0))))
     assert a.interval is b.interval
-    # p_robot (18), p_drive (2), p_motor (3), p_cost (5: four weights and the heading)
-    assert a.nlp_p["p"].size1() == nlp_parameters.N_P == 18 + 2 + 3 + 5
+    # p_robot (18), p_drive (2), p_motor (3), p_cost (5: four weights and the heading),
+    # then the reference at the dynamics points
+    assert a.p_values.size == nlp_parameters.N_P == 18 + 2 + 3 + 5
+    assert a.nlp_p["p"].size1() == a.nlp_parameter_values.size == a.p_values.size + a.ref.size
     assert not np.allclose(a.p_values, b.p_values)
     f = ca.Function("f", [a.nlp_p["x"], a.nlp_p["p"]], [a.nlp_p["f"], a.nlp_p["g"]])
     w = np.random.default_rng(0).uniform(-0.1, 0.1, a.layout.nw)
-    ga, gb = (np.array(f(w, t.p_values)[1]).ravel() for t in (a, b))
+    ga, gb = (np.array(f(w, t.nlp_parameter_values)[1]).ravel() for t in (a, b))
     assert np.max(np.abs(ga - gb)) > 1e-6
     # The NLP with the numbers built in is the same function at p = p_values.
     fb = ca.Function("fb", [b.nlp["x"]], [b.nlp["g"]])
@@ -206,9 +208,9 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
     res, m = motor_solution, motor_problem.motor
     tr = Transcription(motor_problem)
     f = ca.Function("f", [tr.nlp_p["x"], tr.nlp_p["p"]], [tr.nlp_p["f"]])
-    p_off = tr.p_values.copy()
+    p_off = tr.nlp_parameter_values.copy()
     p_off[nlp_parameters.cost_index("copper_loss")] = 0.0
-    term = float(f(res.w, tr.p_values)) - float(f(res.w, p_off))
+    term = float(f(res.w, tr.nlp_parameter_values)) - float(f(res.w, p_off))
     h = np.diff(res.t)
     g = m.geared
     current = res.U / (g.ratio * g.efficiency * g.motor.k_t)
@@ -216,7 +218,7 @@ def test_copper_loss_is_the_integral_of_the_torques(motor_problem, motor_solutio
     assert energy > 1e-3
     assert term == pytest.approx(motor_problem.cost.copper_loss * energy, rel=1e-10)
     assert copper_loss_energy(res, m) == pytest.approx(energy, rel=1e-12)
-    assert float(f(res.w, tr.p_values)) == pytest.approx(res.objective, rel=1e-10)
+    assert float(f(res.w, tr.nlp_parameter_values)) == pytest.approx(res.objective, rel=1e-10)
 
 
 def test_rotor_dynamics_change_the_torques_and_certify(motor_problem):

@@ -325,7 +325,7 @@ def test_a_transcription_says_whether_it_has_a_symbolic_nlp():
     w0 = lifted.pack(g0.T, g0.X_of_t, g0.tau_of_t(g0.T * lifted.fractions[:-1]).reshape(10, 3))
     f = ca.Function("f", [nlp["x"], nlp["p"]], [nlp["f"]])
     fc = ca.Function("fc", [lifted.nlp["x"]], [lifted.nlp["f"]])
-    assert float(f(w0, lifted.p_values)) == pytest.approx(float(fc(w0)), rel=1e-12)
+    assert float(f(w0, lifted.nlp_parameter_values)) == pytest.approx(float(fc(w0)), rel=1e-12)
     condensed = make_transcription(pb)
     assert not condensed.has_symbolic_nlp
     with pytest.raises(NotImplementedError, match="solver.transcription: lifted"):

@@ -106,7 +106,6 @@ class CondensedTranscription(Transcription):
         self.n_gin = self.n_in_stage
         self._build_condensed_bounds()
         self._build_patterns()
-        self.ref = np.asarray(self.reference_values(), float)
         # The pieces mapped over the intervals, with their buffers; one solve at a time
         # uses them. The chord matrix's refresh has its own ``cond_der`` buffers, so
         # the derivatives' stay valid.
@@ -244,6 +243,10 @@ class CondensedTranscription(Transcription):
         hi.append(self.ubg[end:])
         self.c_lbg, self.c_ubg = np.concatenate(lo), np.concatenate(hi)
         self.co_lo = co_lo
+
+    def _bounds_changed(self) -> None:
+        """The condensed bounds follow the lifted ones (:meth:`retarget`)."""
+        self._build_condensed_bounds()
 
     def _build_patterns(self) -> None:
         """Row/column indices of the Jacobian's and the Hessian's nonzeros, in the order

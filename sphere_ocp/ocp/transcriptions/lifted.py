@@ -69,6 +69,11 @@ takes as inputs, so that one compiled library serves every robot, drive and moto
           p_cost  (5)    weights (tracking, effort, work, copper_loss, heading)
           p_zones (3 n_o) (x_o, y_o, radius + margin + allowance) of each zone [m] ]
 
+``p_values`` holds it. The NLP's own parameter (``nlp_p["p"]``) is ``p`` followed by
+the reference at the dynamics points (``ref``, (3 nd, N), column by column), so that
+:meth:`Transcription.retarget` can move the reference's window, and the initial
+state through the bounds, without a rebuild.
+
 With a motor, the torque bound is also ``|tau| <= G eta k_t I_max``.
 
 Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for that last
@@ -206,6 +211,11 @@ class Transcription:
         Wall time of the construction [s].
     """
 
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
     def __init__(self, problem: OcpProblem, robot: SphereRobot | None = None):
         t0 = time.perf_counter()
         self.problem = problem
@@ -224,6 +234,7 @@ class Transcription:
             free_time=problem.horizon.free,
         )
         self.p_values = parameter_vector(problem, self.robot)
+        self.ref = np.asarray(self.reference_values(), float)
         key = (*self.structure(), bool(problem.solver.compile))
         if key not in _INTERVALS:
             _INTERVALS[key] = compile_function(
@@ -247,10 +258,40 @@ class Transcription:
 
     def symbolic_nlp(self) -> dict[str, ca.MX]:
         """The NLP IPOPT solves, as CasADi expressions: ``x`` (the decision vector ``w``),
-        ``p`` (the parameter vector, :mod:`~sphere_ocp.ocp.transcriptions.nlp_parameters`),
-        ``f`` and ``g``; its bounds are ``lbx``, ``ubx``, ``lbg``, ``ubg`` and ``p``'s value
-        ``p_values``. Another NLP can embed it (co-design)."""
+        ``p`` (the parameter vector, :mod:`~sphere_ocp.ocp.transcriptions.nlp_parameters`,
+        then the reference), ``f`` and ``g``; its bounds are ``lbx``, ``ubx``, ``lbg``,
+        ``ubg`` and ``p``'s value :attr:`nlp_parameter_values`. Another NLP can embed it
+        (co-design)."""
         return dict(self.nlp_p)
+
+    @property
+    def nlp_parameter_values(self) -> np.ndarray:
+        """The value of ``nlp_p["p"]``: ``p_values``, then the reference at the dynamics
+        points (``ref``, (3 nd, N), column by column)."""
+        return np.r_[self.p_values, self.ref.ravel(order="F")]
+
+    def retarget(self, *, x0: np.ndarray | None = None, t0: float | None = None) -> None:
+        """Make the next solve start from another state or track another window of the
+        reference, through the NLP's bounds and parameters (nothing is rebuilt).
+
+        Parameters
+        ----------
+        x0 : array (NX,), optional
+            The initial state, fixed (it replaces the problem's ``initial`` section).
+        t0 : float, optional
+            Where the horizon starts on the reference [s]: the NLP tracks the
+            reference (and the heading's) over ``[t0, t0 + T]``.
+        """
+        if x0 is not None:
+            x = np.asarray(x0, dtype=float).reshape(NX)
+            self.lbx, self.ubx = self.lbx.copy(), self.ubx.copy()
+            self.lbx[:NX], self.ubx[:NX] = x, x  # X_0 leads w
+        if t0 is not None:
+            self.ref = np.asarray(self.reference_values(float(t0)), float)
+        self._bounds_changed()
+
+    def _bounds_changed(self) -> None:
+        """Derived bounds follow ``lbx`` and ``ubx`` (none in the lifted form)."""
 
     def structure(self) -> tuple:
         """What the per-interval Function's code depends on (not the robot's numbers)."""
@@ -383,7 +424,7 @@ class Transcription:
         else:
             T = self._fixed_duration()
             h = T * ca.DM(self.dtau).T
-        ref = ca.DM(self.reference_values())
+        ref = ca.MX.sym("ref", 3 * sc.nd, N)
         p = ca.MX.sym("p", int(self.p_values.size))
         self.p = p
         Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in P_SLICES)
@@ -417,20 +458,20 @@ class Transcription:
         self.n_eq_stage = NX + int(geq.size1())
         self.n_in_stage = int(gin.size1())
         g_all = ca.vertcat(*g)
-        self.nlp_p = {"x": w, "p": p, "f": f, "g": g_all}
+        self.nlp_p = {"x": w, "p": ca.vertcat(p, ca.vec(ref)), "f": f, "g": g_all}
         # The same NLP with this problem's numbers as constants (for callers that pass
         # no ``p``); the compiled per-interval code still takes them as inputs.
-        fc, gc = ca.substitute([f, g_all], [p], [ca.DM(self.p_values)])
+        fc, gc = ca.substitute([f, g_all], [p, ref], [ca.DM(self.p_values), ca.DM(self.ref)])
         self.nlp = {"x": w, "f": fc, "g": gc}
 
-    def reference_values(self) -> np.ndarray:
+    def reference_values(self, t0: float = 0.0) -> np.ndarray:
         """Reference ``(x, y, h)`` at the dynamics points, shape (3 nd, N): the path
         (zero without one) and the heading term's reference (:meth:`OcpProblem.heading_reference`;
-        with a free horizon only a constant one)."""
+        with a free horizon only a constant one), on the reference from ``t0`` [s]."""
         lay, sc, pb = self.layout, self.scheme, self.problem
         out = np.zeros((3 * sc.nd, lay.N))
         T = pb.horizon.initial
-        tk = T * self.fractions[:-1]
+        tk = t0 + T * self.fractions[:-1]
         hk = T * self.dtau
         for l, c in enumerate(sc.c_dyn):
             tl = tk + c * hk
@@ -599,7 +640,7 @@ def solve_lifted(
     t0 = time.perf_counter()
     solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
     t_make = time.perf_counter() - t0
-    sol = solver(x0=w0, p=tr.p_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
+    sol = solver(x0=w0, p=tr.nlp_parameter_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
                  **(duals or {}))  # fmt: skip
     return {
         "w": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
