@@ -138,3 +138,13 @@ def test_a_table_held_past_its_end_is_written_with_its_extend(tmp_path):
     mapping = problem_to_mapping(p)
     assert mapping["reference"] == {"kind": "csv", "file": str(csv), "extend": "hold"}
     assert _sections(Problem.from_mapping(mapping)) == _sections(p)
+
+
+@pytest.mark.parametrize("key", ["compile", "warm_start_fixed_time"])
+def test_a_typed_solver_section_takes_only_true_or_false(key):
+    from sphere_ocp import SolverOptions
+
+    with pytest.raises(ConfigError) as exc:
+        SolverOptions(**{key: "yes"})
+    assert exc.value.key == f"solver.{key}" and "true or false" in exc.value.reason
+    assert getattr(SolverOptions(**{key: True}), key) is True

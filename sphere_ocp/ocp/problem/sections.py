@@ -398,6 +398,11 @@ class SolverOptions:
     mu_globalization: str = "auto"
 
     def __post_init__(self) -> None:
+        for name in ("compile", "warm_start_fixed_time"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"expected true or false, got {getattr(self, name)!r:.80}",
+                                  key=f"solver.{name}")  # fmt: skip
+            object.__setattr__(self, name, bool(getattr(self, name)))
         if self.mu_globalization not in MU_GLOBALIZATIONS:
             raise ConfigError(
                 f"expected one of {', '.join(MU_GLOBALIZATIONS)}, got {self.mu_globalization!r}",
