@@ -9,6 +9,7 @@ compile cache is warm, e.g. ``SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests py
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 from pathlib import Path
@@ -22,6 +23,15 @@ from sphere_ocp import RobotParams, SphereRobot
 def _cache_dir(tmp_path_factory) -> Path:
     keep = os.environ.get("SPHERE_OCP_TEST_CACHE")
     return Path(keep).expanduser() if keep else tmp_path_factory.getbasetemp() / "sphere_ocp_cache"
+
+
+@contextlib.contextmanager
+def _session_cache(tmp_path_factory):
+    """The session's compile cache for a fixture built before any test's (wider-scoped
+    fixtures run before the per-test :func:`_isolated_cache`)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SPHERE_OCP_CACHE", str(_cache_dir(tmp_path_factory)))
+        yield
 
 
 def pytest_report_header(config) -> list[str]:
@@ -45,6 +55,27 @@ def _isolated_cache(tmp_path_factory, monkeypatch):
 @pytest.fixture(scope="session")
 def paper_robot() -> SphereRobot:
     return SphereRobot(RobotParams.paper())
+
+
+@pytest.fixture(scope="session")
+def paper_run(paper_robot, tmp_path_factory):
+    """The paper's run: the inverse dynamics along its S-curve, 10 s (built once)."""
+    from sphere_ocp.sim import run_paper
+
+    with _session_cache(tmp_path_factory):
+        return run_paper(paper_robot, duration=10.0)
+
+
+@pytest.fixture(scope="session")
+def s_curve_solution(tmp_path_factory):
+    """``problems/s_curve_tracking.yaml`` planned with the defaults (solved once)."""
+    from support.paths import PROBLEMS
+
+    from sphere_ocp.ocp.problem.ocp_problem import load_problem
+    from sphere_ocp.ocp.solving.solver import solve
+
+    with _session_cache(tmp_path_factory):
+        return solve(load_problem(PROBLEMS / "s_curve_tracking.yaml"), verbose=False)
 
 
 @pytest.fixture(scope="session")

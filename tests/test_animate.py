@@ -11,16 +11,15 @@ import shutil
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from mpl_toolkits.mplot3d import proj3d  # noqa: E402
 from PIL import Image  # noqa: E402
+from support.results import axis_angle_quat, make_paper_result, make_solve_result  # noqa: E402
 
 from sphere_ocp import RobotParams  # noqa: E402
 from sphere_ocp.cli import animate as cli_animate  # noqa: E402
 from sphere_ocp.errors import ConfigError  # noqa: E402
-from sphere_ocp.io import write_csv, write_json  # noqa: E402
 from sphere_ocp.outputs import animate as out_animate  # noqa: E402
 from sphere_ocp.plots import scene  # noqa: E402
 from sphere_ocp.plots.animate import (  # noqa: E402
@@ -65,11 +64,6 @@ def _spec_points(params: RobotParams, x, y, q1, q2, q3):
     return np.array(wheels), np.array(axes), cog, R01, centre
 
 
-def _axis_angle_quat(axis, angle):
-    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    return np.concatenate([[math.cos(angle / 2)], math.sin(angle / 2) * axis])
-
-
 def _rodrigues(axis, angle):
     k = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
@@ -81,80 +75,6 @@ STATE = {"x": 1.0, "y": 2.0, "q1": 0.3, "q2": 0.2, "q3": -0.1}
 
 
 # ---------------------------------------------------------------------- result directories
-def make_paper_result(out_dir, duration: float = 1.0, figures: bool = False):
-    """A short paper run written as a RESULT directory (robot recorded in summary.json)."""
-    from sphere_ocp.outputs.paper import write_paper_outputs
-    from sphere_ocp.sim import run_paper
-
-    run = run_paper(duration=duration)
-    extra = {"robot": RobotParams.paper().to_dict()}
-    write_paper_outputs(run, out_dir, extra=extra, figures=figures)
-    return out_dir
-
-
-def make_solve_result(
-    out_dir, *, passed: bool = True, duration: float = 0.5, problem_in_result: bool = False
-):
-    """A fake ``solve`` RESULT: solution.csv with a shell quaternion, summary with a
-    certificate, solve_info.json (limits, robot, problem file) and a plot.
-
-    The problem file sits beside ``out_dir`` (named by solve_info.json), or inside it.
-    """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    p = RobotParams.paper()
-    t = np.round(np.arange(0.0, duration + 1e-9, 0.01), 10)
-    vx, vy = 0.3, 0.2
-    x, y = vx * t, vy * t
-    w = np.array([-vy / p.R, vx / p.R, 0.0])  # rolling without spin about e3
-    quat = np.array([_axis_angle_quat(w, np.linalg.norm(w) * tk) for tk in t])
-    cols = [("t", "s", t), ("x", "m", x), ("y", "m", y)]
-    cols += [(f"q{i}", "rad", 0.05 * np.sin(2 * t + i)) for i in (1, 2, 3)]
-    cols += [(f"quat_{c}", "1", quat[:, k]) for k, c in enumerate("wxyz")]
-    cols += [(f"q{j}", "rad", (j - 6) * 2.0 * t) for j in (7, 8, 9)]
-    cols += [(f"dq{j}", "rad/s", np.full_like(t, (j - 6) * 2.0)) for j in (7, 8, 9)]
-    cols += [(f"tau{j}", "N m", 0.3 * np.sin(3 * t + j)) for j in (7, 8, 9)]
-    cols += [("x_ref", "m", x + 0.01), ("y_ref", "m", y - 0.01)]
-    write_csv(out_dir / "solution.csv", cols)
-    summary = {
-        "success": True,
-        "status": "Solve_Succeeded",
-        "max_abs_tau_Nm": [0.3, 0.3, 0.3],
-        "max_abs_speed_rad_s": [2.0, 4.0, 6.0],
-        "max_abs_power_W": [0.6, 1.2, 1.8],
-        "iterations": 42,
-        "t_build_s": 1.5,
-        "t_solve_s": 0.75,
-        "objective": 0.0123,
-        "tracking_rms_m": 0.01,
-        "tracking_max_m": 0.02,
-        "final_time_s": float(t[-1]),
-        "certificate": {
-            "max_dev_xy_m": 1.2e-4,
-            "max_dev_q4_rad": 3e-4,
-            "max_dev_platform_rad": 2e-4,
-            "max_midpoint_residual": 1e-9,
-            "passed": passed,
-        },
-    }
-    write_json(out_dir / "summary.json", summary)
-    problem = (out_dir if problem_in_result else out_dir.parent) / "problem.yaml"
-    problem.write_text(
-        "# fake planning problem\nname: fake\nreference: {kind: line, to: [0.15, 0.1]}\n"
-        "limits: {tau_max: 0.5}\n",
-        encoding="utf-8",
-    )
-    info = {"problem": "fake", "scheme": "radau", "N": 10,
-            "limits": {"tau_max_Nm": 0.5, "speed_max_rad_s": None},
-            "certificate_thresholds": {"max_dev_xy_m": 1e-3},
-            "robot": p.to_dict(), "problem_file": str(problem)}  # fmt: skip
-    write_json(out_dir / "solve_info.json", info)
-    fig, ax = plt.subplots(figsize=(2, 1.5))
-    ax.plot(t, x)
-    fig.savefig(out_dir / "path.png", dpi=40)
-    plt.close(fig)
-    return out_dir
-
-
 @pytest.fixture(scope="module")
 def paper_dir(tmp_path_factory):
     return make_paper_result(tmp_path_factory.mktemp("paper"))
@@ -237,9 +157,9 @@ def test_shell_lines_follow_R02_from_euler_angles_and_from_the_quaternion():
     # the quaternion path: a rotation given by axis and angle, checked with Rodrigues' formula
     axis, angle = np.array([0.3, -0.5, 0.8]), 2.2
     np.testing.assert_allclose(
-        scene.quat_to_rot(_axis_angle_quat(axis, angle)), _rodrigues(axis, angle), atol=1e-14
+        scene.quat_to_rot(axis_angle_quat(axis, angle)), _rodrigues(axis, angle), atol=1e-14
     )
-    traj = _constant_traj(s, quat=_axis_angle_quat(axis, angle))
+    traj = _constant_traj(s, quat=axis_angle_quat(axis, angle))
     np.testing.assert_allclose(traj.pose_at(0.5).R02, _rodrigues(axis, angle), atol=1e-14)
     traj = _constant_traj(s, shell=shell)
     np.testing.assert_allclose(traj.pose_at(0.5).R02, R02, atol=1e-14)

@@ -50,11 +50,9 @@ def s_curve():
     return load_problem(PROBLEMS / "s_curve_tracking.yaml")
 
 
-@pytest.fixture(scope="module")
-def paper_solution(s_curve, tmp_path_factory):
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SPHERE_OCP_CACHE", str(tmp_path_factory.getbasetemp() / "sphere_ocp_cache"))
-        return solve(s_curve, verbose=False)
+@pytest.fixture
+def paper_solution(s_curve_solution):
+    return s_curve_solution
 
 
 def _short(problem, T=3.0, N=30, compile_=False):

@@ -13,13 +13,13 @@ import pytest
 from sphere_ocp import schema
 from sphere_ocp.io import read_csv
 from sphere_ocp.outputs.paper import write_paper_outputs
-from sphere_ocp.sim import SCurve, run_paper
+from sphere_ocp.sim import SCurve
 from sphere_ocp.sim.paper import initial_wheel_rates
 
 
-@pytest.fixture(scope="module")
-def run(paper_robot):
-    return run_paper(paper_robot, duration=10.0)
+@pytest.fixture
+def run(paper_run):
+    return paper_run
 
 
 def test_energy_balance_closes(run):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 from PIL import Image
-from test_animate import make_paper_result, make_solve_result
+from support.results import make_paper_result, make_solve_result
 
 from sphere_ocp.cli import report as cli_report
 from sphere_ocp.errors import ConfigError
