@@ -304,6 +304,61 @@ def test_a_failed_computation_is_still_moved_into_place(paper_result, monkeypatc
     assert summary["duration_s"] == 0.3
 
 
+SLOW_POINTS = """
+import time
+from support.sweep_toys import planner_toy_point
+
+def slow_point(payload, point, warm):
+    time.sleep(2.0)
+    return planner_toy_point(payload, point, warm)
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_sweep_with_workers_is_one_line_and_it_resumes(tmp_path):
+    """Ctrl-C from a terminal reaches the whole process group, workers included: the
+    workers leave it to the parent, which stops them; one line; the rerun resumes."""
+    import yaml
+
+    (tmp_path / "slowpts.py").write_text(SLOW_POINTS)
+    sweep_file = tmp_path / "sw.yaml"
+    sweep_file.write_text(yaml.safe_dump({
+        "name": "sw", "problem": str(PROBLEMS / "s_curve_sizing.yaml"),
+        "axes": [{"name": "s_curve.speed", "values": [0.2, 0.3, 0.4]}],
+        "discretisation": {"N": 40},
+    }))  # fmt: skip
+    out = tmp_path / "out"
+    hook = """
+    import slowpts
+    import sphere_ocp.sweep.points as points
+    points.solve_point = slowpts.slow_point
+    """
+    script = CLI_AFTER.replace("HOOK", textwrap.dedent(hook))
+    env = _env(PYTHONPATH=os.pathsep.join(map(str, (ROOT, ROOT / "tests", tmp_path))))
+    argv = [sys.executable, "-c", script, "sweep", str(sweep_file), "--out", str(out),
+            "--workers", "2", "--no-compile"]  # fmt: skip
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    csv = out / schema.SWEEP_RESULTS_CSV
+    deadline = time.monotonic() + 120
+    while not (csv.is_file() and len(csv.read_text().splitlines()) >= 2):  # a header, a row
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no point finished"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C does
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert _messages(err) == [
+        f"sphere-ocp: interrupted: the finished points are kept in {csv}; the same command "
+        "resumes the sweep"
+    ]
+    done = len(csv.read_text().splitlines()) - 1
+    assert 1 <= done < 3
+    again = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"{3 - done} computed, {done} already done" in again.stdout
+
+
 # ---------------------------------------------------------------- 3. kills and the swap
 def test_the_swap_is_one_step_on_this_file_system(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"

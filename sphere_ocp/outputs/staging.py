@@ -350,9 +350,10 @@ def _leftover_pattern(target: Path) -> re.Pattern[str]:
 def remove_leftovers(target: str | Path) -> list[Path]:
     """Remove the staging and old directories that killed runs left beside ``target``.
 
-    Call it holding :func:`output_lock` on ``target``: no live run then owns them. An
-    old result that a run killed between its two renames left aside (the fallback of
-    :func:`exchange`) is put back first, if nothing is at ``target``.
+    Call it holding :func:`output_lock` on ``target``: no live run then owns them
+    (without ``fcntl`` there is no lock, and nothing is removed). An old result that a
+    run killed between its two renames left aside (the fallback of :func:`exchange`) is
+    put back first, if nothing is at ``target``.
 
     Returns
     -------
@@ -360,6 +361,8 @@ def remove_leftovers(target: str | Path) -> list[Path]:
         The directories removed.
     """
     target = Path(target)
+    if fcntl is None:  # pragma: no cover - without the lock, a live run's could go too
+        return []
     pattern = _leftover_pattern(target)
     try:
         names = sorted(p for p in target.parent.iterdir() if pattern.fullmatch(p.name))

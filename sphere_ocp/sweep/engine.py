@@ -13,7 +13,10 @@ the results table. The engine
   to disk, so an interrupted sweep loses nothing that finished and a rerun skips
   what is done;
 * pins ``OPENBLAS_NUM_THREADS=1`` in every worker, so a point's numbers never
-  depend on how many points run at once.
+  depend on how many points run at once;
+* leaves Ctrl-C to the parent: local workers ignore SIGINT (a terminal sends it to
+  all of them), and the parent stops them when it is interrupted, so the sweep ends
+  with one message and resumes from the rows that finished.
 
 What a rerun trusts
 -------------------
@@ -53,6 +56,7 @@ import logging
 import multiprocessing
 import os
 import pickle
+import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -123,6 +127,12 @@ def _worker_pid(_: int) -> int:
     return os.getpid()
 
 
+def _leave_sigint_to_the_parent() -> None:
+    """A local worker's initializer: Ctrl-C is the parent's to handle (it stops the
+    workers), not every worker's to print a traceback for."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class LocalBackend:
     """``workers`` local processes (spawned, BLAS pinned to one thread)."""
 
@@ -134,7 +144,9 @@ class LocalBackend:
         os.environ.update(_PIN)  # inherited by the spawned workers before they load BLAS
         try:
             self._pool = cf.ProcessPoolExecutor(
-                max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+                max_workers=workers,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_leave_sigint_to_the_parent,
             )
             # start the workers now, while the environment is pinned
             list(self._pool.map(_worker_pid, range(workers)))
@@ -157,7 +169,12 @@ class LocalBackend:
         self._pending.discard(fut)
         return fut
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Shut the pool down; ``abort`` (an interrupt, an error) first ends the workers
+        instead of waiting for the points they are computing."""
+        if abort:
+            for proc in list((getattr(self._pool, "_processes", None) or {}).values()):
+                proc.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -184,7 +201,8 @@ class DaskBackend:
     def next_done(self):
         return next(self._ac)
 
-    def close(self) -> None:
+    def close(self, abort: bool = False) -> None:
+        """Close the client: the scheduler then drops the points nobody waits for."""
         self._client.close()
 
 
@@ -496,6 +514,7 @@ def run_sweep(
     total, n_done = len(points), len(done)
     computed = failed = 0
     busy: dict[Any, tuple[int, int]] = {}
+    finished = False
     try:
         for c, (i, prev) in starts.items():
             busy[backend.submit(fn, payload, by_chain[c][i], prev)] = (c, i)
@@ -535,8 +554,9 @@ def run_sweep(
                 elapsed = time.perf_counter() - t0
                 eta = elapsed / computed * (total - n_done) if computed else None
                 progress(n_done, total, elapsed, eta)
+        finished = True
     finally:
-        backend.close()
+        backend.close(abort=not finished)
     rows = [done[p.index] for p in points]
     return SweepRun(
         rows=rows,
