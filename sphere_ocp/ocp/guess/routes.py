@@ -44,10 +44,11 @@ def _legs(problem: OcpProblem, choice: int) -> list[np.ndarray]:
     p0, p1 = problem_ends(problem)
     stops = [p0, *[np.array([v.x, v.y]) for v in problem.via], p1]
     C, rho = problem.obstacle_centres(), problem.keep_out_radii(allowance=True)
+    k = choice if len(stops) == 2 else 0  # the side word a single leg's choice picks
     legs = []
     for a, b in zip(stops[:-1], stops[1:], strict=True):
-        paths = shortest_paths(a, b, C, rho)
-        legs.append((paths[min(choice, len(paths) - 1)] if len(stops) == 2 else paths[0]).points)
+        paths = shortest_paths(a, b, C, rho, count=k + 1)
+        legs.append(paths[min(k, len(paths) - 1)].points)
     return legs
 
 
