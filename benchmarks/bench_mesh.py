@@ -43,7 +43,7 @@ from sphere_ocp.ocp.problem.ocp_problem import load_problem, problem_from_mappin
 from sphere_ocp.ocp.solving.mesh import error_estimate, solve_refined
 from sphere_ocp.ocp.solving.solver import solve_transcription
 from sphere_ocp.ocp.transcriptions.collocation import make_scheme
-from sphere_ocp.ocp.transcriptions.lifted import Layout
+from sphere_ocp.ocp.transcriptions.layout import Layout
 from sphere_ocp.yaml_io import read_yaml_mapping
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -156,7 +156,7 @@ def test_newton_matrix_solves_match_a_dense_solve(scheme, degree, eliminated):
     and G^{-1}."""
     import casadi as ca
 
-    from sphere_ocp.ocp.transcriptions.lifted import NU, NX
+    from sphere_ocp.ocp.transcriptions.layout import NU, NX
     from sphere_ocp.ocp.transcriptions.nlp_parameters import N_P, P_SLICES
 
     pb = load_problem(PROBLEMS / "s_curve_tracking_motor.yaml").with_discretisation(N=6)

@@ -252,7 +252,8 @@ def test_mesh_with_times_puts_points_there():
 def test_obstacle_rows_are_the_distance_ratio_at_every_state_point():
     """The rows of the interval Function are d^2 / (radius + margin + allowance + R)^2,
     at X_k and every interior point, evaluated here at random states."""
-    from sphere_ocp.ocp.transcriptions.lifted import NX, Transcription
+    from sphere_ocp.ocp.transcriptions.layout import NX
+    from sphere_ocp.ocp.transcriptions.lifted import Transcription
 
     p = _problem(obstacles=[{"x": 1.5, "y": 0.1, "radius": 0.3},
                             {"x": 2.0, "y": -2.0, "radius": 0.2, "margin": 0.05}])  # fmt: skip

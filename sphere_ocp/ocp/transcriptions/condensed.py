@@ -57,7 +57,8 @@ from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.ode import N_DV
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.transcriptions.condensed_linalg import Buffered, IntervalLU, dense_T
-from sphere_ocp.ocp.transcriptions.lifted import NU, NX, Q2_BOUND, Transcription
+from sphere_ocp.ocp.transcriptions.layout import NU, NX, Q2_BOUND
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.ocp.transcriptions.nlp_parameters import N_P, P_SLICES
 from sphere_ocp.state import INDEX, Q2, QUAT, SPEEDS, WHEEL_RATES
 

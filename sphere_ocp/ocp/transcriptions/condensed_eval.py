@@ -17,7 +17,7 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.ocp.transcriptions.condensed import NEWTON_STEPS, CondensedTranscription
-from sphere_ocp.ocp.transcriptions.lifted import NU, NX
+from sphere_ocp.ocp.transcriptions.layout import NU, NX
 from sphere_ocp.state import QUAT
 
 log = logging.getLogger(__name__)

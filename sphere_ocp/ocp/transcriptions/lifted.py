@@ -86,7 +86,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -94,24 +93,23 @@ import numpy as np
 
 from sphere_ocp.codegen import compile_function
 from sphere_ocp.model import SphereRobot
-from sphere_ocp.model.ode import N_DV, state_rates, state_rates_p
+from sphere_ocp.model.ode import N_DV, state_rates
 from sphere_ocp.model.params import N_DRIVE, N_PARAMS, PARAM_NAMES
 from sphere_ocp.model.robot import parametric_functions
 from sphere_ocp.ocp.guess.routes import via_mesh_indices
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
 from sphere_ocp.ocp.transcriptions.collocation import Scheme, make_scheme
 from sphere_ocp.ocp.transcriptions.heading import heading_value
+from sphere_ocp.ocp.transcriptions.layout import NU, NX, Q2_BOUND, Layout, point_rates_p
 from sphere_ocp.ocp.transcriptions.nlp_parameters import (
     N_COST,
     N_MOTOR,
     N_P,
     P_SLICES,
-    drive_vector,
     parameter_vector,
 )
 from sphere_ocp.state import (
     INDEX,
-    N_STATE,
     PLATFORM,
     Q2,
     QUAT,
@@ -124,66 +122,13 @@ from sphere_ocp.state import (
 
 log = logging.getLogger(__name__)
 
-NX = N_STATE
-NU = 3
 _P_R, _P_L = PARAM_NAMES.index("r"), PARAM_NAMES.index("l")
 _Q3 = index("q3")
-#: Bound on |q2| [rad] that keeps the platform's Euler angles clear of cos q2 = 0.
-Q2_BOUND = 1.4
-
-
-def point_rates_p() -> ca.Function:
-    """``F(X, dv, p_robot, p_drive) -> dX``: the state derivative, speed derivatives given
-    (:func:`sphere_ocp.model.ode.state_rates_p` with the drive's parameters)."""
-    return state_rates_p(drive=True)
-
-
-def point_rates(robot: SphereRobot) -> ca.Function:
-    """``F(X, dv) -> dX``: the state derivative with the speed derivatives given."""
-    X = ca.SX.sym("X", NX)
-    dv = ca.SX.sym("dv", N_DV)
-    dX = point_rates_p()(X, dv, robot.p_robot, drive_vector(robot))
-    return ca.Function("point_rates", [X, dv], [dX], ["X", "dv"], ["dX"])
 
 
 #: Compiled (or VM) per-interval Functions by their structure: the numbers of the
 #: robot, drive, motor and cost weights are inputs, so one entry serves every robot.
 _INTERVALS: dict[tuple, ca.Function] = {}
-
-
-@dataclass(frozen=True)
-class Layout:
-    """Sizes of the decision vector (see the module docstring)."""
-
-    N: int
-    ns: int
-    nd: int
-    work: bool
-    free_time: bool
-
-    @property
-    def nb(self) -> int:
-        """Entries of one stage block ``W_k``."""
-        return (
-            NX + NU + NX * self.ns + N_DV * self.nd + (3 * self.nd if self.work else 0)
-            + (1 if self.free_time else 0)
-        )  # fmt: skip
-
-    @property
-    def nw(self) -> int:
-        """Length of ``w``."""
-        return self.N * self.nb + NX
-
-    def slices(self) -> dict[str, slice]:
-        """Row slices of a stage block."""
-        a = NX
-        b = a + NU
-        c = b + NX * self.ns
-        d = c + N_DV * self.nd
-        e = d + (3 * self.nd if self.work else 0)
-        f = e + (1 if self.free_time else 0)
-        return {"X": slice(0, a), "U": slice(a, b), "Xs": slice(b, c), "dv": slice(c, d),
-                "s": slice(d, e), "T": slice(e, f)}  # fmt: skip
 
 
 class Transcription:
@@ -625,25 +570,3 @@ class Transcription:
         pr, pd = self.p_values[:N_PARAMS], self.p_values[N_PARAMS : N_PARAMS + N_DRIVE]
         F = self.rates.map(n)(Xd.reshape(n, NX).T, parts["dv"].reshape(n, N_DV).T, pr, pd)
         return np.array(F).T.reshape(lay.N, lay.nd, NX)
-
-
-def solve_lifted(
-    tr: Transcription,
-    w0: np.ndarray,
-    opts: dict[str, Any],
-    duals: dict[str, np.ndarray] | None = None,
-) -> dict[str, Any]:
-    """Run IPOPT on the lifted NLP from ``w0`` (and the duals ``lam_x0``, ``lam_g0``).
-
-    Returns ``{"w", "lam_g", "lam_x", "f", "stats", "t_make"}``.
-    """
-    t0 = time.perf_counter()
-    solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
-    t_make = time.perf_counter() - t0
-    sol = solver(x0=w0, p=tr.nlp_parameter_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
-                 **(duals or {}))  # fmt: skip
-    return {
-        "w": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
-        "lam_x": np.array(sol["lam_x"]).ravel(), "f": float(sol["f"]),
-        "stats": dict(solver.stats()), "t_make": t_make,
-    }  # fmt: skip

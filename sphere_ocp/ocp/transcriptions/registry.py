@@ -9,17 +9,42 @@ lifted ``{"w", "lam_g", "lam_x", "f", "stats", "t_make"}``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.transcriptions.condensed import CondensedTranscription
 from sphere_ocp.ocp.transcriptions.condensed_eval import solve_condensed
-from sphere_ocp.ocp.transcriptions.lifted import Transcription, solve_lifted
+from sphere_ocp.ocp.transcriptions.lifted import Transcription
+
+
+def solve_lifted(
+    tr: Transcription,
+    w0: np.ndarray,
+    opts: dict[str, Any],
+    duals: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Run IPOPT on the lifted NLP from ``w0`` (and the duals ``lam_x0``, ``lam_g0``).
+
+    Returns ``{"w", "lam_g", "lam_x", "f", "stats", "t_make"}``.
+    """
+    t0 = time.perf_counter()
+    solver = ca.nlpsol("planner", "ipopt", tr.nlp_p, opts)
+    t_make = time.perf_counter() - t0
+    sol = solver(x0=w0, p=tr.nlp_parameter_values, lbx=tr.lbx, ubx=tr.ubx, lbg=tr.lbg, ubg=tr.ubg,
+                 **(duals or {}))  # fmt: skip
+    return {
+        "w": np.array(sol["x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
+        "lam_x": np.array(sol["lam_x"]).ravel(), "f": float(sol["f"]),
+        "stats": dict(solver.stats()), "t_make": t_make,
+    }  # fmt: skip
+
 
 Runner = Callable[[Any, np.ndarray, dict[str, Any], dict[str, np.ndarray] | None], dict[str, Any]]
 
