@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import reprlib
+from pathlib import Path
 from typing import Any
 
 MESSAGE_LIMIT = 1000
@@ -96,3 +98,27 @@ class SingularityError(SphereOcpError, ArithmeticError):
 
 class CompileError(SphereOcpError, RuntimeError):
     """The C compiler failed; the message carries the compiler's output."""
+
+
+#: errno values of a disk that cannot take the write (named in :class:`OutputWriteError`).
+DISK_ERRNOS = frozenset(
+    e for e in (errno.ENOSPC, errno.EFBIG, errno.EIO, getattr(errno, "EDQUOT", None),
+                errno.EROFS) if e is not None
+)  # fmt: skip
+
+
+class OutputWriteError(SphereOcpError):
+    """Writing a result failed (an ``OSError``: a full disk, a size limit, an I/O error).
+
+    The message says what failed and what is at the target now (the previous result,
+    or nothing); the CLI prints it as one line and exits 1.
+
+    Attributes
+    ----------
+    target : Path
+        The result directory or file that was to be written.
+    """
+
+    def __init__(self, message: str, target: str | Path):
+        super().__init__(message)
+        self.target = Path(target)

@@ -549,7 +549,7 @@ def test_stale_temps_of_a_held_lock_are_kept(tmp_path):
 # ---------------------------------------------------------------- 4. concurrent runs
 HOLD = """
 import sys
-from sphere_ocp.outputs.staging import output_lock
+from sphere_ocp.outputs.lock import output_lock
 with output_lock(sys.argv[1], "sweep"):
     print("held", flush=True)
     sys.stdin.read()

@@ -77,7 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     configure_logging(args.verbose, quiet=bool(getattr(args, "quiet", False)))
     _use_agg()
-    from sphere_ocp.outputs.staging import OutputWriteError
+    from sphere_ocp.errors import OutputWriteError
 
     try:
         return args.func(args)

@@ -28,8 +28,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run ``sphere-ocp report``: its two files are written into ``--out`` in place (it may
     be RESULT itself), after ``--out`` is checked, holding ``--out``'s lock."""
+    from sphere_ocp.outputs.lock import output_lock
     from sphere_ocp.outputs.report import SUMMARY_PNG, certificate_verdict, write_report
-    from sphere_ocp.outputs.staging import check_output_dir, output_lock, write_errors
+    from sphere_ocp.outputs.staging import check_output_dir, write_errors
     from sphere_ocp.results import read_summary
     from sphere_ocp.schema import REPORT_FILE
 

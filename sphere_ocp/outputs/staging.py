@@ -7,8 +7,9 @@ mixes two runs and is never torn:
 * The target is checked before any work (:func:`check_output_dir`). A regular file,
   a path under a regular file, or a folder where no directory can be made is bad input:
   a :class:`~sphere_ocp.errors.ConfigError` naming it (the CLI's exit 2).
-* The run holds a lock on the target (:func:`output_lock`): an ``fcntl.flock`` on
-  ``.NAME.lock`` beside it, which the kernel releases however the run ends (SIGKILL
+* The run holds a lock on the target
+  (:func:`~sphere_ocp.outputs.lock.output_lock`): an ``fcntl.flock`` on ``.NAME.lock``
+  beside it, which the kernel releases however the run ends (SIGKILL
   included). A second run on the same target is refused (``ConfigError``, naming the
   holder's process id).
 * Holding the lock, the run removes what killed runs left beside the target
@@ -57,14 +58,14 @@ import signal
 import sys
 import tempfile
 import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
 from sphere_ocp import schema
-from sphere_ocp.errors import ConfigError, SphereOcpError
+from sphere_ocp.errors import DISK_ERRNOS, ConfigError, OutputWriteError
+from sphere_ocp.outputs.lock import output_lock
 
 try:  # POSIX; without it runs on one target are not kept apart
     import fcntl
@@ -76,31 +77,8 @@ log = logging.getLogger(__name__)
 #: Files that make a directory a result of this package (it may be replaced).
 RESULT_MARKERS: tuple[str, ...] = (schema.RUN_FILE, schema.SUMMARY_FILE)
 
-#: errno values of a disk that cannot take the write (named in :class:`OutputWriteError`).
-DISK_ERRNOS = frozenset(
-    e for e in (errno.ENOSPC, errno.EFBIG, errno.EIO, getattr(errno, "EDQUOT", None),
-                errno.EROFS) if e is not None
-)  # fmt: skip
-
 _RENAME_EXCHANGE = 2  # linux/fs.h
 _AT_FDCWD = -100  # fcntl.h
-
-
-class OutputWriteError(SphereOcpError):
-    """Writing a result failed (an ``OSError``: a full disk, a size limit, an I/O error).
-
-    The message says what failed and what is at the target now (the previous result,
-    or nothing); the CLI prints it as one line and exits 1.
-
-    Attributes
-    ----------
-    target : Path
-        The result directory or file that was to be written.
-    """
-
-    def __init__(self, message: str, target: str | Path):
-        super().__init__(message)
-        self.target = Path(target)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -232,113 +210,6 @@ def check_output_file(path: str | Path, *, key: str = "--out") -> Path:
         raise ConfigError(f"cannot check the file ({exc.strerror or exc}: {exc.filename})",
                           file=str(target), key=key) from None  # fmt: skip
     return target
-
-
-# ------------------------------------------------------------------ the lock on a target
-def lock_path(target: str | Path) -> Path:
-    """The lock file of a target: ``.NAME.lock`` beside it."""
-    target = Path(target)
-    return target.parent / f".{target.name}.lock"
-
-
-def _holder(fd: int) -> str:
-    """Who holds the lock on ``fd``, as its file says (``process 123, sphere-ocp sweep``)."""
-    for _ in range(25):  # the holder writes its id just after it takes the lock
-        text = os.pread(fd, 512, 0).decode("utf-8", "replace").strip()
-        if text:
-            pid, _, command = text.partition(" ")
-            return f"process {pid}" + (f", {command}" if command else "")
-        time.sleep(0.02)
-    return "a process that has not written its id yet"
-
-
-def _open_lock(path: Path, target: Path, key: str) -> int:
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
-    except OSError as exc:
-        if exc.errno in DISK_ERRNOS:
-            raise OutputWriteError(
-                f"could not write {target}: {exc.strerror} ({path}); nothing was changed",
-                target,
-            ) from None
-        raise ConfigError(f"cannot create the lock file {path} ({exc.strerror or exc})",
-                          file=str(target), key=key) from None  # fmt: skip
-
-
-def _acquire(path: Path, target: Path, key: str) -> int:
-    """Lock ``path`` (exclusive, without waiting) and return its descriptor.
-
-    The holder unlinks the file when it is done; a process that locked a file just
-    unlinked finds another inode at ``path`` and tries again."""
-    while True:
-        fd = _open_lock(path, target, key)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            who = _holder(fd)
-            os.close(fd)
-            raise ConfigError(
-                f"another sphere-ocp run ({who}) is writing there; wait for it to end, "
-                "or choose another directory",
-                file=str(target),
-                key=key,
-            ) from None
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            return fd
-        os.close(fd)
-
-
-@contextlib.contextmanager
-def output_lock(
-    target: str | Path, command: str, *, key: str = "--out", in_place: bool = False
-) -> Iterator[Path | None]:
-    """Hold the lock of ``target`` for a run (see the module docstring).
-
-    Parameters
-    ----------
-    target : path-like
-        The result directory or file.
-    command : str
-        What runs (written into the lock file, with the process id, for the message
-        another run gets).
-    key : str
-        The option that named ``target``, for messages.
-    in_place : bool
-        The run writes into ``target`` itself (``sweep``, ``report``): where its folder
-        is not writable, the lock file goes inside ``target``.
-
-    Yields
-    ------
-    Path or None
-        The lock file (None without ``fcntl``).
-
-    Raises
-    ------
-    ConfigError
-        Another run holds the lock (naming its process id), or no lock file can be made.
-    """
-    if fcntl is None:  # pragma: no cover - Windows
-        yield None
-        return
-    target = Path(target)
-    path = lock_path(target)
-    if in_place and target.is_dir() and not os.access(target.parent, os.W_OK | os.X_OK):
-        path = target / ".sphere-ocp.lock"
-    fd = _acquire(path, target, key)
-    try:
-        with contextlib.suppress(OSError):  # the id is for messages only
-            os.ftruncate(fd, 0)
-            os.pwrite(fd, f"{os.getpid()} sphere-ocp {command}\n".encode(), 0)
-        yield path
-    finally:
-        with contextlib.suppress(OSError):
-            os.unlink(path)  # while it is held: no other process holds this inode
-        os.close(fd)
 
 
 # ------------------------------------------------------------------ leftovers of killed runs
