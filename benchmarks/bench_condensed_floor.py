@@ -40,12 +40,12 @@ from pathlib import Path
 
 import numpy as np
 
-import sphere_ocp.ocp.transcriptions.condensed as cond
 import sphere_ocp.ocp.transcriptions.condensed_eval as cond_eval
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.ocp.guess.guesses import make_guess
 from sphere_ocp.ocp.problem.ocp_problem import load_problem
 from sphere_ocp.ocp.solving.solver import solve_transcription
+from sphere_ocp.ocp.transcriptions.registry import make_transcription
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ocp import _ipopt_timing, _Spy, c_stdout  # noqa: E402  (the same parsing as bench_ocp)
@@ -149,7 +149,7 @@ def run(path: Path, N: int | None, repeats: int) -> None:
     out = {}
     for t in ("lifted", "condensed"):
         pb = base.replace(solver=dataclasses.replace(base.solver, transcription=t))
-        tr = cond.make_transcription(pb, robot)
+        tr = make_transcription(pb, robot)
         solve_transcription(tr, guess, verbose=False, certificate=False)  # warm-up
         out[t] = (tr, *_solve_with_timing(tr, guess))
     lres, lsplit = out["lifted"][1], out["lifted"][2]

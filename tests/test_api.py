@@ -57,7 +57,7 @@ def test_public_names_are_plain_attributes():
 
 
 def _sections(problem):
-    return {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem) if f.compare}
+    return {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)}
 
 
 def test_problem_in_python_is_the_problem_file():

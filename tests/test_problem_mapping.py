@@ -34,7 +34,7 @@ PROBLEM_FILES = sorted(p for p in PROBLEMS.rglob("*.yaml") if p.name not in NOT_
 def _sections(problem):
     """A problem's sections, the boundary constraints as sets (a preset and the states
     named after it come in the preset's order; a mapping names them in the states')."""
-    out = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem) if f.compare}
+    out = {f.name: getattr(problem, f.name) for f in dataclasses.fields(problem)}
     for name in ("initial", "final"):
         out[name] = set(out[name])
     # the files it read, by where they are (a path may be relative, or through "..")
@@ -148,3 +148,16 @@ def test_a_typed_solver_section_takes_only_true_or_false(key):
         SolverOptions(**{key: "yes"})
     assert exc.value.key == f"solver.{key}" and "true or false" in exc.value.reason
     assert getattr(SolverOptions(**{key: True}), key) is True
+
+
+def test_a_changed_file_problem_keeps_the_rest_of_its_file():
+    """Changing one section of a problem read from a file changes that section of its
+    mapping: the others stay as written (a preset stays a preset, a file a file)."""
+    p = Problem.from_yaml(PROBLEMS / "obstacles" / "one_zone_time.yaml")
+    q = p.with_robot(str(PROBLEMS / "robot_compact.yaml")).with_limits(tau_max=0.4)
+    assert q.final == p.final and q.initial == p.initial  # the same constraints, in order
+    m = q.to_mapping()
+    assert m["final"] == {"preset": "rest", "x": 3.0, "y": 0.0}
+    assert m["robot"] == str(PROBLEMS / "robot_compact.yaml")
+    assert m["limits"] == {"tau_max": 0.4, "speed_max": 30.0, "tilt_max_deg": 30.0}
+    assert q.robot.L1 == pytest.approx(0.1) and q.file is None

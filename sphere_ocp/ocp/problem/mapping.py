@@ -9,15 +9,18 @@ Each section's keys come from its dataclass, aliased as the parser aliases them.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
+from collections.abc import Mapping
 from typing import Any
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.params import RobotParams
 from sphere_ocp.ocp.guess.obstacles import DEFAULT_MARGIN_M
 from sphere_ocp.ocp.problem.parser import _PATH_KEYS as PATH_KEYS
+from sphere_ocp.ocp.problem.path_sections import PathSection
 from sphere_ocp.ocp.problem.reference import Reference
 from sphere_ocp.ocp.problem.sections import (
     KEY_ALIASES,
@@ -203,3 +206,37 @@ def problem_to_mapping(problem: Any) -> dict[str, Any]:
     if p.via:
         data["via"] = section_to_mapping("via", p.via)
     return data
+
+
+#: The sections that may be given as the problem file's mapping (or, for the robot, a
+#: file name), besides the lists of zones and via-points.
+_MAPPED = {"horizon", "discretisation", "limits", "cost", "reference", "guess", "solver",
+           "motor", "heading", "initial", "final"}  # fmt: skip
+_LISTS = ("initial", "final", "obstacles", "via")
+
+
+def set_section(data: dict[str, Any], key: str, value: Any) -> None:
+    """Put a section (typed, a path section or the file's mapping) into a problem file's
+    mapping ``data``; None or an empty list removes it."""
+    if value is None or (key in _LISTS and not value):
+        data.pop(key, None)
+    elif key in ("obstacles", "via"):
+        data[key] = [dict(v) if isinstance(v, Mapping) else section_to_mapping(key, [v])[0]
+                     for v in value]  # fmt: skip
+    elif isinstance(value, PathSection):
+        data[key] = value.to_mapping()
+    elif in_file_form(key, value):
+        data[key] = copy.deepcopy(dict(value)) if isinstance(value, Mapping) else value
+    else:
+        data[key] = section_to_mapping(key, value)
+
+
+def in_file_form(key: str, value: Any) -> bool:
+    """Whether a section's value is given as the problem file gives it (to be parsed)."""
+    if key == "robot":
+        return isinstance(value, (Mapping, str, os.PathLike))
+    if key in ("obstacles", "via"):
+        return any(isinstance(v, Mapping) for v in value)
+    if key == "reference" and isinstance(value, PathSection):
+        return True
+    return key in _MAPPED and isinstance(value, Mapping)

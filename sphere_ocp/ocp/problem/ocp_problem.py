@@ -12,7 +12,7 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import yaml
@@ -27,7 +27,7 @@ from sphere_ocp.ocp.guess.obstacles import (
     ViaPoint,
     mesh_with_times,
 )
-from sphere_ocp.ocp.problem.mapping import problem_to_mapping, section_to_mapping
+from sphere_ocp.ocp.problem.mapping import in_file_form, problem_to_mapping, set_section
 from sphere_ocp.ocp.problem.parser import parse_sections
 from sphere_ocp.ocp.problem.path_sections import PathSection
 from sphere_ocp.ocp.problem.reference import HEADING_KIND_OF_COLUMN, Heading, Reference
@@ -48,8 +48,6 @@ from sphere_ocp.yaml_io import read_yaml_mapping
 PathLike = str | os.PathLike[str]
 _NO_FILE = "<problem>"
 _TUPLE_FIELDS = ("initial", "final", "obstacles", "via")
-_MAPPED = {"horizon", "discretisation", "limits", "cost", "reference", "guess", "solver",
-           "motor", "heading", "initial", "final"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -123,7 +121,8 @@ class OcpProblem:
     obstacles: tuple[Obstacle, ...] = ()
     obstacle_margin: float = DEFAULT_MARGIN_M
     via: tuple[ViaPoint, ...] = ()
-    _source: _Source | None = field(default=None, init=False, repr=False, compare=False)
+    #: Where the problem was parsed from (set per instance; not a section).
+    _source: ClassVar[_Source | None] = None
 
     def __init__(
         self,
@@ -153,7 +152,7 @@ class OcpProblem:
             "solver": solver, "motor": motor, "heading": heading, "obstacles": obstacles,
             "obstacle_margin": obstacle_margin, "via": via,
         }  # fmt: skip
-        if any(_is_mapping(k, v) for k, v in given.items()):
+        if any(in_file_form(k, v) for k, v in given.items()):
             self._parse_sections(given, Path(base_dir) if base_dir is not None else Path.cwd())
             return
         defaults: dict[str, Callable[[], Any]] = {
@@ -176,19 +175,8 @@ class OcpProblem:
         file's mapping, through its parser."""
         data: dict[str, Any] = {}
         for key, value in given.items():
-            if value is None or (key in ("initial", "final", "obstacles", "via") and not value):
-                continue
-            if key in ("obstacles", "via"):
-                data[key] = [dict(v) if isinstance(v, Mapping) else section_to_mapping(key, [v])[0]
-                             for v in value]  # fmt: skip
-            elif key == "obstacle_margin" and value == DEFAULT_MARGIN_M:
-                continue
-            elif isinstance(value, PathSection):
-                data[key] = value.to_mapping()
-            elif _is_mapping(key, value):
-                data[key] = copy.deepcopy(dict(value)) if isinstance(value, Mapping) else value
-            else:
-                data[key] = section_to_mapping(key, value)
+            if not (key == "obstacle_margin" and value == DEFAULT_MARGIN_M):
+                set_section(data, key, value)
         where = str(base / _NO_FILE)
         try:
             parsed = problem_from_mapping(data, file=where)
@@ -427,12 +415,27 @@ class OcpProblem:
             raise ConfigError(f"unknown section {unknown[0]!r}; allowed: "
                               f"{', '.join(_FIELD_NAMES)}", file=_NO_FILE,
                               key=unknown[0])  # fmt: skip
+        if self._source is not None:
+            return self._replaced_in_mapping(sections)
         current = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.init}
         for key, value in sections.items():
             current[key] = () if value is None and key in _TUPLE_FIELDS else value
-        if not any(_is_mapping(k, v) for k, v in sections.items()):
+        if not any(in_file_form(k, v) for k, v in sections.items()):
             return type(self)(**current)
         return type(self)(**current, base_dir=self.base_dir)
+
+    def _replaced_in_mapping(self: P, sections: Mapping[str, Any]) -> P:
+        """A problem read from a mapping, changed in that mapping and parsed again, so
+        that the sections not changed stay as the file wrote them (presets, files)."""
+        assert self._source is not None
+        data = copy.deepcopy(self._source.mapping)
+        for key, value in sections.items():
+            set_section(data, key, value)
+        base = Path(self._source.base)
+        new = type(self).from_mapping(data, file=self._source.file, base_dir=base)
+        # changed: no longer the file's problem, but its names stay relative to its folder
+        object.__setattr__(new, "_source", _Source(data, None, base))
+        return new
 
     def _merged(self: P, section: str, changes: Mapping[str, Any]) -> P:
         old = getattr(self, section)
@@ -508,17 +511,6 @@ class OcpProblem:
 
 P = TypeVar("P", bound=OcpProblem)
 _FIELD_NAMES = tuple(f.name for f in dataclasses.fields(OcpProblem) if f.init)
-
-
-def _is_mapping(key: str, value: Any) -> bool:
-    """Whether a section's value is given as the problem file gives it (to be parsed)."""
-    if key == "robot":
-        return isinstance(value, (Mapping, str, os.PathLike))
-    if key in ("obstacles", "via"):
-        return any(isinstance(v, Mapping) for v in value)
-    if key == "reference" and isinstance(value, PathSection):
-        return True
-    return key in _MAPPED and isinstance(value, Mapping)
 
 
 def problem_from_mapping(
