@@ -90,8 +90,8 @@ from sphere_ocp.api import Problem
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import write_csv
 from sphere_ocp.model.params import load_robot
-from sphere_ocp.ocp.guess.obstacles import NoPathError
 from sphere_ocp.ocp.guess.routes import route_length
+from sphere_ocp.ocp.guess.visibility import NoPathError
 from sphere_ocp.ocp.problem.sections import Discretisation, Guess, SolverOptions
 from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
 from sphere_ocp.ocp.solving.solver import solve

@@ -1,5 +1,5 @@
 """The route search among many keep-out zones: the side-word search of
-:func:`sphere_ocp.ocp.guess.obstacles.shortest_paths` against the former all-pairs
+:func:`sphere_ocp.ocp.guess.visibility.shortest_paths` against the former all-pairs
 visibility graph (:func:`all_pairs_shortest_paths`, kept here as the baseline).
 
 Layouts (:func:`far_layout`): the point-to-point problem's ends, (0, 0) to (2, 1) m,
@@ -14,7 +14,7 @@ Parts:
 * timing (``--sizes``): for each N, the best of ``--repeat`` route searches
   (``count=1``, what the guess takes) and its growth (the time over the first size's),
   with the graph operations of one search
-  (:class:`~sphere_ocp.ocp.guess.obstacles.RouteSearchStats`); the vertex pairs the
+  (:class:`~sphere_ocp.ocp.guess.visibility.RouteSearchStats`); the vertex pairs the
   baseline decides (all of them); for the sizes up to ``--baseline-max`` also the
   baseline's time, in a child process stopped after ``--baseline-timeout`` s, and the
   ratio baseline / search.
@@ -47,13 +47,10 @@ from sphere_ocp.ocp.guess.obstacles import (
     GUESS_CLEARANCE_M,
     POINT_ALLOWANCE_M,
     POLYGON_SIDES,
-    NoPathError,
-    PathGuess,
-    RouteSearchStats,
     _crosses_ray,
     segment_hits_circle,
-    shortest_paths,
 )
+from sphere_ocp.ocp.guess.visibility import NoPathError, PathGuess, RouteSearchStats, shortest_paths
 
 HERE = Path(__file__).resolve().parent
 SUITE = HERE.parent / "problems" / "obstacles"
@@ -73,7 +70,7 @@ def all_pairs_shortest_paths(
     sides: int = POLYGON_SIDES,
     counts: RouteSearchStats | None = None,
 ) -> list[PathGuess]:
-    """The former :func:`~sphere_ocp.ocp.guess.obstacles.shortest_paths`: every
+    """The former :func:`~sphere_ocp.ocp.guess.visibility.shortest_paths`: every
     visibility edge of all node pairs against every zone, then Dijkstra's search of all
     (node, side word) states to the end. The baseline of this benchmark and of
     ``tests/test_route_scaling.py``; ``counts`` adds up its graph operations

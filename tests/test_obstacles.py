@@ -20,14 +20,13 @@ from sphere_ocp.ocp.guess.obstacles import (
     DEFAULT_MARGIN_M,
     POINT_ALLOWANCE_M,
     TURN_LATERAL_RATIO,
-    NoPathError,
     Obstacle,
     arclength_law,
     clearances,
     mesh_with_times,
-    shortest_paths,
     turn_limited_timing,
 )
+from sphere_ocp.ocp.guess.visibility import NoPathError, shortest_paths
 from sphere_ocp.ocp.problem.ocp_problem import problem_from_mapping
 from sphere_ocp.ocp.solving.result import Certificate
 from sphere_ocp.state import XY

@@ -3,7 +3,7 @@
 500 zones far from the route hung the solve: the visibility graph tested every pair
 of polygon vertices against every zone, then searched every side word. The search
 now tests an edge only when it reaches one of its nodes
-(:func:`sphere_ocp.ocp.guess.obstacles.shortest_paths`). These tests count its graph
+(:func:`sphere_ocp.ocp.guess.visibility.shortest_paths`). These tests count its graph
 operations, never seconds, and check that its paths are those of the former
 all-pairs graph bit for bit, ties included (``benchmarks/bench_routes.py`` keeps that
 graph as the baseline: :func:`all_pairs_shortest_paths`).
@@ -18,8 +18,8 @@ import pytest
 from support.paths import PROBLEMS, ROOT, load_script
 
 from sphere_ocp.api import Problem
-from sphere_ocp.ocp.guess import obstacles, routes
-from sphere_ocp.ocp.guess.obstacles import NoPathError, RouteSearchStats, shortest_paths
+from sphere_ocp.ocp.guess import obstacles, routes, visibility
+from sphere_ocp.ocp.guess.visibility import NoPathError, RouteSearchStats, shortest_paths
 
 BENCH = ROOT / "benchmarks" / "bench_routes.py"
 START, GOAL = (0.0, 0.0), (2.0, 1.0)
@@ -118,7 +118,7 @@ def test_route_among_500_far_zones_tests_few_segments(bench, monkeypatch):
             raise AssertionError("more than 20,000 segment-circle tests")
         return exact(*args)
 
-    monkeypatch.setattr(obstacles, "segment_hits_circle", counted)
+    monkeypatch.setattr(visibility, "segment_hits_circle", counted)
     C, _ = bench.far_layout(500)
     zones = [{"x": float(x), "y": float(y), "radius": 0.2} for x, y in C]
     p = Problem(
@@ -154,7 +154,7 @@ def test_route_asks_only_for_the_side_words_it_takes(bench, monkeypatch):
     of the all-pairs graph; a leg between via-points searches for the shortest. Never
     all of them: their number grows exponentially with the zones."""
     asked = []
-    search = obstacles.shortest_paths
+    search = visibility.shortest_paths
 
     def recorded(*args, **kwargs):
         asked.append(kwargs.get("count"))
@@ -203,7 +203,7 @@ def test_vectorised_tests_agree_with_the_scalar_ones():
     rng = np.random.default_rng(3)
     C = np.round(rng.uniform(-3.0, 3.0, (40, 2)), 2)
     r = rng.uniform(0.2, 0.6, 40)
-    g = obstacles._Graph(np.zeros(2), np.array([2.0, 0.0]), C, r, 16, RouteSearchStats())
+    g = visibility._Graph(np.zeros(2), np.array([2.0, 0.0]), C, r, 16, RouteSearchStats())
     A = rng.uniform(-4.0, 4.0, (600, 2))
     B = rng.uniform(-4.0, 4.0, (600, 2))
     # tangent to zone 0 (|d| = r exactly up to rounding), along a ray, parallel to rays

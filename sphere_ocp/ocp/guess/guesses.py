@@ -188,7 +188,7 @@ def around_obstacles(
 
     Raises
     ------
-    sphere_ocp.ocp.guess.obstacles.NoPathError
+    sphere_ocp.ocp.guess.visibility.NoPathError
         When no path leads around the zones.
     """
     T = guess_horizon(problem)
@@ -356,7 +356,7 @@ def make_guess(robot: SphereRobot, problem: OcpProblem) -> Trajectory:
 
     Raises
     ------
-    sphere_ocp.ocp.guess.obstacles.NoPathError
+    sphere_ocp.ocp.guess.visibility.NoPathError
         With obstacles, when no path leads from the start to the goal around them.
     """
     g, kind = problem.guess, problem.guess_kind

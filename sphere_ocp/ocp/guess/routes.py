@@ -9,10 +9,10 @@ import numpy as np
 from sphere_ocp.ocp.guess.obstacles import (
     GUESS_CLEARANCE_M,
     arclength_law,
-    shortest_paths,
     smooth_polyline,
     turn_limited_timing,
 )
+from sphere_ocp.ocp.guess.visibility import shortest_paths
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.solving.min_time import minimum_time_estimate
 
