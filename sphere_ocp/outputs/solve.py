@@ -16,8 +16,8 @@ import yaml
 from sphere_ocp import schema
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import Column, wheel_peaks, write_csv, write_json
+from sphere_ocp.ocp.problem.mapping import discretisation_mapping
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
-from sphere_ocp.ocp.problem.sections import Discretisation
 from sphere_ocp.ocp.solving.energy import wheel_energy
 from sphere_ocp.ocp.solving.motor import motor_summary
 from sphere_ocp.ocp.solving.result import OcpResult
@@ -181,17 +181,7 @@ def problem_mapping(
     else:
         data = read_yaml_mapping(source)
     data["robot"] = problem.robot.to_dict()
-    d = problem.discretisation
-    disc: dict[str, Any] = {"scheme": d.scheme, "N": d.N, "degree": d.degree}
-    if d.mesh is not None:
-        disc["mesh"] = list(d.mesh)
-    if d.tolerance is not None:
-        disc.update(tolerance=d.tolerance, max_rounds=d.max_rounds)
-    elif d.refine and d.max_rounds != Discretisation().max_rounds:
-        disc["max_rounds"] = d.max_rounds  # it bounds the refinement by default
-    if not d.refine:
-        disc["refine"] = False
-    data["discretisation"] = disc
+    data["discretisation"] = discretisation_mapping(problem.discretisation)
     data["solver"] = dataclasses.asdict(problem.solver)
     used: set[str] = set()
     inputs = None if out_dir is None else Path(out_dir) / INPUTS_DIR
