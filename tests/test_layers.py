@@ -33,6 +33,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sphere_ocp.ocp",),
     ("sphere_ocp.analysis",),
     ("sphere_ocp.sweep",),
+    ("sphere_ocp.control",),
     ("sphere_ocp.plots",),
     ("sphere_ocp.outputs", "sphere_ocp.export_c"),
     ("sphere_ocp.cli", "sphere_ocp.api"),

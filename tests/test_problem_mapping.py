@@ -28,7 +28,13 @@ from sphere_ocp.ocp.problem.ocp_problem import load_problem
 #: The YAML files of problems/ that are problems (robots, catalogs and sweeps are not).
 NOT_PROBLEMS = {"motors.yaml", "robot_compact.yaml", "robot_paper.yaml",
                 "sizing_s_curve_speed.yaml"}  # fmt: skip
-PROBLEM_FILES = sorted(p for p in PROBLEMS.rglob("*.yaml") if p.name not in NOT_PROBLEMS)
+#: Folders of problems/ that hold other files (closed-loop scenarios).
+NOT_PROBLEM_DIRS = {"scenarios"}
+PROBLEM_FILES = sorted(
+    p
+    for p in PROBLEMS.rglob("*.yaml")
+    if p.name not in NOT_PROBLEMS and not NOT_PROBLEM_DIRS & set(p.relative_to(PROBLEMS).parts)
+)
 
 
 def _sections(problem):

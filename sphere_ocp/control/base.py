@@ -1,0 +1,97 @@
+"""What every controller shares: the plan it tracks and the call it answers.
+
+A :class:`Plan` is a solved problem seen from the loop: its states on any time (the
+collocation polynomial; past the end, the final state held), its torques switched at
+the plan's own mesh times, the robot it was planned for and the torque bound it was
+planned under. A :class:`Controller` maps a time and a measured state to the torques
+it asks for; the loop (:mod:`sphere_ocp.control.loop`) saturates and delays them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from sphere_ocp.model import SphereRobot
+from sphere_ocp.model.params import RobotParams
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.solving.result import OcpResult
+
+__all__ = ["Controller", "Plan"]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A solved problem as a controller sees it.
+
+    Attributes
+    ----------
+    problem : OcpProblem
+        The problem the plan solves (its robot, limits and motor).
+    result : OcpResult
+        The plan: mesh times ``t``, states ``X`` and torques ``U`` (constant on each
+        mesh interval).
+    """
+
+    problem: OcpProblem
+    result: OcpResult
+
+    @property
+    def robot_params(self) -> RobotParams:
+        """The robot the plan was made for (the controller's model)."""
+        return self.problem.robot
+
+    def robot(self) -> SphereRobot:
+        """The model the plan was made with, as Functions (a new object per call)."""
+        return SphereRobot(self.problem.robot)
+
+    @property
+    def tau_max(self) -> float:
+        """The bound on each |tau_j| the plan was made under [N m]; the loop saturates
+        at it."""
+        return self.problem.tau_bound
+
+    @property
+    def t0(self) -> float:
+        return float(self.result.t[0])
+
+    @property
+    def t_end(self) -> float:
+        return float(self.result.t[-1])
+
+    @property
+    def mesh(self) -> np.ndarray:
+        """The plan's mesh times [s], (N+1,); its torques switch at them."""
+        return self.result.t
+
+    def state(self, t) -> np.ndarray:
+        """Planned states at times ``t``, (n, 18); past the end the final state (at rest
+        or not, it is held: the reference stops there)."""
+        return self.result.sample(t)
+
+    def torque(self, t) -> np.ndarray:
+        """Planned torques at times ``t``, (n, 3): the interval's constant torque,
+        switched at the mesh times; past the end, zero."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        u = self.result.controls(t)
+        return np.where((t > self.t_end)[:, None], 0.0, u)
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A feedback law around a plan.
+
+    The loop calls :meth:`reset` once before a run, then the controller once per
+    control sample with the time and the measured state (18, the layout of
+    :mod:`sphere_ocp.state`, the quaternion of unit norm). It returns the torques it
+    asks for, (3,) [N m]; the loop saturates them at the plan's ``tau_max`` and applies
+    them after the scenario's delay.
+    """
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def __call__(self, t: float, x_measured: np.ndarray) -> np.ndarray: ...
