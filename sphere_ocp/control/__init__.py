@@ -2,8 +2,42 @@
 
 * :mod:`~sphere_ocp.control.base`: the plan a controller tracks (:class:`Plan`) and
   what a controller is (:class:`Controller`).
+* :mod:`~sphere_ocp.control.scenario`: the plant's mismatch, friction, noise, delay and
+  push, read from a scenario file (:func:`load_scenario`), drawn per run.
+* :mod:`~sphere_ocp.control.plant`: the plant's CVODES simulation (:class:`Plant`).
+* :mod:`~sphere_ocp.control.loop`: one closed-loop run (:func:`run_closed_loop`).
+* :mod:`~sphere_ocp.control.open_loop`: the plan's torques alone (:class:`OpenLoop`).
+* :mod:`~sphere_ocp.control.metrics`: a run's figures and an ensemble's summary.
 """
 
-from sphere_ocp.control.base import Controller, Plan
+from sphere_ocp.control.base import Controller, Plan, plan_feedforward
+from sphere_ocp.control.loop import RunRecord, Segments, control_grid, run_closed_loop
+from sphere_ocp.control.metrics import ensemble_summary, run_metrics
+from sphere_ocp.control.open_loop import OpenLoop
+from sphere_ocp.control.plant import Plant
+from sphere_ocp.control.scenario import (
+    Push,
+    RunDraw,
+    Scenario,
+    load_scenario,
+    scenario_from_mapping,
+)
 
-__all__ = ["Controller", "Plan"]
+__all__ = [
+    "Controller",
+    "OpenLoop",
+    "Plan",
+    "Plant",
+    "Push",
+    "RunDraw",
+    "RunRecord",
+    "Scenario",
+    "Segments",
+    "control_grid",
+    "ensemble_summary",
+    "load_scenario",
+    "plan_feedforward",
+    "run_closed_loop",
+    "run_metrics",
+    "scenario_from_mapping",
+]

@@ -19,7 +19,7 @@ from sphere_ocp.model.params import RobotParams
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.solving.result import OcpResult
 
-__all__ = ["Controller", "Plan"]
+__all__ = ["Controller", "Plan", "plan_feedforward"]
 
 
 @dataclass(frozen=True)
@@ -88,6 +88,11 @@ class Controller(Protocol):
     :mod:`sphere_ocp.state`, the quaternion of unit norm). It returns the torques it
     asks for, (3,) [N m]; the loop saturates them at the plan's ``tau_max`` and applies
     them after the scenario's delay.
+
+    A controller may also set ``plan_feedforward = True``: its torques are then the
+    plan's torque at the sample time plus a correction, and the loop switches the
+    plan's part at the plan's own mesh times inside a control step (see
+    :func:`plan_feedforward`). Without the attribute the torques are held over the step.
     """
 
     name: str
@@ -95,3 +100,14 @@ class Controller(Protocol):
     def reset(self) -> None: ...
 
     def __call__(self, t: float, x_measured: np.ndarray) -> np.ndarray: ...
+
+
+def plan_feedforward(controller: object) -> bool:
+    """Whether ``controller`` says its torques are ``plan.torque(t) + correction``
+    (attribute ``plan_feedforward``, default False).
+
+    The loop (:mod:`sphere_ocp.control.loop`) then holds the correction over a control
+    step, and switches the plan's torque at the mesh times that fall inside it, so a
+    plan's torques reach the plant as planned whatever the control rate.
+    """
+    return bool(getattr(controller, "plan_feedforward", False))
