@@ -352,13 +352,20 @@ def _stream(seed: int, run: int, stream: int) -> np.random.Generator:
 
 def _rotated(quat: np.ndarray, rotvec: np.ndarray) -> np.ndarray:
     """``exp(rotvec) * quat`` (a world-frame rotation applied), of unit norm."""
-    angle = float(np.linalg.norm(rotvec))
-    q = np.asarray(quat, dtype=float)
-    if angle > 0.0:
-        w, v = math.cos(angle / 2.0), math.sin(angle / 2.0) * np.asarray(rotvec) / angle
-        qw, qv = q[0], q[1:]
-        q = np.r_[w * qw - v @ qv, w * qv + qw * v + np.cross(v, qv)]
-    return q / np.linalg.norm(q)
+    qw, qx, qy, qz = (float(c) for c in quat)
+    rx, ry, rz = (float(c) for c in rotvec)
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
+    if angle > 0.0:  # the Hamilton product (w, v) * q, written out (small vectors)
+        w, k = math.cos(angle / 2.0), math.sin(angle / 2.0) / angle
+        vx, vy, vz = k * rx, k * ry, k * rz
+        qw, qx, qy, qz = (
+            w * qw - vx * qx - vy * qy - vz * qz,
+            w * qx + qw * vx + vy * qz - vz * qy,
+            w * qy + qw * vy + vz * qx - vx * qz,
+            w * qz + qw * vz + vx * qy - vy * qx,
+        )
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return np.array([qw, qx, qy, qz]) / norm
 
 
 def _largest_speeds(plan: Plan, rate_hz: float) -> np.ndarray:
