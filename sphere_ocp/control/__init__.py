@@ -8,6 +8,9 @@
 * :mod:`~sphere_ocp.control.loop`: one closed-loop run (:func:`run_closed_loop`).
 * :mod:`~sphere_ocp.control.open_loop`: the plan's torques alone (:class:`OpenLoop`).
 * :mod:`~sphere_ocp.control.metrics`: a run's figures and an ensemble's summary.
+* :mod:`~sphere_ocp.control.linearise`: the model at the control rate, its linearisation
+  along a plan and the 12-entry error state.
+* :mod:`~sphere_ocp.control.tvlqr`: the time-varying LQR around a plan (:class:`TVLQR`).
 """
 
 from sphere_ocp.control.base import Controller, Plan, plan_feedforward
@@ -22,8 +25,10 @@ from sphere_ocp.control.scenario import (
     load_scenario,
     scenario_from_mapping,
 )
+from sphere_ocp.control.tvlqr import TVLQR
 
 __all__ = [
+    "TVLQR",
     "Controller",
     "OpenLoop",
     "Plan",
