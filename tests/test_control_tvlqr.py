@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import _session_cache
 from support.paths import PROBLEMS
 
 from sphere_ocp.control.base import Controller, Plan
@@ -39,8 +40,9 @@ def robot() -> SphereRobot:
 
 
 @pytest.fixture(scope="module")
-def dyn(robot) -> DiscreteDynamics:
-    return DiscreteDynamics(robot, DT)
+def dyn(robot, tmp_path_factory) -> DiscreteDynamics:
+    with _session_cache(tmp_path_factory):
+        return DiscreteDynamics(robot, DT)
 
 
 @pytest.fixture(scope="module")
@@ -217,8 +219,9 @@ def test_reduced_model_predicts_the_nonlinear_step_to_first_order(dyn):
 
 # ------------------------------------------------------------------ at rest
 @pytest.fixture(scope="module")
-def rest_tvlqr(problem):
-    return TVLQR(constant_plan(problem, REST, 2.0))
+def rest_tvlqr(problem, tmp_path_factory):
+    with _session_cache(tmp_path_factory):
+        return TVLQR(constant_plan(problem, REST, 2.0))
 
 
 def test_rest_plan_linearises_to_constant_matrices(rest_tvlqr):

@@ -240,21 +240,22 @@ class TVLQR:
         self.u_plan = self._planned_torque(self.times)
 
         model = model_of(plan.problem) if robot is None else robot
-        self.dynamics = DiscreteDynamics(model, self.dt, substeps=substeps, compile=compile)
-        self.model: ReducedModel = linearise(self.dynamics, self.x_plan, self.u_plan)
-
         Q0, R0 = bryson_weights(plan.tau_max, model.R, model.params.r, tolerances)
         self.Q = Q0 if Q is None else _weight("Q", Q, N_ERROR)
         self.R = R0 if R is None else _weight("R", R, 3)
         if np.any(np.linalg.eigvalsh(self.R) <= 0.0):
             raise ValueError("R must be positive definite")
-        if Qf is None:
+        Qf_given = None if Qf is None else _weight("Qf", Qf, N_ERROR)
+
+        self.dynamics = DiscreteDynamics(model, self.dt, substeps=substeps, compile=compile)
+        self.model: ReducedModel = linearise(self.dynamics, self.x_plan, self.u_plan)
+        if Qf_given is None:
             steps = int(round(tail_s / self.dt))
             A_end = np.repeat(self.model.A[-1:], steps, axis=0)
             B_end = np.repeat(self.model.B[-1:], steps, axis=0)
             self.Qf = riccati(A_end, B_end, self.Q, self.R, self.Q)[1][0]
         else:
-            self.Qf = _weight("Qf", Qf, N_ERROR)
+            self.Qf = Qf_given
         self.K, self.P = riccati(self.model.A, self.model.B, self.Q, self.R, self.Qf)
 
     # ------------------------------------------------------------------ the law
