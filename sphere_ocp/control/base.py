@@ -16,7 +16,7 @@ import numpy as np
 
 from sphere_ocp.model import SphereRobot
 from sphere_ocp.model.params import RobotParams
-from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
 from sphere_ocp.ocp.solving.result import OcpResult
 
 __all__ = ["Controller", "Plan", "plan_feedforward"]
@@ -44,8 +44,9 @@ class Plan:
         return self.problem.robot
 
     def robot(self) -> SphereRobot:
-        """The model the plan was made with, as Functions (a new object per call)."""
-        return SphereRobot(self.problem.robot)
+        """The model the plan was made with, as Functions (a new object per call): the
+        motor's geared rotors too where the problem models them."""
+        return model_of(self.problem)
 
     @property
     def tau_max(self) -> float:
