@@ -294,3 +294,57 @@ SWEEP_RESULTS_JSON = "results.json"
 """The sweep's metadata, timings and rows."""
 SWEEP_REQUIREMENTS_PNG = "requirements.png"
 """The requirements per wheel against the sweep's first axis."""
+
+# ------------------------------------------------------------------- track files
+TRACK_RUNS_DIR = "runs"
+"""The folder of a track result that holds each run's CSV (:func:`track_run_csv`)."""
+TRACK_SCENARIO_FILE = "scenario.yaml"
+"""The scenario as read, every key given: ``--scenario`` with it runs the same draws."""
+TRACK_FIGURES: dict[str, str] = {
+    "paths": "track_paths.png",
+    "torques": "track_torques.png",
+    "errors": "track_errors.png",
+}
+"""The figures of a track result by name: the runs' paths around the plan's, the
+torque envelopes per wheel with the plan's torques, and the errors against time."""
+
+
+def track_run_csv(run: int) -> str:
+    """The CSV name of run ``run`` in :data:`TRACK_RUNS_DIR`: ``run_000.csv``, ..."""
+    return f"run_{int(run):03d}.csv"
+
+
+TRACK_SUMMARY_KEYS: tuple[str, ...] = (
+    *COMMON_SUMMARY_KEYS,
+    "runs",
+    "diverged",
+    "diverged_runs",
+    "error",
+    "controller",
+    "controller_settings",
+    "feedforward_peak_tau_Nm",
+    "peak_tau_p95_Nm",
+    "headroom_ratio",
+    "statistics",
+    "per_run",
+    "plan",
+    "scenario",
+    "scenario_file",
+    "workers",
+    "scheduler",
+    "wall_s",
+)
+"""The keys of a track result's ``summary.json``, in order. ``success`` is true when no
+run diverged, ``status`` says how many did. The common peaks are the largest over every
+run: the applied torque (every piece the plant received), the wheel speed and
+``|tau_j q_{6+j}'|`` at the control samples. ``runs`` counts the runs, ``diverged``
+those that diverged (``diverged_runs`` their indices); ``error`` says why there are no
+statistics (every run diverged), else null. ``controller_settings`` is what the
+controller was built with. The headroom a motor needs: ``feedforward_peak_tau_Nm``, the
+plan's largest |tau_j|, beside ``peak_tau_p95_Nm``, the 95th percentile over the runs
+that did not diverge of each run's peak, and ``headroom_ratio``, the second over the
+first (lists of 3; null where there is no statistic). ``statistics`` holds, for every
+figure of a run, its ``median``, ``p95`` and ``max`` over those runs; ``per_run`` every
+run's figures, its ``diverged`` flag and ``reason``, its drawn ``parameter_errors`` and
+its ``csv``. ``plan`` names the RESULT tracked, ``scenario`` is the scenario as read
+(:data:`TRACK_SCENARIO_FILE`), ``scenario_file`` the file it came from."""
