@@ -11,9 +11,12 @@
 * :mod:`~sphere_ocp.control.linearise`: the model at the control rate, its linearisation
   along a plan and the 12-entry error state.
 * :mod:`~sphere_ocp.control.tvlqr`: the time-varying LQR around a plan (:class:`TVLQR`).
+* :mod:`~sphere_ocp.control.ensemble`: K runs of a scenario, here or on workers
+  (:func:`track_ensemble`), and the controllers by name (:data:`CONTROLLERS`).
 """
 
 from sphere_ocp.control.base import Controller, Plan, plan_feedforward
+from sphere_ocp.control.ensemble import CONTROLLERS, ControllerSpec, Ensemble, track_ensemble
 from sphere_ocp.control.loop import RunRecord, Segments, control_grid, run_closed_loop
 from sphere_ocp.control.metrics import ensemble_summary, run_metrics
 from sphere_ocp.control.open_loop import OpenLoop
@@ -28,8 +31,11 @@ from sphere_ocp.control.scenario import (
 from sphere_ocp.control.tvlqr import TVLQR
 
 __all__ = [
+    "CONTROLLERS",
     "TVLQR",
     "Controller",
+    "ControllerSpec",
+    "Ensemble",
     "OpenLoop",
     "Plan",
     "Plant",
@@ -45,4 +51,5 @@ __all__ = [
     "run_closed_loop",
     "run_metrics",
     "scenario_from_mapping",
+    "track_ensemble",
 ]
