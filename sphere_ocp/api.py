@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -54,6 +54,10 @@ from sphere_ocp.ocp.problem.sections import (
 from sphere_ocp.ocp.solving.result import Certificate, OcpResult
 from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.state import INDEX, QUAT, STATE_NAMES
+
+if TYPE_CHECKING:
+    from sphere_ocp.control.scenario import Scenario
+    from sphere_ocp.outputs.track import TrackResult
 
 __all__ = [
     "Circle", "CostWeights", "Discretisation", "FigureEight", "Guess", "Heading", "Horizon",
@@ -237,6 +241,59 @@ class Result:
 
         return write_csv(path, solution_columns(self.raw, self.problem),
                          allow_nonfinite=not self.raw.success)  # fmt: skip
+
+    def track(
+        self,
+        scenario: str | Path | Scenario,
+        controller: str = "tvlqr",
+        *,
+        runs: int = 1,
+        workers: int = 1,
+        scheduler: str | None = None,
+    ) -> TrackResult:
+        """Track this plan in closed loop: runs ``0 .. runs-1`` of ``scenario`` (a
+        scenario file or a :class:`~sphere_ocp.control.scenario.Scenario`), each on its
+        own plant, as ``sphere-ocp track`` does
+        (:func:`~sphere_ocp.control.ensemble.track_ensemble`)::
+
+            tr = sphere_ocp.Result.load("out/s_curve").track("problems/scenarios/bench.yaml",
+                                                             runs=20, workers=2)
+            tr.position_error_max.p95, tr.peak_tau_p95, tr.feedforward_peak_tau
+            tr.save("out/s_curve_bench")
+
+        ``controller`` is ``"tvlqr"`` or ``"open"``
+        (:data:`~sphere_ocp.control.ensemble.CONTROLLERS`); ``workers`` local processes
+        (1: this one) or a Dask ``scheduler`` run them. The model is compiled as the
+        problem's ``solver.compile`` says.
+
+        Raises
+        ------
+        ConfigError
+            A bad scenario file (naming the file and the key), an unknown controller,
+            ``runs`` or ``workers`` below 1, or a plan that did not solve.
+        """
+        from sphere_ocp.control import Plan
+        from sphere_ocp.control.ensemble import track_ensemble
+        from sphere_ocp.control.scenario import Scenario, load_scenario
+        from sphere_ocp.outputs.track import TrackResult
+
+        if not self.success:
+            raise ConfigError(
+                f"the plan did not solve (status {self.status}); track a plan that solved",
+                key="success",
+            )
+        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        plan = Plan(self.problem, self.raw)
+        ensemble = track_ensemble(
+            plan,
+            sc,
+            controller,
+            runs=runs,
+            workers=workers,
+            scheduler=scheduler,
+            compile=self.problem.solver.compile,
+        )
+        return TrackResult(ensemble)
 
     @classmethod
     def load(cls, out_dir: str | Path) -> Result:
