@@ -119,3 +119,24 @@ def random_states(n: int, seed: int = 0):
     dq[:, 3:] *= 5.0
     tau = rng.uniform(-1.0, 1.0, (n, 3))
     return q, dq, tau
+
+
+@pytest.fixture(scope="session")
+def short_s_curve_result(tmp_path_factory) -> Path:
+    """The first second of ``problems/s_curve_tracking.yaml`` on 10 intervals, solved once
+    and written as a ``solve`` RESULT directory (without figures), for the commands that
+    read a plan (``track``)."""
+    from support.paths import PROBLEMS
+
+    from sphere_ocp.api import Problem
+    from sphere_ocp.outputs.solve import write_problem_file, write_solve_outputs
+
+    out = tmp_path_factory.mktemp("short_s_curve") / "result"
+    with _session_cache(tmp_path_factory):
+        problem = Problem.from_yaml(PROBLEMS / "s_curve_tracking.yaml").with_horizon(1.0)
+        problem = problem.with_N(10)
+        result = problem.solve()
+        assert result.passed, result.status
+        write_solve_outputs(result.raw, problem, out, figures=False)
+        write_problem_file(out, problem.to_mapping(), problem)
+    return out
