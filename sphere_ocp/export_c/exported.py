@@ -55,10 +55,13 @@ def c_double(x: float) -> str:
     return repr(float(x))
 
 
-def regen_command(robot_source: str, with_params: bool) -> str:
-    """The command line that writes the same export again."""
+def regen_command(robot_source: str, with_params: bool, tracker_args: str = "") -> str:
+    """The command line that writes the same export again; ``tracker_args`` (the
+    ``--tracker`` arguments) replace ``--robot``, since the plan gives the robot."""
     cmd = "sphere-ocp export-c --out DIR"
-    if robot_source != "paper":
+    if tracker_args:
+        cmd += f" {tracker_args}"
+    elif robot_source != "paper":
         cmd += f" --robot {shlex.quote(robot_source)}"
     return cmd + (" --with-params" if with_params else "")
 

@@ -15,6 +15,11 @@ EVAL_SOURCE = "sphere_eval.c"
 EXAMPLE_SOURCE = "example.c"
 SOURCES: tuple[str, ...] = (CASADI_SOURCE, EVAL_SOURCE)
 
+#: The files of a plan's tracker (``export-c --tracker``), beside the model's.
+TRACKER_HEADER = "sphere_tracker.h"
+TRACKER_SOURCE = "sphere_tracker.c"
+TRACKER_EXAMPLE = "example_tracker.c"
+
 #: Model Functions exported, in this order, then :data:`RK4_NAME`.
 MODEL_FUNCTIONS: tuple[str, ...] = FUNCTION_NAMES
 RK4_NAME = "rk4_step"
