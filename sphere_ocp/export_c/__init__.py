@@ -21,9 +21,14 @@ The package is split along the export's seams:
   :mod:`~sphere_ocp.export_c.header`, :mod:`~sphere_ocp.export_c.sources`
   (wrappers, example), :mod:`~sphere_ocp.export_c.buildfiles` (Makefile, CMake),
   :mod:`~sphere_ocp.export_c.readme`;
-* :mod:`~sphere_ocp.export_c.writer`: :func:`export_c` and :func:`export_functions`;
+* :mod:`~sphere_ocp.export_c.writer`: :func:`export_c`, :func:`export_functions` and
+  :func:`write_tracker`;
 * :mod:`~sphere_ocp.export_c.build`: :func:`build_export`, with the compiler policy of
-  :func:`sphere_ocp.codegen.compiler.find_compiler`.
+  :func:`sphere_ocp.codegen.compiler.find_compiler`;
+* :mod:`~sphere_ocp.export_c.tracker`: a plan's TVLQR tracker in C
+  (:class:`TrackerTables`, ``sphere_tracker_step``), written beside the model by
+  ``export_c(..., tracker=...)``; :mod:`~sphere_ocp.export_c.tracker_docs` writes its
+  header, its example and its part of the README.
 
 The package does not build the model: :func:`export_c` takes any object with
 ``functions()``, ``functions_p()`` and ``params`` (a
@@ -50,10 +55,14 @@ from sphere_ocp.export_c.names import (
     RK4_NAME,
     SOURCES,
     STRICT_CFLAGS,
+    TRACKER_EXAMPLE,
+    TRACKER_HEADER,
+    TRACKER_SOURCE,
 )
 from sphere_ocp.export_c.rk4 import rk4_step_function
 from sphere_ocp.export_c.sources import EXAMPLE_STATE
-from sphere_ocp.export_c.writer import ExportResult, export_c, export_functions
+from sphere_ocp.export_c.tracker import TRACKER_T_EPS, TrackerTables, render_tracker_source
+from sphere_ocp.export_c.writer import ExportResult, export_c, export_functions, write_tracker
 
 __all__ = [
     "BuildResult",
@@ -74,6 +83,11 @@ __all__ = [
     "RK4_STATE_DOC",
     "SOURCES",
     "STRICT_CFLAGS",
+    "TRACKER_EXAMPLE",
+    "TRACKER_HEADER",
+    "TRACKER_SOURCE",
+    "TRACKER_T_EPS",
+    "TrackerTables",
     "build_export",
     "clean_generated_c",
     "export_c",
@@ -81,5 +95,7 @@ __all__ = [
     "exported_definitions",
     "find_c_compiler",
     "function_bodies",
+    "render_tracker_source",
     "rk4_step_function",
+    "write_tracker",
 ]

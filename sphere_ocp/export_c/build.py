@@ -12,12 +12,21 @@ from pathlib import Path
 
 from sphere_ocp.codegen.compiler import find_compiler, search_description
 from sphere_ocp.errors import CompileError
-from sphere_ocp.export_c.names import EXAMPLE_SOURCE, SOURCES, STRICT_CFLAGS
+from sphere_ocp.export_c.names import (
+    EXAMPLE_SOURCE,
+    SOURCES,
+    STRICT_CFLAGS,
+    TRACKER_EXAMPLE,
+    TRACKER_SOURCE,
+)
 
 
 @dataclass(frozen=True)
 class BuildResult:
-    """Products of :func:`build_export` (paths) and how long compiling took."""
+    """Products of :func:`build_export` (paths) and how long compiling took.
+
+    ``tracker_example`` is the tracker's example program, when the export has a tracker
+    and the examples were built."""
 
     static_lib: Path
     shared_lib: Path
@@ -25,6 +34,7 @@ class BuildResult:
     compiler: str
     cflags: tuple[str, ...]
     compile_time_s: float
+    tracker_example: Path | None = None
 
 
 #: The compiler policy of :mod:`sphere_ocp.codegen.compiler`, under the export's old name.
@@ -52,6 +62,7 @@ def build_export(
     example: bool = True,
     timeout: float = 300.0,
     shown_as: str | Path | None = None,
+    tracker: bool = False,
 ) -> BuildResult:
     """Compile an export directly (no make): ``libsphere.a``, ``libsphere.so``, ``example``.
 
@@ -72,6 +83,9 @@ def build_export(
     shown_as : str or Path, optional
         The directory as messages name it, when ``out_dir`` is a staging directory
         that moves there afterwards (:mod:`sphere_ocp.outputs.staging`).
+    tracker : bool
+        The export holds a plan's tracker (``export_c(..., tracker=...)``): compile it
+        into the libraries too, and build its example with the other.
 
     Raises
     ------
@@ -92,7 +106,8 @@ def build_export(
     t0 = time.perf_counter()
     objects: list[str] = []
     procs: list[tuple[list[str], subprocess.Popen[str]]] = []
-    for src in SOURCES:
+    sources = (*SOURCES, TRACKER_SOURCE) if tracker else SOURCES
+    for src in sources:
         obj = Path(src).with_suffix(".o").name
         cmd = [*compiler, *flags, "-fPIC", "-c", src, "-o", obj]
         procs.append(
@@ -134,6 +149,15 @@ def build_export(
             shown,
         )
         exe = out / "example"
+    tracker_exe: Path | None = None
+    if example and tracker:
+        tracker_exe = out / Path(TRACKER_EXAMPLE).stem
+        _run(
+            [*compiler, *flags, "-o", tracker_exe.name, TRACKER_EXAMPLE, static_lib.name, "-lm"],
+            out,
+            timeout,
+            shown,
+        )
     return BuildResult(
         static_lib=static_lib,
         shared_lib=out / "libsphere.so",
@@ -141,4 +165,5 @@ def build_export(
         compiler=" ".join(compiler),
         cflags=flags,
         compile_time_s=time.perf_counter() - t0,
+        tracker_example=tracker_exe,
     )

@@ -44,9 +44,9 @@ LDLIBS ?= -lm
 SRCS = @SOURCES@
 OBJS = $(SRCS:.c=.o)
 
-all: libsphere.a libsphere.so example
+all: libsphere.a libsphere.so example@PROGRAMS@
 
-%.o: %.c sphere.h
+%.o: %.c @HEADERS@
 \t$(CC) $(CFLAGS) $(PIC_FLAGS) -c $< -o $@
 
 libsphere.a: $(OBJS)
@@ -58,9 +58,9 @@ libsphere.so: $(OBJS)
 
 example: example.c sphere.h libsphere.a
 \t$(CC) $(CFLAGS) -o $@ example.c libsphere.a $(LDLIBS)
-
+@RULES@
 clean:
-\trm -f $(OBJS) libsphere.a libsphere.so example
+\trm -f $(OBJS) libsphere.a libsphere.so example@PROGRAMS@
 
 .PHONY: all clean
 """
@@ -102,14 +102,29 @@ endforeach()
 
 add_executable(example example.c)
 target_link_libraries(example PRIVATE sphere_static)
-"""
+@RULES@"""
 
 
-def render_makefile(sources: Sequence[str]) -> str:
-    """The ``Makefile`` building ``libsphere.a``, ``libsphere.so`` and ``example``."""
-    return fill(MAKEFILE, SOURCES=" ".join(sources))
+def render_makefile(
+    sources: Sequence[str], *, headers: Sequence[str] = ("sphere.h",), programs: Sequence[str] = ()
+) -> str:
+    """The ``Makefile`` building ``libsphere.a``, ``libsphere.so`` and ``example``, and each
+    of ``programs`` (``NAME`` from ``NAME.c``, linked with ``libsphere.a``); every object
+    depends on ``headers``."""
+    deps = " ".join(headers)
+    rules = "".join(
+        f"\n{name}: {name}.c {deps} libsphere.a\n"
+        f"\t$(CC) $(CFLAGS) -o $@ {name}.c libsphere.a $(LDLIBS)\n"
+        for name in programs
+    )
+    extra = "".join(f" {name}" for name in programs)
+    return fill(MAKEFILE, SOURCES=" ".join(sources), HEADERS=deps, PROGRAMS=extra, RULES=rules)
 
 
-def render_cmakelists(sources: Sequence[str]) -> str:
-    """The ``CMakeLists.txt`` building the same targets."""
-    return fill(CMAKELISTS, SOURCES=" ".join(sources))
+def render_cmakelists(sources: Sequence[str], *, programs: Sequence[str] = ()) -> str:
+    """The ``CMakeLists.txt`` building the same targets, and each of ``programs``."""
+    rules = "".join(
+        f"\nadd_executable({name} {name}.c)\ntarget_link_libraries({name} PRIVATE sphere_static)\n"
+        for name in programs
+    )
+    return fill(CMAKELISTS, SOURCES=" ".join(sources), RULES=rules)

@@ -16,6 +16,8 @@ from sphere_ocp.export_c.exported import (
     regen_command,
     upper,
 )
+from sphere_ocp.export_c.tracker import TrackerTables
+from sphere_ocp.export_c.tracker_docs import tracker_header_note
 from sphere_ocp.sim.checks import COS_MARGIN
 from sphere_ocp.state import WHEELS
 
@@ -40,6 +42,7 @@ def render_header(
     with_params: bool,
     robot_source: str,
     p_robot: Sequence[float],
+    tracker: TrackerTables | None = None,
 ) -> str:
     """The text of ``sphere.h``.
 
@@ -57,17 +60,23 @@ def render_header(
         Where the numbers came from.
     p_robot : sequence of float
         The robot's 18 parameters.
+    tracker : TrackerTables, optional
+        The plan's tracker written beside the model (named in the file comment).
     """
+    tracker_args = "" if tracker is None else tracker.regen_args
     L: list[str] = []
     L += [
         "/* sphere.h: standalone C99 library of the spherical robot model",
         " * (robot driven by three omnidirectional wheels; sphere_ocp).",
         " *",
         f" * Generated from CasADi {ca.CasadiMeta.version()} Functions by sphere_ocp.export_c.",
-        " * Regenerate with: " + comment_safe(regen_command(robot_source, with_params)),
+        " * Regenerate with: "
+        + comment_safe(regen_command(robot_source, with_params, tracker_args)),
         f" * Robot file: {comment_safe(robot_source)}",
-        " *",
     ]
+    if tracker is not None:
+        L.append(f" * {comment_safe(tracker_header_note(tracker))}")
+    L.append(" *")
     if with_params:
         L += [
             " * Parameters are an INPUT: every function takes p_robot[18] as its LAST",

@@ -24,10 +24,15 @@ from sphere_ocp.export_c.names import (
     PUBLIC_PREFIX,
     RK4_NAME,
     SOURCES,
+    TRACKER_EXAMPLE,
+    TRACKER_HEADER,
+    TRACKER_SOURCE,
 )
 from sphere_ocp.export_c.readme import render_readme
 from sphere_ocp.export_c.rk4 import rk4_step_function
 from sphere_ocp.export_c.sources import render_eval_source, render_example
+from sphere_ocp.export_c.tracker import TrackerTables, render_tracker_source
+from sphere_ocp.export_c.tracker_docs import render_tracker_example, render_tracker_header
 
 if TYPE_CHECKING:
     from sphere_ocp.model import SphereRobot
@@ -46,7 +51,8 @@ class ExportResult:
     header : Path
         ``sphere.h``.
     sources : tuple of Path
-        The library's C sources (``sphere_casadi.c``, ``sphere_eval.c``).
+        The library's C sources (``sphere_casadi.c``, ``sphere_eval.c``, and
+        ``sphere_tracker.c`` with a tracker).
     files : tuple of Path
         Every file written (sources, header, example, build files, README).
     functions : dict of str to ExportedFunction
@@ -57,6 +63,9 @@ class ExportResult:
         Where the robot's numbers came from (a file name or ``"paper"``).
     p_robot : tuple of float
         The robot's 18 parameters: built in, or the example's default input.
+    tracker : TrackerTables or None
+        The plan's tracker written beside the model (``sphere_tracker.c``, its header
+        and its example), if any.
     """
 
     out_dir: Path
@@ -67,6 +76,7 @@ class ExportResult:
     with_params: bool
     robot_source: str
     p_robot: tuple[float, ...]
+    tracker: TrackerTables | None = field(default=None, repr=False)
 
 
 def _as_sx(f: ca.Function, c_name: str) -> ca.Function:
@@ -92,6 +102,7 @@ def export_functions(
     robot_source: str,
     p_robot: Iterable[float],
     docs: Mapping[str, FunctionDoc] | None = None,
+    tracker: TrackerTables | None = None,
 ) -> ExportResult:
     """Write the C export of ``functions`` (already including the RK4 step).
 
@@ -109,6 +120,9 @@ def export_functions(
         The robot's 18 parameters (a sequence or a 1-D array).
     docs : mapping, optional
         Documentation by base name; defaults to :data:`FUNCTION_DOCS`.
+    tracker : TrackerTables, optional
+        A plan's tracker to write beside the model (its example steps
+        ``sphere_rk4_step``); the build files, the header and the README then name it.
 
     Returns
     -------
@@ -134,6 +148,9 @@ def export_functions(
     protos, library = group_prototypes(code, exported)
 
     order = list(exported.values())
+    sources = SOURCES if tracker is None else (*SOURCES, TRACKER_SOURCE)
+    headers = (HEADER_NAME,) if tracker is None else (HEADER_NAME, TRACKER_HEADER)
+    programs = () if tracker is None else (Path(TRACKER_EXAMPLE).stem,)
     files = {
         HEADER_NAME: render_header(
             order,
@@ -142,30 +159,60 @@ def export_functions(
             with_params=with_params,
             robot_source=robot_source,
             p_robot=p_robot,
+            tracker=tracker,
         ),
         CASADI_SOURCE: code,
         EVAL_SOURCE: render_eval_source(order, p_robot),
         EXAMPLE_SOURCE: render_example(exported, with_params),
-        "Makefile": render_makefile(SOURCES),
-        "CMakeLists.txt": render_cmakelists(SOURCES),
-        "README.md": render_readme(order, with_params=with_params, robot_source=robot_source),
+        "Makefile": render_makefile(sources, headers=headers, programs=programs),
+        "CMakeLists.txt": render_cmakelists(sources, programs=programs),
+        "README.md": render_readme(
+            order, with_params=with_params, robot_source=robot_source, tracker=tracker
+        ),
     }
     written: list[Path] = []
     for name, text in files.items():
         path = out / name
         path.write_text(text)
         written.append(path)
+    if tracker is not None:
+        written += write_tracker(out, tracker, with_params=with_params)
     log.info("wrote the C export (%d functions) to %s", len(exported), out)
     return ExportResult(
         out_dir=out,
         header=out / HEADER_NAME,
-        sources=tuple(out / s for s in SOURCES),
+        sources=tuple(out / s for s in sources),
         files=tuple(written),
         functions=exported,
         with_params=with_params,
         robot_source=robot_source,
         p_robot=p_robot,
+        tracker=tracker,
     )
+
+
+def write_tracker(
+    out_dir: str | Path, tables: TrackerTables, *, with_params: bool
+) -> tuple[Path, ...]:
+    """Write a plan's tracker, ``sphere_tracker.h``, ``sphere_tracker.c`` and
+    ``example_tracker.c``, into ``out_dir`` (created if missing); returns their paths.
+
+    The tracker's source needs only its header and libm; the example also needs the
+    model's export (it steps ``sphere_rk4_step``, which takes ``p_robot`` last if
+    ``with_params``)."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {
+        TRACKER_HEADER: render_tracker_header(tables),
+        TRACKER_SOURCE: render_tracker_source(tables),
+        TRACKER_EXAMPLE: render_tracker_example(with_params),
+    }
+    written = []
+    for name, text in files.items():
+        path = out / name
+        path.write_text(text)
+        written.append(path)
+    return tuple(written)
 
 
 def export_c(
@@ -174,6 +221,7 @@ def export_c(
     *,
     with_params: bool = False,
     robot_source: str = "paper",
+    tracker: TrackerTables | None = None,
 ) -> ExportResult:
     """Write the standalone C99 library of ``robot`` to ``out_dir``.
 
@@ -190,6 +238,10 @@ def export_c(
     robot_source : str
         The robot file the numbers came from (``"paper"`` for the default),
         written into the header.
+    tracker : TrackerTables, optional
+        The TVLQR tracker of a plan made for ``robot``
+        (:meth:`TrackerTables.from_tvlqr <sphere_ocp.export_c.tracker.TrackerTables.from_tvlqr>`),
+        written beside the model as ``sphere_tracker.c`` and ``sphere_tracker.h``.
 
     Returns
     -------
@@ -210,4 +262,5 @@ def export_c(
         with_params=with_params,
         robot_source=robot_source,
         p_robot=robot.params.to_vector(),
+        tracker=tracker,
     )
