@@ -38,6 +38,9 @@ def render_readme(
     regen = regen_command(robot_source, with_params, "" if tracker is None else tracker.regen_args)
     tracker_rows = "" if tracker is None else "\n".join(tracker_file_rows()) + "\n"
     tracker_section = "" if tracker is None else tracker_readme_section(tracker)
+    robot_note = (
+        "`--robot FILE` selects another robot" if tracker is None else "the plan gives the robot"
+    )
     pr_arg = ", sphere_p_robot_default()" if with_params else ""
     return f"""# sphere: the spherical robot model in C99
 
@@ -46,7 +49,7 @@ omnidirectional wheels, exported by `sphere_ocp` from CasADi {ca.CasadiMeta.vers
 It needs a C99 compiler and libm, nothing else (no CasADi).
 
 Robot file: `{robot_source}`. {params_text}
-Regenerate with `{regen}`; `--robot FILE` selects another robot.
+Regenerate with `{regen}`; {robot_note}.
 
 ## Files
 

@@ -269,6 +269,7 @@ period (`sphere_tracker_period()`, from `sphere_tracker_t0()` to
 `SPHERE_TRACKER_BEFORE_START` ({FLAG_BEFORE_START}) for a time before the plan's
 start, or `SPHERE_TRACKER_NONFINITE` ({FLAG_NONFINITE}) for NaN or inf inputs (the
 torques are then zeros). `sphere_tracker_reference(t, x_plan)` gives the planned state
-the law compares with. `./example_tracker` runs the tracker on the exported model.
+the law compares with. `make` also builds `./example_tracker`, which runs the tracker in
+closed loop on the exported model.
 The tracker needs nothing but `{TRACKER_HEADER}`, `{TRACKER_SOURCE}` and libm.
 """
