@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
+import signal
+import threading
 
 import numpy as np
 import pytest
@@ -255,6 +258,24 @@ def test_scenario_mapping_reads_back_equal():
     text = yaml.safe_dump(scenario_mapping(sc))
     assert scenario_from_mapping(yaml.safe_load(text)) == sc
     assert tuple(CONTROLLERS)[:2] == ("tvlqr", "open")
+
+
+def test_ctrl_c_in_this_process_stops_the_runs(plan, tmp_path_factory):
+    """SIGINT while CasADi integrates a plant is held and raised at the next control
+    step: it stops the ensemble instead of failing the run it came in."""
+    bench = load_scenario(SCENARIOS / "bench.yaml")
+    timer = threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT))
+
+    def progress(done, total, elapsed, eta):
+        if done == 1:  # the signal comes while the second run integrates
+            timer.start()
+
+    with _session_cache(tmp_path_factory), pytest.raises(KeyboardInterrupt):
+        try:
+            track_ensemble(plan, bench, "tvlqr", runs=50, progress=progress)
+        finally:
+            timer.cancel()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 @pytest.mark.slow

@@ -21,7 +21,10 @@ How the runs are spread:
   several): each task carries the ensemble's key, and a worker keeps the controller it
   built for that key until a task of another ensemble arrives.
 * **Ctrl-C** reaches the caller as ``KeyboardInterrupt``; local workers ignore SIGINT
-  and are ended by this process, so nothing runs on after it.
+  and are ended by this process, so nothing runs on after it. In this process the
+  signal is held while CasADi computes (CasADi's own check would turn it into a failed
+  integration, which the loop counts as a diverged run) and raised at the next control
+  step.
 
 Each run's perturbed robot is checked here, before any run starts: a scenario whose
 errors make an invalid robot is bad input (a :class:`~sphere_ocp.errors.ConfigError`
@@ -30,16 +33,18 @@ naming the file and the parameter), not a run that failed.
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import threading
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from sphere_ocp.control.base import Controller, Plan
+from sphere_ocp.control.base import Controller, Plan, plan_feedforward
 from sphere_ocp.control.loop import RunRecord, run_closed_loop
 from sphere_ocp.control.metrics import ensemble_summary, run_metrics
 from sphere_ocp.control.open_loop import OpenLoop
@@ -294,13 +299,58 @@ def _report(progress: Progress | None, done: int, total: int, start: float) -> N
     progress(done, total, elapsed, eta)
 
 
+class _Interruptible:
+    """A controller that raises a held Ctrl-C when the loop next calls it: between
+    control steps, outside CasADi."""
+
+    def __init__(self, inner: Controller, held: list[int]):
+        self.inner = inner
+        self.held = held
+        self.name = str(getattr(inner, "name", type(inner).__name__))
+        self.plan_feedforward = plan_feedforward(inner)
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def __call__(self, t: float, x_measured: np.ndarray) -> np.ndarray:
+        if self.held:
+            raise KeyboardInterrupt
+        return self.inner(t, x_measured)
+
+
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[list[int]]:
+    """Hold SIGINT (main thread, Python's own handler only): the list it yields gets the
+    signal; a held signal is raised as ``KeyboardInterrupt`` at the end."""
+    held: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield held
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous is not signal.default_int_handler:  # ignored, or someone else's: as is
+        yield held
+        return
+    signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
+    try:
+        yield held
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if held:
+        raise KeyboardInterrupt
+
+
 def _in_process(job: _Job, runs: int, progress: Progress | None, start: float) -> list[RunRecord]:
-    built = CONTROLLERS[job.controller].build(job.plan, job.scenario, job.compile)
-    _report(progress, 0, runs, start)
     records = []
-    for run in range(runs):
-        records.append(run_closed_loop(job.plan, built, job.scenario, run, compile=job.compile))
-        _report(progress, run + 1, runs, start)
+    with _sigint_held() as held:
+        built = CONTROLLERS[job.controller].build(job.plan, job.scenario, job.compile)
+        controller = _Interruptible(built, held)
+        _report(progress, 0, runs, start)
+        for run in range(runs):
+            if held:
+                raise KeyboardInterrupt
+            rec = run_closed_loop(job.plan, controller, job.scenario, run, compile=job.compile)
+            records.append(rec)
+            _report(progress, run + 1, runs, start)
     return records
 
 
