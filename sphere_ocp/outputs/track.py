@@ -230,7 +230,7 @@ def _stats_table(stats: Mapping[str, Any]) -> str:
         + "</tr>"
         for k in (*SCALAR_FIGURES, *PER_WHEEL_FIGURES)
     )
-    return f'<table id="statistics">{head}{rows}</table>'
+    return f'<table id="statistics-table">{head}{rows}</table>'
 
 
 def _headroom_table(summary: Mapping[str, Any]) -> str:
