@@ -148,7 +148,8 @@ class Ensemble:
     scheduler : str or None
         The Dask scheduler's address, if one ran them.
     wall_s : float
-        From the first run's start to the last one's end [s].
+        From starting the workers (or building the controller here) to the last run's
+        end [s].
     """
 
     plan: Plan
