@@ -121,6 +121,9 @@ class CondensedTranscription(Transcription):
 
     # ------------------------------------------------------------------ pieces
     has_symbolic_nlp = False
+    #: IPOPT sees the condensed NLP through callbacks: the lifted one (and its compiled
+    #: per-interval Function) is built only if someone asks for it.
+    builds_nlp = False
 
     def symbolic_nlp(self) -> dict[str, ca.MX]:
         """Not available: this NLP is given to IPOPT through callbacks (the intervals'
@@ -140,7 +143,7 @@ class CondensedTranscription(Transcription):
         :class:`IntervalLU` of ``G_Z``. ``Ainv`` is its :meth:`IntervalLU.inverse`
         (rows and columns in its order)."""
         sc = self.scheme
-        F = self._interval_function()
+        F = self.interval_sx()
         Z = ca.SX.sym("Z", self.nz)
         Y = ca.SX.sym("y", self.ny)
         Rf = ca.SX.sym("ref", 3 * sc.nd)

@@ -60,29 +60,23 @@ Via-points are constants of the code; the zones' number is part of
 and radii are parameters (``p_zones``), so one compiled library serves every layout
 with as many zones. See :mod:`sphere_ocp.ocp.guess.obstacles`.
 
-Parameter ``p`` of the NLP (28 + 3 n_o), the numbers the compiled per-interval Function
-takes as inputs, so that one compiled library serves every robot, drive and motor::
-
-    p = [ p_robot (18)   sphere_ocp.model.params.PARAM_NAMES
-          p_drive (2)    (G, J_rotor); (1, 0) without rotors (the plain model)
-          p_motor (3)    (c, b, R_m / (G eta k_t)^2) of the motor; (0, 1, 0) without
-          p_cost  (5)    weights (tracking, effort, work, copper_loss, heading)
-          p_zones (3 n_o) (x_o, y_o, radius + margin + allowance) of each zone [m] ]
-
-``p_values`` holds it. The NLP's own parameter (``nlp_p["p"]``) is ``p`` followed by
-the reference at the dynamics points (``ref``, (3 nd, N), column by column), so that
-:meth:`Transcription.retarget` can move the reference's window, and the initial
-state through the bounds, without a rebuild.
+Parameter ``p`` of the NLP: the numbers the compiled per-interval Function takes as
+inputs (robot, drive, motor, cost weights and zones, in the order of
+:mod:`~sphere_ocp.ocp.transcriptions.nlp_parameters`), so that one compiled library
+serves every robot, drive and motor; ``p_values`` holds it. The NLP's own parameter
+(``nlp_p["p"]``) is ``p`` followed by the reference at the dynamics points (``ref``,
+(3 nd, N), column by column), so that :meth:`Transcription.retarget` can move the
+reference's window, and the initial state through the bounds, without a rebuild.
 
 With a motor, the torque bound is also ``|tau| <= G eta k_t I_max``.
 
-Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for that last
-quaternion row (and the via-points' rows), nothing couples a stage to another but the
-continuity rows.
+Boundary conditions are bounds on ``X_0`` and ``X_N``. Except for the quaternion's
+and the via-points' rows, only the continuity rows couple a stage to another.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import time
@@ -129,6 +123,9 @@ _Q3 = index("q3")
 #: Compiled (or VM) per-interval Functions by their structure: the numbers of the
 #: robot, drive, motor and cost weights are inputs, so one entry serves every robot.
 _INTERVALS: dict[tuple, ca.Function] = {}
+#: The same Functions as SX, before compiling: their sizes, and the condensed form's
+#: pieces, need no compiled code.
+_INTERVALS_SX: dict[tuple, ca.Function] = {}
 
 
 class Transcription:
@@ -147,6 +144,9 @@ class Transcription:
         (see the module docstring); solve with ``p=p_values``.
     nlp : dict
         ``{'x': w, 'f': J, 'g': g}``: the same with ``p = p_values`` built in.
+    interval : ca.Function
+        The compiled per-interval Function; with :attr:`builds_nlp` False (the
+        condensed form) it, ``nlp_p`` and ``nlp`` are built when first asked for.
     p_values : np.ndarray
         The parameter vector of this problem and robot.
     lbx, ubx, lbg, ubg : np.ndarray
@@ -160,6 +160,9 @@ class Transcription:
     ubx: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
+
+    #: Build the NLP (and compile its per-interval Function) in the constructor.
+    builds_nlp = True
 
     def __init__(self, problem: OcpProblem, robot: SphereRobot | None = None):
         t0 = time.perf_counter()
@@ -180,23 +183,52 @@ class Transcription:
         )
         self.p_values = parameter_vector(problem, self.robot)
         self.ref = np.asarray(self.reference_values(), float)
-        key = (*self.structure(), bool(problem.solver.compile))
-        if key not in _INTERVALS:
-            _INTERVALS[key] = compile_function(
-                self._interval_function(),
-                derivatives=2,
-                compile=problem.solver.compile,
-                fallback=True,
-            )
-        self.interval = _INTERVALS[key]
+        self._interval_key = (*self.structure(), bool(problem.solver.compile))
+        sizes = self.interval_sx()
+        self.n_eq_stage = NX + int(sizes.size1_out(0))
+        self.n_in_stage = int(sizes.size1_out(1))
+        self.via_indices = via_mesh_indices(problem, self.fractions)
         self.rates = point_rates_p()
-        self._build_nlp()
+        if self.builds_nlp:
+            self._nlp_parts  # noqa: B018 - built now, so t_build_s counts it
         self._build_bounds()
         self.t_build_s = time.perf_counter() - t0
         log.info(
             "transcription %s N=%d: %d variables, %d constraints, built in %.2f s",
             self.scheme.name, disc.N, self.layout.nw, self.lbg.size, self.t_build_s,
         )  # fmt: skip
+
+    def interval_sx(self) -> ca.Function:
+        """The per-interval Function as SX (built once per structure)."""
+        key = self._interval_key
+        if key not in _INTERVALS_SX:
+            _INTERVALS_SX[key] = self._interval_function()
+        return _INTERVALS_SX[key]
+
+    @property
+    def interval(self) -> ca.Function:
+        """The per-interval Function, compiled on first use (once per structure)."""
+        key = self._interval_key
+        if key not in _INTERVALS:
+            _INTERVALS[key] = compile_function(
+                self.interval_sx(),
+                derivatives=2,
+                compile=self.problem.solver.compile,
+                fallback=True,
+            )
+        return _INTERVALS[key]
+
+    @functools.cached_property
+    def _nlp_parts(self) -> dict[str, Any]:
+        return self._build_nlp()
+
+    @property
+    def nlp_p(self) -> dict[str, ca.MX]:
+        return self._nlp_parts["nlp_p"]
+
+    @property
+    def nlp(self) -> dict[str, ca.MX]:
+        return self._nlp_parts["nlp"]
 
     #: True where :meth:`symbolic_nlp` gives the NLP that IPOPT solves.
     has_symbolic_nlp = True
@@ -350,14 +382,14 @@ class Transcription:
             {"is_diff_in": [True] * 7 + [False] * 5},
         )
 
-    def _build_nlp(self) -> None:
+    def _build_nlp(self) -> dict[str, Any]:
+        """The NLP's expressions: ``nlp_p`` and ``nlp``."""
         lay, sc = self.layout, self.scheme
         N, nb = lay.N, lay.nb
         sl = lay.slices()
         w = ca.MX.sym("w", lay.nw)
         W = ca.reshape(w[: N * nb], nb, N)
         XN = w[N * nb : N * nb + NX]
-        self.w = w
         Xk = W[sl["X"], :]
         Xs = W[sl["Xs"], :]
         T: ca.MX | float
@@ -371,7 +403,6 @@ class Transcription:
             h = T * ca.DM(self.dtau).T
         ref = ca.MX.sym("ref", 3 * sc.nd, N)
         p = ca.MX.sym("p", int(self.p_values.size))
-        self.p = p
         Pr, Pd, Pm, Pc = (p[o : o + n] for o, n in P_SLICES)
         Pz = p[N_P:]
         Fm = self.interval.map(N)
@@ -392,7 +423,6 @@ class Transcription:
             g = [ca.vec(G)]
         if self.quat_constraint:
             g.append(ca.sumsqr(w[QUAT]) - 1)  # X_0 leads w
-        self.via_indices = via_mesh_indices(self.problem, self.fractions)
         for v, k in zip(self.problem.via, self.via_indices, strict=True):
             o = k * nb  # X_k leads W_k; X_N follows the last block
             ix, iy = o + INDEX["x"], o + INDEX["y"]
@@ -400,14 +430,12 @@ class Transcription:
         f = ca.sum2(J)
         if lay.free_time and self.problem.cost.time > 0:
             f = f + self.problem.cost.time * T
-        self.n_eq_stage = NX + int(geq.size1())
-        self.n_in_stage = int(gin.size1())
         g_all = ca.vertcat(*g)
-        self.nlp_p = {"x": w, "p": ca.vertcat(p, ca.vec(ref)), "f": f, "g": g_all}
+        nlp_p = {"x": w, "p": ca.vertcat(p, ca.vec(ref)), "f": f, "g": g_all}
         # The same NLP with this problem's numbers as constants (for callers that pass
         # no ``p``); the compiled per-interval code still takes them as inputs.
         fc, gc = ca.substitute([f, g_all], [p, ref], [ca.DM(self.p_values), ca.DM(self.ref)])
-        self.nlp = {"x": w, "f": fc, "g": gc}
+        return {"nlp_p": nlp_p, "nlp": {"x": w, "f": fc, "g": gc}}
 
     def reference_values(self, t0: float = 0.0) -> np.ndarray:
         """Reference ``(x, y, h)`` at the dynamics points, shape (3 nd, N): the path

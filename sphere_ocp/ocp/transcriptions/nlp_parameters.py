@@ -1,6 +1,12 @@
 """The NLP's parameter vector ``p``: the robot's numbers, the drive, the motor, the cost
 weights and the keep-out zones, in that order (:mod:`sphere_ocp.ocp.transcriptions.lifted`
-describes the NLP that reads it).
+describes the NLP that reads it), 28 + 3 n_o entries::
+
+    p = [ p_robot (18)   sphere_ocp.model.params.PARAM_NAMES
+          p_drive (2)    (G, J_rotor); (1, 0) without rotors (the plain model)
+          p_motor (3)    (c, b, R_m / (G eta k_t)^2) of the motor; (0, 1, 0) without
+          p_cost  (5)    weights (tracking, effort, work, copper_loss, heading)
+          p_zones (3 n_o) (x_o, y_o, radius + margin + allowance) of each zone [m] ]
 """
 
 from __future__ import annotations
