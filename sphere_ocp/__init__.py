@@ -25,27 +25,12 @@ from sphere_ocp.api import (
     ViaPoint,
     solve,
 )
+from sphere_ocp.control.scenario import Scenario, load_scenario
 from sphere_ocp.errors import CompileError, ConfigError, SingularityError, SphereOcpError
 from sphere_ocp.model import PARAM_NAMES, RobotParams, SphereRobot
+from sphere_ocp.outputs.track import TrackResult
 
 __version__ = "0.1.0"
-
-#: Names imported on first use: closed-loop tracking pulls in matplotlib and the
-#: control layer, which planning alone does not need.
-_LAZY = {
-    "Scenario": "sphere_ocp.control.scenario",
-    "TrackResult": "sphere_ocp.outputs.track",
-    "load_scenario": "sphere_ocp.control.scenario",
-}
-
-
-def __getattr__(name: str):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module 'sphere_ocp' has no attribute {name!r}")
-
 
 __all__ = [
     "PARAM_NAMES",
