@@ -292,3 +292,19 @@ def reference_path(res: ResultFiles) -> np.ndarray | None:
     except (KeyError, TypeError, ValueError):
         return None
     return np.column_stack([a1 * t, a2 * np.exp(-sig * t) * np.sin(om * t + phi)])
+
+
+def is_track_result(result_dir: str | Path) -> bool:
+    """Whether a directory is the output of ``sphere-ocp track``: its ``run.json`` names
+    that command, or (without a readable ``run.json``) it holds the runs' folder
+    :data:`~sphere_ocp.schema.TRACK_RUNS_DIR` and no result CSV."""
+    root = Path(result_dir)
+    if not root.is_dir():
+        return False
+    try:
+        record = read_json(root / schema.RUN_FILE)
+    except ConfigError:
+        record = {}
+    if "command" in record:
+        return record["command"] == "track"
+    return (root / schema.TRACK_RUNS_DIR).is_dir() and _result_csv(root) is None

@@ -18,6 +18,10 @@ A solution is read, never built, here. :func:`load_trajectory` accepts
   ``wheel_speed``), and optionally ``ddq_a``, such as
   :class:`~sphere_ocp.sim.paper.PaperRun`.
 
+A ``track`` result (closed-loop runs of a plan) is read by :func:`load_track_ensemble`
+instead: one trajectory per run that did not diverge, from the applied torques and the
+true wheel speeds of its CSV.
+
 Columns of the stacked arrays are wheels 7, 8, 9 in that order. Where no
 acceleration is given it is ``numpy.gradient(speed, t, edge_order=2)``:
 second-order central differences inside (valid on a non-uniform grid too)
@@ -37,7 +41,16 @@ import numpy as np
 
 from sphere_ocp.errors import ConfigError
 from sphere_ocp.io import read_csv
-from sphere_ocp.schema import RESULT_CSVS, SUMMARY_FILE, TIME_COLUMN, TORQUE_COLUMNS, wheel_columns
+from sphere_ocp.results import read_json
+from sphere_ocp.schema import (
+    RESULT_CSVS,
+    SUMMARY_FILE,
+    TIME_COLUMN,
+    TORQUE_COLUMNS,
+    TRACK_RUNS_DIR,
+    track_run_csv,
+    wheel_columns,
+)
 from sphere_ocp.state import V_WHEELS, WHEELS
 
 log = logging.getLogger(__name__)
@@ -423,3 +436,106 @@ def load_trajectory(
         log.info("reading the maneuver from %s", path)
         return _from_file(path, wheels)
     return _from_stacked(source, wheels, type(source).__name__)
+
+
+# ------------------------------------------------------------ closed-loop runs
+@dataclass(frozen=True, eq=False)
+class TrackEnsemble:
+    """The closed-loop runs of a ``track`` result, as wheel trajectories.
+
+    Attributes
+    ----------
+    runs : tuple of WheelTrajectory
+        The runs that did not diverge, in run order: applied (saturated) torques and
+        true wheel speeds at the control samples.
+    run_ids : tuple of int
+        Their run numbers.
+    left_out : tuple of int
+        The runs that diverged, which count for nothing.
+    source : str
+        The track result directory.
+    feedforward : WheelTrajectory or None
+        The plan's own trajectory, from the RESULT its summary names, if readable.
+    feedforward_note : str
+        Where :attr:`feedforward` came from, or why it is not available.
+    """
+
+    runs: tuple[WheelTrajectory, ...]
+    run_ids: tuple[int, ...]
+    left_out: tuple[int, ...]
+    source: str
+    feedforward: WheelTrajectory | None
+    feedforward_note: str
+
+
+def _plan_trajectory(summary: Mapping[str, Any], wheels: tuple[int, ...]):
+    """The plan's trajectory from the RESULT the track summary names, with a note."""
+    plan = summary.get("plan")
+    where = plan.get("result") if isinstance(plan, Mapping) else None
+    if not isinstance(where, str):
+        return None, "not available: the track summary names no plan RESULT"
+    if not Path(where).is_dir():
+        return None, f"not available: the plan RESULT {where} is gone"
+    try:
+        return load_trajectory(where, wheels), where
+    except ConfigError as exc:
+        return None, f"not available: {exc}"
+
+
+def load_track_ensemble(
+    result_dir: str | Path, wheels: Sequence[int] | str = WHEELS
+) -> TrackEnsemble:
+    """Read a ``track`` result: its ``summary.json`` says which runs diverged
+    (``per_run``: ``run``, ``diverged``, ``csv``); every other run's CSV is read as a
+    :class:`WheelTrajectory` (``tau7`` .. are the applied torques, ``dq7`` .. the true
+    wheel speeds; the accelerations are central differences).
+
+    Raises
+    ------
+    ConfigError
+        Naming the file: no summary or no ``per_run`` in it, every run diverged, a
+        run's CSV missing, unreadable or shorter than its ``duration_s``.
+    """
+    wheels = parse_wheels(wheels)
+    root = Path(result_dir)
+    spath = root / SUMMARY_FILE
+    if not spath.is_file():
+        raise ConfigError("a track result without its summary.json", file=str(spath))
+    summary = read_json(spath)
+    per_run = summary.get("per_run")
+    if (
+        not isinstance(per_run, list)
+        or not per_run
+        or not all(isinstance(e, Mapping) and isinstance(e.get("run"), int) for e in per_run)
+    ):
+        raise ConfigError("expected a list of runs, each with its 'run' number",
+                          file=str(spath), key="per_run")  # fmt: skip
+    kept = [e for e in per_run if e.get("diverged") is False]
+    left_out = tuple(int(e["run"]) for e in per_run if e.get("diverged") is not False)
+    if not kept:
+        raise ConfigError(f"every run diverged ({len(per_run)} of {len(per_run)}): no "
+                          "closed-loop requirement", file=str(spath), key="per_run")  # fmt: skip
+    runs = []
+    for entry in kept:
+        name = entry.get("csv")
+        path = root / (name if isinstance(name, str) else
+                       f"{TRACK_RUNS_DIR}/{track_run_csv(entry['run'])}")  # fmt: skip
+        if not path.is_file():
+            raise ConfigError(f"run {entry['run']}'s CSV is missing", file=str(path))
+        traj = _from_file(path, wheels)
+        want = entry.get("duration_s")
+        if isinstance(want, (int, float)) and abs(traj.duration - want) > 1e-6 * max(1.0, want):
+            raise ConfigError(f"covers {traj.duration:g} s, but {SUMMARY_FILE} says "
+                              f"{want:g} s: the file is cut short", file=str(path))  # fmt: skip
+        runs.append(traj)
+    if left_out:
+        log.info("%s: runs %s diverged and are left out", root, list(left_out))
+    ff, note = _plan_trajectory(summary, wheels)
+    return TrackEnsemble(
+        runs=tuple(runs),
+        run_ids=tuple(int(e["run"]) for e in kept),
+        left_out=left_out,
+        source=str(root),
+        feedforward=ff,
+        feedforward_note=note,
+    )

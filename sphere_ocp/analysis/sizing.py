@@ -21,24 +21,46 @@ Margins reported:
 
 The cost proxy of a row is the price of one drive (motor + gearhead). The
 cheapest feasible row wins; ties go to the larger envelope margin.
+
+**Closed loop** (:func:`size_ensemble`, the runs of a ``track`` result). Feedback needs
+torque beyond the plan's, so the requirement is a percentile P of the runs, not the
+feedforward. Percentiles are by nearest rank: of n values, the k-th smallest with
+k = ceil(P n / 100) (:func:`runs_needed`), so at least k runs are at or below it. Each
+run that did not diverge is judged whole, as a plan is; a motor x ratio is feasible
+when at least k of the n runs fit (every check at once, on the same run). This keeps
+the torque-speed envelope exact (each run's own (speed, torque) samples; no binned
+envelope of the ensemble), and for any one check it is the same as comparing that
+check's figure at the P-th percentile with its limit. The row's figures are those
+percentiles over the runs (the envelope margin's from the worse side: the k-th
+largest), its points those of the run that sets the envelope margin; the wheel-side
+requirement is every figure's percentile per wheel (:func:`percentile_figures`).
 """
 
 from __future__ import annotations
 
 import logging
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from sphere_ocp.analysis.gearing import ShaftProfile, shaft_profile
-from sphere_ocp.analysis.requirements import DriveFigures, WheelTrajectory, wheel_requirements
+from sphere_ocp.analysis.requirements import (
+    DriveFigures,
+    TrackEnsemble,
+    WheelTrajectory,
+    wheel_requirements,
+)
+from sphere_ocp.errors import ConfigError
 from sphere_ocp.model.catalog import Catalog, Gearhead, Motor
 
 log = logging.getLogger(__name__)
 
-#: Reason codes of an infeasible row.
-REASONS = ("envelope", "rms", "speed")
+#: Reason codes of an infeasible row ("runs": too few closed-loop runs fit, though no
+#: check fails at its percentile).
+REASONS = ("envelope", "rms", "speed", "runs")
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,6 +96,12 @@ class Verdict:
         Motor + gearhead price of one drive.
     profile : ShaftProfile
         The motor-side samples (for plots).
+    runs_fit, runs_used, runs_needed : int or None
+        Closed loop only: how many runs fit, how many were judged, and how many must.
+    envelope_run : int or None
+        Closed loop only: the run whose samples :attr:`profile` holds.
+    shaft_percentiles : tuple of DriveFigures or None
+        Closed loop only: the motor-side figures at the percentile, per wheel.
     """
 
     motor: Motor
@@ -91,10 +119,17 @@ class Verdict:
     peak_current: float
     price: float
     profile: ShaftProfile = field(repr=False)
+    runs_fit: int | None = None
+    runs_used: int | None = None
+    runs_needed: int | None = None
+    envelope_run: int | None = None
+    shaft_percentiles: tuple[DriveFigures, ...] | None = field(default=None, repr=False)
 
     @property
     def shaft_figures(self) -> tuple[DriveFigures, ...]:
-        """Motor-side figures, one per wheel."""
+        """Motor-side figures, one per wheel (closed loop: at the percentile)."""
+        if self.shaft_percentiles is not None:
+            return self.shaft_percentiles
         return self.profile.figures
 
     @property
@@ -103,8 +138,9 @@ class Verdict:
         return f"{self.motor.name} + {self.gearhead.name} {self.ratio:g}:1"
 
     def to_row(self) -> dict[str, Any]:
-        """The flat row of the verdict table (CSV and JSON)."""
-        return {
+        """The flat row of the verdict table (CSV and JSON); the closed-loop keys only
+        on a closed-loop row."""
+        row = {
             "motor": self.motor.name,
             "gearhead": self.gearhead.name,
             "ratio": self.ratio,
@@ -124,6 +160,10 @@ class Verdict:
             "failed": ";".join(self.failed),
             "why": "; ".join(self.reasons) if self.reasons else "feasible",
         }
+        if self.runs_used is not None:
+            row.update(runs_fit=self.runs_fit, runs_used=self.runs_used,
+                       runs_needed=self.runs_needed, envelope_run=self.envelope_run)  # fmt: skip
+        return row
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,12 +178,16 @@ class SizingResult:
         The wheel-side figures, one per selected wheel.
     verdicts : tuple of Verdict
         Motors in catalog order, then gearheads, then ratios.
+    closed_loop : ClosedLoop or None
+        The runs judged, when this sizing is of a track result (then ``trajectory`` is
+        its first run, and ``wheel_figures`` the percentiles).
     """
 
     trajectory: WheelTrajectory
     catalog: Catalog
     wheel_figures: tuple[DriveFigures, ...]
     verdicts: tuple[Verdict, ...]
+    closed_loop: ClosedLoop | None = None
 
     @property
     def feasible(self) -> tuple[Verdict, ...]:
@@ -237,4 +281,172 @@ def size_motors(traj: WheelTrajectory, catalog: Catalog) -> SizingResult:
         catalog=catalog,
         wheel_figures=wheel_requirements(traj),
         verdicts=verdicts,
+    )
+
+
+# ------------------------------------------------------------ closed-loop runs
+def check_percentile(percentile: float) -> float:
+    """``percentile`` as a float in (0, 100], else a ConfigError naming ``--percentile``."""
+    p = float(percentile)
+    if not (math.isfinite(p) and 0.0 < p <= 100.0):
+        raise ConfigError(f"expected a percentile in (0, 100], got {percentile!r}",
+                          key="--percentile")  # fmt: skip
+    return p
+
+
+def runs_needed(n: int, percentile: float) -> int:
+    """The nearest rank of the ``percentile``-th percentile of ``n`` values:
+    ``ceil(percentile n / 100)``, at least 1 (the 95th of 10 values is the 10th)."""
+    return max(1, math.ceil(check_percentile(percentile) * n / 100.0 - 1e-9))
+
+
+def nearest_rank(values: Sequence[float], percentile: float) -> float:
+    """The ``percentile``-th percentile of ``values`` by nearest rank: the
+    :func:`runs_needed`-th smallest, so that at least that many values are at most it."""
+    ordered = sorted(float(v) for v in values)
+    if not ordered:
+        raise ValueError("no values")
+    return ordered[runs_needed(len(ordered), percentile) - 1]
+
+
+def percentile_figures(
+    runs: Sequence[Sequence[DriveFigures]], percentile: float
+) -> tuple[DriveFigures, ...]:
+    """Per drive, every figure of :class:`DriveFigures` at the nearest-rank ``percentile``
+    over ``runs`` (each a tuple of figures, one per drive, in the same order). The
+    regenerated work counts by its magnitude: its percentile is the more negative side."""
+    out = []
+    for i, first in enumerate(runs[0]):
+        col = [r[i] for r in runs]
+
+        def pick(name: str, col: list[DriveFigures] = col) -> float:
+            return nearest_rank([getattr(f, name) for f in col], percentile)
+
+        out.append(
+            DriveFigures(
+                wheel=first.wheel,
+                peak_abs_torque=pick("peak_abs_torque"),
+                rms_torque=pick("rms_torque"),
+                peak_abs_speed=pick("peak_abs_speed"),
+                peak_power=pick("peak_power"),
+                peak_abs_power=pick("peak_abs_power"),
+                positive_work=pick("positive_work"),
+                negative_work=-nearest_rank([-f.negative_work for f in col], percentile),
+                duration=pick("duration"),
+            )
+        )
+    return tuple(out)
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoop:
+    """What a closed-loop sizing judged.
+
+    Attributes
+    ----------
+    ensemble : TrackEnsemble
+        The runs (those that diverged are left out).
+    percentile : float
+        P, in (0, 100].
+    runs_needed : int
+        How many runs a feasible row fits (:func:`runs_needed`).
+    feedforward : SizingResult or None
+        The same catalog judged on the plan alone, for comparison (None when the plan
+        is not available: :attr:`TrackEnsemble.feedforward_note` says why).
+    """
+
+    ensemble: TrackEnsemble
+    percentile: float
+    runs_needed: int
+    feedforward: SizingResult | None
+
+
+def _ordinal(p: float) -> str:
+    """``95`` -> ``95th``, ``1`` -> ``1st``, ``99.5`` -> ``99.5th``."""
+    if p != int(p):
+        return f"{p:g}th"
+    n = int(p)
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
+def judge_runs(
+    runs: Sequence[WheelTrajectory],
+    run_ids: Sequence[int],
+    motor: Motor,
+    gearhead: Gearhead,
+    ratio: float,
+    percentile: float,
+) -> Verdict:
+    """The closed-loop verdict of ``motor`` through ``gearhead`` at ``ratio``: feasible
+    when at least :func:`runs_needed` of ``runs`` fit (the module says why)."""
+    per = [judge(r, motor, gearhead, ratio) for r in runs]
+    need = runs_needed(len(per), percentile)
+    fit = sum(v.feasible for v in per)
+    order = range(len(per))
+
+    def at_rank(key) -> int:  # the run whose figure is the need-th smallest of ``key``
+        return sorted(order, key=lambda i: key(per[i]))[need - 1]
+
+    env = at_rank(lambda v: -v.envelope_margin)
+    rms = at_rank(lambda v: v.rms_ratio)
+    spd = at_rank(lambda v: v.speed_ratio)
+    peak = at_rank(lambda v: v.peak_torque_ratio)
+    failed, reasons = [], []
+    for code, i in (("envelope", env), ("rms", rms), ("speed", spd)):
+        if code in per[i].failed:
+            failed.append(code)
+            why = per[i].reasons[per[i].failed.index(code)]
+            reasons.append(f"run {run_ids[i]} (the {_ordinal(percentile)} percentile): {why}")
+    if fit < need:
+        if not failed:
+            failed.append("runs")
+        reasons.append(f"{fit} of {len(per)} runs fit; the {_ordinal(percentile)} "
+                       f"percentile needs {need}")  # fmt: skip
+    return Verdict(
+        motor=motor,
+        gearhead=gearhead,
+        ratio=float(ratio),
+        feasible=fit >= need,
+        failed=tuple(failed),
+        reasons=tuple(reasons),
+        envelope_margin=per[env].envelope_margin,
+        envelope_wheel=per[env].envelope_wheel,
+        envelope_time=per[env].envelope_time,
+        rms_ratio=per[rms].rms_ratio,
+        speed_ratio=per[spd].speed_ratio,
+        peak_torque_ratio=per[peak].peak_torque_ratio,
+        peak_current=per[peak].peak_current,
+        price=per[0].price,
+        profile=per[env].profile,
+        runs_fit=fit,
+        runs_used=len(per),
+        runs_needed=need,
+        envelope_run=int(run_ids[env]),
+        shaft_percentiles=percentile_figures([v.profile.figures for v in per], percentile),
+    )
+
+
+def size_ensemble(ens: TrackEnsemble, catalog: Catalog, percentile: float = 95.0) -> SizingResult:
+    """Judge every motor x gear ratio of ``catalog`` on the closed-loop runs ``ens`` at
+    ``percentile`` (the module says how), and on the plan alone when it is available."""
+    p = check_percentile(percentile)
+    if not ens.runs:
+        raise ConfigError("no closed-loop run to judge", file=ens.source)
+    verdicts = tuple(
+        judge_runs(ens.runs, ens.run_ids, m, g, G, p)
+        for m in catalog.motors
+        for g in catalog.gearheads
+        for G in g.ratios
+    )
+    n_ok = sum(v.feasible for v in verdicts)
+    log.info("closed-loop sizing at the %s percentile of %d runs: %d of %d feasible",
+             _ordinal(p), len(ens.runs), n_ok, len(verdicts))  # fmt: skip
+    ff = None if ens.feedforward is None else size_motors(ens.feedforward, catalog)
+    return SizingResult(
+        trajectory=ens.runs[0],
+        catalog=catalog,
+        wheel_figures=percentile_figures([wheel_requirements(r) for r in ens.runs], p),
+        verdicts=verdicts,
+        closed_loop=ClosedLoop(ens, p, runs_needed(len(ens.runs), p), ff),
     )
