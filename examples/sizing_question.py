@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 from tempfile import TemporaryDirectory
+from typing import Any
 
 from matplotlib.figure import Figure
 
@@ -32,7 +33,7 @@ from sphere_ocp.state import WHEEL_RATES
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "examples" / "figures"
 TOLERANCE_M = 0.005
-MOTOR = {"catalog": "motors.yaml", "name": "brushed_24v_20w",
+MOTOR: dict[str, Any] = {"catalog": "motors.yaml", "name": "brushed_24v_20w",
          "gearhead": "planetary_1stage", "ratio": 5.2}  # fmt: skip
 SCENARIO = ROOT / "problems" / "scenarios" / "bench.yaml"
 PERCENTILE = 95.0
