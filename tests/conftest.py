@@ -22,7 +22,14 @@ from sphere_ocp import RobotParams, SphereRobot
 
 def _cache_dir(tmp_path_factory) -> Path:
     keep = os.environ.get("SPHERE_OCP_TEST_CACHE")
-    return Path(keep).expanduser() if keep else tmp_path_factory.getbasetemp() / "sphere_ocp_cache"
+    if keep:
+        return Path(keep).expanduser()
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        # pytest-xdist gives each worker a folder of the run's: the workers share one
+        # cache (its per-key locks keep two from compiling the same library).
+        base = base.parent
+    return base / "sphere_ocp_cache"
 
 
 @contextlib.contextmanager

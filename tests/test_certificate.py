@@ -19,6 +19,7 @@ import math
 import numpy as np
 import pytest
 import yaml
+from conftest import _session_cache
 from support.paths import PROBLEMS
 
 from sphere_ocp import schema
@@ -194,8 +195,7 @@ def plan(tmp_path_factory):
     """The S-curve plan (uncertified) and its problem and model."""
     from sphere_ocp.ocp.solving.solver import solve
 
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SPHERE_OCP_CACHE", str(tmp_path_factory.getbasetemp() / "sphere_ocp_cache"))
+    with _session_cache(tmp_path_factory):
         problem = load_problem(PROBLEMS / "s_curve_tracking.yaml").with_discretisation(N=N)
         result = solve(problem, verbose=False, certificate=False)
     assert result.success

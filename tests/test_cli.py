@@ -38,7 +38,7 @@ def test_unknown_option_exits_2():
 
 # Commands that build a robot take --robot; those that compile take --no-compile.
 BUILDS_ROBOT = {"paper", "inverse", "export-c", "solve", "animate", "sweep"}
-COMPILES = {"paper", "inverse", "export-c", "solve", "sweep"}
+COMPILES = {"paper", "inverse", "export-c", "solve", "sweep", "track"}
 
 
 def test_robot_and_no_compile_options():

@@ -19,7 +19,7 @@ EXAMPLES = ROOT / "examples"
 CASES = {
     "track_circle": (["--N", "40"], "Solve_Succeeded"),
     "min_time": (["--N", "20"], "t_f ="),
-    "sizing_question": (["--N", "40", "--speeds", "0.3,0.5"], "answer: "),
+    "sizing_question": (["--N", "40", "--speeds", "0.3,0.5", "--runs", "2"], "answer: "),
     "c_export": (["--N", "30"], "C replay of"),
 }
 #: Examples run by a test of their own feature (tests/test_obstacles.py).
