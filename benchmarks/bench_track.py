@@ -15,7 +15,7 @@ Plans, each solved once from the planner's defaults
 * ``figure_eight``: ``problems/suite/figure_eight.yaml``.
 
 The ensemble (``--scenario``, default ``problems/scenarios/bench.yaml``, the scenario
-of issue 26's targets): every mass, inertia and L1 drawn within +-10 %, viscous wheel
+of the closed-loop targets): every mass, inertia and L1 drawn within +-10 %, viscous wheel
 friction 0.002 N m s/rad, sensor noise of 1 mm, 0.5 deg and 1 % of each rate's largest
 magnitude along the plan, one sample of delay at 100 Hz. ``--runs`` runs per plan
 (run indices 0 .. runs-1) with :class:`~sphere_ocp.control.tvlqr.TVLQR` (its default
@@ -33,9 +33,9 @@ headroom ratio), and the commanded one before saturation; the RMS torque (the la
 wheel's); the time at saturation (the largest wheel's). Statistics are over all runs:
 a diverged run counts with the figures it reached when it stopped (its largest error
 is then at least the threshold). Then the ratio TVLQR / open loop of the largest
-error, of the ensembles' largest and run by run on the same draw, and the targets of
-issue 26: no TVLQR run diverges, TVLQR's largest error at most 2 cm and at most a third
-of the open loop's.
+error, of the ensembles' largest and run by run on the same draw, and the targets
+(no TVLQR run diverges, its largest error at most 2 cm and at most a third
+of the open loop's).
 
 The push test (on the S-curve, ``--push-scenario``, default
 ``problems/scenarios/push.yaml``: 5 N along +y for 0.1 s at t = 5 s): TVLQR on a
@@ -99,7 +99,7 @@ DEFAULT_CIRCLE = "circle_r1_v025"
 MANEUVERS = ("s_curve", "circle", "lane_change", "figure_eight")
 CONTROLLERS = ("tvlqr", "open")
 
-#: Issue 26's targets.
+#: The closed-loop targets.
 TARGET_MAX_ERROR_M = 0.02
 TARGET_RATIO = 1.0 / 3.0
 PUSH_BAND_M = 0.01
@@ -691,7 +691,7 @@ def main(argv: list[str] | None = None) -> int:
     print("\nTable (markdown):")
     for line in markdown_table(groups, infos):
         print(line)
-    print("\nTargets (TVLQR, issue 26):")
+    print("\nTargets (TVLQR):")
     for line in targets_table(comps, groups):
         print(line)
     if do_push:

@@ -1,4 +1,4 @@
-# The closed-loop benchmark's scenario (issue 26): a plant that is not the model,
+# The closed-loop benchmark's scenario: a plant that is not the model,
 # noisy sensors and one sample of delay. Each run draws its own errors from (seed, run).
 name: bench
 parameters:

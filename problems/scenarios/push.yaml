@@ -1,6 +1,6 @@
 # A push mid S-curve: 5 N across the path (along +y) on the shell centre for 0.1 s,
 # at t = 5 s of problems/s_curve_tracking.yaml's 10 s; otherwise a perfect plant.
-# The issue's target: back within 1 cm of the plan within 3 s.
+# The target: back within 1 cm of the plan within 3 s.
 name: push
 push:
   time: 5.0                      # [s]

@@ -67,9 +67,9 @@ friction is nearly the full ``coulomb`` once a wheel turns, and smooth enough at
 for CVODES's Newton steps."""
 
 DIVERGENCE_POSITION_M = 0.5
-"""A run diverges once its shell centre is this far from the plan's [m] (issue 26)."""
+"""A run diverges once its shell centre is this far from the plan's [m]."""
 DIVERGENCE_TILT_DEG = 60.0
-"""A run diverges once its platform tilts this far from the vertical [deg] (issue 26)."""
+"""A run diverges once its platform tilts this far from the vertical [deg]."""
 
 _TOP_KEYS = ("name", "parameters", "friction", "noise", "delay", "rate_hz", "push", "seed",
              "divergence")  # fmt: skip
