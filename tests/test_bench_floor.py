@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import re
 
+import pytest
 from support.paths import ROOT, load_script
 
 BENCH = ROOT / "benchmarks" / "bench_condensed_floor.py"
@@ -22,6 +23,7 @@ def _load():
     return load_script(BENCH, "bench_condensed_floor_check")
 
 
+@pytest.mark.slow
 def test_floor_benchmark_runs_on_a_coarse_mesh(capsys):
     module = _load()
     assert capsys.readouterr().out == ""  # importing it runs nothing

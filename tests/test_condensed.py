@@ -31,6 +31,8 @@ def _with(pb, transcription: str):
 
 
 def _both(pb):
+    """Both forms on the problem's own mesh (no refinement: the same NLP, compared)."""
+    pb = pb.with_discretisation(refine=False)
     return solve(_with(pb, "lifted"), verbose=False), solve(_with(pb, "condensed"), verbose=False)
 
 
@@ -111,10 +113,12 @@ def _fd_check(pb, seed: int, columns=()) -> CondensedTranscription:
     return tr
 
 
+@pytest.mark.slow
 def test_jacobian_and_hessian_match_finite_differences_with_every_row_kind():
     _fd_check(_limited_circle(3), seed=1)
 
 
+@pytest.mark.slow
 def test_jacobian_and_hessian_match_finite_differences_free_horizon():
     # The straight guess at 8 s, set here (not the file's defaults): on N = 3 intervals
     # of 1.5 s from the inverse guess at the 4.5 s horizon derived from the route,
@@ -145,6 +149,7 @@ def test_jacobian_and_hessian_match_finite_differences_with_via_points():
     np.testing.assert_array_equal(tr.c_ubg[tr.gi_via], [v.tolerance**2 for v in via])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("scheme", "degree", "eliminated"),
     [("radau", 3, True), ("radau", 5, True), ("radau", 1, True), ("hermite-simpson", 3, False)],
@@ -275,6 +280,7 @@ def test_condensed_warm_start_from_a_lifted_result():
     np.testing.assert_allclose(b.objective, a.objective, rtol=RTOL_OBJ)
 
 
+@pytest.mark.slow
 def test_first_hessians_of_a_cold_start_leave_out_the_dynamics_curvature(monkeypatch):
     """From a guess the first GAUSS_NEWTON_HESSIANS Hessians have no adjoint term (the
     adjoint is not even solved for), the later ones are exact; a warm start is exact
