@@ -2,7 +2,7 @@
 writes goes under pytest's tmp_path (or, for local work, the compile cache named by
 ``SPHERE_OCP_TEST_CACHE``).
 
-``pytest -m "not slow"`` is the fast subset for local work: under a minute once the
+``pytest -m "not slow"`` is the fast subset for local work: a few minutes once the
 compile cache is warm, e.g. ``SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests pytest -m
 "not slow"``. CI runs the whole suite, with a fresh cache.
 """
