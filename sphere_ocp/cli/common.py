@@ -6,8 +6,9 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import sys
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NoReturn
+from typing import IO, TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
     from sphere_ocp.model import RobotParams
@@ -129,3 +130,31 @@ def add_out_option(p: argparse.ArgumentParser, text: str = "output directory") -
         "--force", action="store_true",
         help="replace --out even if it is a non-empty directory that is not a result",
     )  # fmt: skip
+
+
+_BAR = 28
+
+
+class ProgressLine:
+    """A progress bar with an ETA on a terminal; one line per item otherwise (``noun``
+    names the items: points of a sweep, runs of a track ensemble)."""
+
+    def __init__(self, noun: str, stream: IO[str] | None = None):
+        self.noun = noun
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.last = -1
+
+    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
+        if done == self.last:
+            return
+        self.last = done
+        filled = int(_BAR * done / max(total, 1))
+        eta_s = "--" if eta is None else f"{eta:.0f} s"
+        text = (f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} {self.noun}, "
+                f"{elapsed:.0f} s elapsed, ETA {eta_s}")  # fmt: skip
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if done == total else ""))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()

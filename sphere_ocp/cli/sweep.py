@@ -13,36 +13,18 @@ import logging
 import sys
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_robot_option
+from sphere_ocp.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    ProgressLine,
+    add_no_compile_option,
+    add_robot_option,
+)
 from sphere_ocp.errors import ConfigError
 
-_BAR = 28
 log = logging.getLogger(__name__)
-
-
-class ProgressLine:
-    """A progress bar with an ETA on a terminal; one line per point otherwise."""
-
-    def __init__(self, stream: IO[str] | None = None):
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.last = -1
-
-    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
-        if done == self.last:
-            return
-        self.last = done
-        filled = int(_BAR * done / max(total, 1))
-        eta_s = "--" if eta is None else f"{eta:.0f} s"
-        text = (f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} points, "
-                f"{elapsed:.0f} s elapsed, ETA {eta_s}")  # fmt: skip
-        if self.tty:
-            self.stream.write("\r" + text + ("\n" if done == total else ""))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -132,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         t_warm = _warm_cache(spec, payload, out) if not args.no_compile else 0.0
         run_ = run_sweep(
             spec, out, solve_point, payload, workers=args.workers, scheduler=args.scheduler,
-            progress=ProgressLine(), settings=sweep_settings(spec, payload),
+            progress=ProgressLine("points"), settings=sweep_settings(spec, payload),
             meta={"robot": robot_record(payload, args.robot)},
         )  # fmt: skip
         axis = spec.axes[0]

@@ -14,14 +14,19 @@ import logging
 import math
 import sys
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
-from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_no_compile_option, add_out_option
+from sphere_ocp.cli.common import (
+    EXIT_FAILED,
+    EXIT_OK,
+    ProgressLine,
+    add_no_compile_option,
+    add_out_option,
+)
 from sphere_ocp.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
-_BAR = 28
 #: The diverged runs named one by one on stderr; the summary has them all.
 _SHOWN_FAILURES = 5
 
@@ -78,31 +83,6 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.set_defaults(func=run)
     return p
-
-
-class RunProgress:
-    """The runs done, with an ETA: a bar on a terminal, one line per run otherwise."""
-
-    def __init__(self, stream: IO[str] | None = None):
-        self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.last = -1
-
-    def __call__(self, done: int, total: int, elapsed: float, eta: float | None) -> None:
-        if done == self.last:
-            return
-        self.last = done
-        filled = int(_BAR * done / max(total, 1))
-        eta_s = "--" if eta is None else f"{eta:.0f} s"
-        text = (
-            f"[{'#' * filled}{'.' * (_BAR - filled)}] {done}/{total} runs, "
-            f"{elapsed:.0f} s elapsed, ETA {eta_s}"
-        )
-        if self.tty:
-            self.stream.write("\r" + text + ("\n" if done == total else ""))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
 
 
 def load_plan(result_dir: str | Path) -> Any:
@@ -207,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"expected at least 1 worker, got {args.workers}", key="--workers")
     scenario = load_scenario(args.scenario)
     plan = load_plan(args.result)
-    progress = None if args.quiet or args.runs < 2 else RunProgress()
+    progress = None if args.quiet or args.runs < 2 else ProgressLine("runs")
     with staged_output(args.out, "track", force=args.force) as stage:
         ens = track_ensemble(
             plan,
