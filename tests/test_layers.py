@@ -22,6 +22,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "sphere_ocp.errors",
         "sphere_ocp.values",
         "sphere_ocp.io",
+        "sphere_ocp.interrupts",
         "sphere_ocp.yaml_io",
         "sphere_ocp.state",
         "sphere_ocp.schema",

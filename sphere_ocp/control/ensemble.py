@@ -33,12 +33,10 @@ naming the file and the parameter), not a run that failed.
 
 from __future__ import annotations
 
-import contextlib
-import signal
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,6 +49,7 @@ from sphere_ocp.control.open_loop import OpenLoop
 from sphere_ocp.control.scenario import Scenario
 from sphere_ocp.control.tvlqr import DEFAULT_TAIL_S, DEFAULT_TOLERANCES, TVLQR
 from sphere_ocp.errors import ConfigError, shown
+from sphere_ocp.interrupts import sigint_held
 
 __all__ = [
     "CONTROLLERS",
@@ -319,30 +318,9 @@ class _Interruptible:
         return self.inner(t, x_measured)
 
 
-@contextlib.contextmanager
-def _sigint_held() -> Iterator[list[int]]:
-    """Hold SIGINT (main thread, Python's own handler only): the list it yields gets the
-    signal; a held signal is raised as ``KeyboardInterrupt`` at the end."""
-    held: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield held
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is not signal.default_int_handler:  # ignored, or someone else's: as is
-        yield held
-        return
-    signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum))
-    try:
-        yield held
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if held:
-        raise KeyboardInterrupt
-
-
 def _in_process(job: _Job, runs: int, progress: Progress | None, start: float) -> list[RunRecord]:
     records = []
-    with _sigint_held() as held:
+    with sigint_held() as held:
         built = CONTROLLERS[job.controller].build(job.plan, job.scenario, job.compile)
         controller = _Interruptible(built, held)
         _report(progress, 0, runs, start)
@@ -352,6 +330,8 @@ def _in_process(job: _Job, runs: int, progress: Progress | None, start: float) -
             rec = run_closed_loop(job.plan, controller, job.scenario, run, compile=job.compile)
             records.append(rec)
             _report(progress, run + 1, runs, start)
+    if held:
+        raise KeyboardInterrupt
     return records
 
 

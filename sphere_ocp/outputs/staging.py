@@ -54,10 +54,8 @@ import logging
 import os
 import re
 import shutil
-import signal
 import sys
 import tempfile
-import threading
 from collections.abc import Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -65,6 +63,7 @@ from pathlib import Path
 
 from sphere_ocp import schema
 from sphere_ocp.errors import DISK_ERRNOS, ConfigError, OutputWriteError
+from sphere_ocp.interrupts import sigint_held
 from sphere_ocp.outputs.lock import output_lock
 
 try:  # POSIX; without it runs on one target are not kept apart
@@ -413,29 +412,9 @@ def write_error(
     )
 
 
-@contextlib.contextmanager
-def _interrupts_deferred() -> Iterator[list[int]]:
-    """Hold Ctrl-C back while a result is swapped into place (main thread only): the
-    swap is never cut between its steps. The list it yields gets the signal if one
-    came, for the caller to act on afterwards (only under Python's own handler)."""
-    got: list[int] = []
-    if threading.current_thread() is not threading.main_thread():
-        yield got
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous is not signal.default_int_handler:  # ignored, or someone else's: as is
-        yield got
-        return
-    signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
-    try:
-        yield got
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _commit(work: Path, dest: Path, command: str, error: str | None) -> None:
     """Record the run and swap it into place; a Ctrl-C meanwhile is raised after it."""
-    with _interrupts_deferred() as got:
+    with sigint_held() as got:
         _write_run_file(work, command, error)
         _move_into_place(work, dest)
     if got:
