@@ -32,7 +32,7 @@ def test_nominal_is_a_perfect_plant():
     assert sc.rate_hz == 100.0 and sc.delay == 0
 
 
-def test_bench_is_the_issues_benchmark():
+def test_bench_is_the_closed_loop_benchmark_scenario():
     sc = load_scenario(SCENARIOS / "bench.yaml")
     for name in PARAMETER_KEYS:
         assert sc.relative_error(name) == (-0.1, 0.1), name

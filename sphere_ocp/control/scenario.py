@@ -462,15 +462,11 @@ def _parse(data: Mapping[str, Any], file: str | None) -> Scenario:
         if name in friction:
             kwargs[name] = friction[name]
     noise = _mapping(data.get("noise"), "noise", _NOISE_KEYS, file)
-    if "angles" in noise and "angles_deg" in noise:
-        raise ConfigError("give angles [rad] or angles_deg, not both", key="noise.angles_deg")
     if "position" in noise:
         kwargs["noise_position"] = noise["position"]
-    if "angles" in noise:
-        kwargs["noise_angles"] = noise["angles"]
-    if "angles_deg" in noise:
-        kwargs["noise_angles"] = math.radians(number(noise["angles_deg"], "noise.angles_deg",
-                                                     nonnegative=True))  # fmt: skip
+    angles = _angle(noise, "angles", "noise", degrees=False, nonnegative=True)
+    if angles is not None:
+        kwargs["noise_angles"] = angles
     if "rates" in noise:
         kwargs["noise_rates"] = noise["rates"]
     for name in ("delay", "rate_hz", "seed"):
@@ -484,16 +480,28 @@ def _parse(data: Mapping[str, Any], file: str | None) -> Scenario:
             raise ConfigError(f"expected [Fx, Fy] in N, got {shown(force)}", key="push.force")
         kwargs["push"] = Push(push["time"], push["duration"], tuple(force))  # type: ignore[arg-type]
     div = _mapping(data.get("divergence"), "divergence", _DIVERGENCE_KEYS, file)
-    if "tilt" in div and "tilt_deg" in div:
-        raise ConfigError("give tilt [rad] or tilt_deg, not both", key="divergence.tilt_deg")
     if "position" in div:
         kwargs["divergence_position_m"] = div["position"]
-    if "tilt" in div:
-        kwargs["divergence_tilt_deg"] = math.degrees(number(div["tilt"], "divergence.tilt",
-                                                            positive=True))  # fmt: skip
-    if "tilt_deg" in div:
-        kwargs["divergence_tilt_deg"] = div["tilt_deg"]
+    tilt = _angle(div, "tilt", "divergence", degrees=True, positive=True)
+    if tilt is not None:
+        kwargs["divergence_tilt_deg"] = tilt
     return Scenario(**kwargs)
+
+
+def _angle(section: dict, name: str, prefix: str, *, degrees: bool, **sign: bool) -> float | None:
+    """An angle given as ``name`` [rad] or ``name_deg`` [deg] (not both), in degrees or
+    radians as asked (a value in the unit asked for is returned as written); None if
+    neither is given."""
+    key_rad, key_deg = f"{prefix}.{name}", f"{prefix}.{name}_deg"
+    if name in section and f"{name}_deg" in section:
+        raise ConfigError(f"give {name} [rad] or {name}_deg, not both", key=key_deg)
+    if name in section:
+        rad = number(section[name], key_rad, **sign)
+        return math.degrees(rad) if degrees else rad
+    if f"{name}_deg" in section:
+        deg = number(section[f"{name}_deg"], key_deg, **sign)
+        return deg if degrees else math.radians(deg)
+    return None
 
 
 def load_scenario(path: str | Path) -> Scenario:
