@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -20,6 +21,13 @@ from sphere_ocp.schema import (
     CERTIFICATE_THRESHOLDS,
 )
 from sphere_ocp.state import N_STATE
+
+
+@functools.cache
+def _bases(scheme: str, degree: int) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """The integrated Lagrange basis and the basis of a scheme (computed once)."""
+    sc = make_scheme(scheme, degree)
+    return tuple(sc.integrated_basis()), tuple(sc.basis())
 
 
 def _sci(x: float) -> str:
@@ -283,7 +291,7 @@ class OcpResult:
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.t[0], self.t[-1])
         k, s = self._interval(t)
         h = self.t[k + 1] - self.t[k]
-        ib = make_scheme(self.scheme, self.degree).integrated_basis()
+        ib = _bases(self.scheme, self.degree)[0]
         out = self.X[k].copy()
         for l, coef in enumerate(ib):
             out += (h * npoly.polyval(s, coef))[:, None] * self.F[k, l, :]
@@ -293,7 +301,7 @@ class OcpResult:
         """``P'(t)``, (n, 18)."""
         t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), self.t[0], self.t[-1])
         k, s = self._interval(t)
-        basis = make_scheme(self.scheme, self.degree).basis()
+        basis = _bases(self.scheme, self.degree)[1]
         out = np.zeros((len(t), N_STATE))
         for l, coef in enumerate(basis):
             out += npoly.polyval(s, coef)[:, None] * self.F[k, l, :]
