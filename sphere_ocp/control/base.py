@@ -5,11 +5,13 @@ collocation polynomial; past the end, the final state held), its torques switche
 the plan's own mesh times, the robot it was planned for and the torque bound it was
 planned under. A :class:`Controller` maps a time and a measured state to the torques
 it asks for; the loop (:mod:`sphere_ocp.control.loop`) saturates and delays them.
+A controller that solves an optimisation online keeps a :class:`SolveLog` of its
+solves, which the loop stores with the run (:func:`solve_log`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -19,7 +21,7 @@ from sphere_ocp.model.params import RobotParams
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem, model_of
 from sphere_ocp.ocp.solving.result import OcpResult
 
-__all__ = ["Controller", "Plan", "plan_feedforward"]
+__all__ = ["Controller", "Plan", "SolveLog", "plan_feedforward", "solve_log"]
 
 
 @dataclass(frozen=True)
@@ -112,3 +114,64 @@ def plan_feedforward(controller: object) -> bool:
     plan's torques reach the plant as planned whatever the control rate.
     """
     return bool(getattr(controller, "plan_feedforward", False))
+
+
+#: The status IPOPT reports for a solve that converged.
+CONVERGED = "Solve_Succeeded"
+
+
+@dataclass
+class SolveLog:
+    """The online solves of one run, one entry per solve.
+
+    Attributes
+    ----------
+    period_s : float
+        The time between solves the controller is meant to keep [s].
+    t : list of float
+        When each solve was asked for (the control sample's time) [s].
+    wall_s : list of float
+        Its wall time, everything the controller did for that sample [s].
+    iterations : list of int
+        The solver's iterations.
+    status : list of str
+        The solver's status (``Solve_Succeeded`` when it converged).
+    used : list of bool
+        Whether its solution was applied (False: the controller fell back on the
+        previous one).
+    """
+
+    period_s: float
+    t: list[float] = field(default_factory=list)
+    wall_s: list[float] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)
+    status: list[str] = field(default_factory=list)
+    used: list[bool] = field(default_factory=list)
+
+    def add(self, t: float, wall_s: float, iterations: int, status: str, used: bool) -> None:
+        self.t.append(float(t))
+        self.wall_s.append(float(wall_s))
+        self.iterations.append(int(iterations))
+        self.status.append(str(status))
+        self.used.append(bool(used))
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def columns(self) -> list[tuple[str, str, np.ndarray]]:
+        """``(name, unit, values)`` of the solves' CSV: the time, the wall time, the
+        iterations, 1 where the solver converged, 1 where its solution was applied."""
+        return [
+            ("t", "s", np.array(self.t, dtype=float)),
+            ("solve_s", "s", np.array(self.wall_s, dtype=float)),
+            ("iterations", "1", np.array(self.iterations, dtype=float)),
+            ("converged", "1", np.array([s == CONVERGED for s in self.status], dtype=float)),
+            ("used", "1", np.array(self.used, dtype=float)),
+        ]
+
+
+def solve_log(controller: object) -> SolveLog | None:
+    """The :class:`SolveLog` of ``controller``'s last run (its ``solve_log()``), or None
+    for a controller that solves nothing online."""
+    get = getattr(controller, "solve_log", None)
+    return None if get is None else get()

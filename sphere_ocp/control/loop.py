@@ -43,7 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sphere_ocp.control.base import Controller, Plan, plan_feedforward
+from sphere_ocp.control.base import Controller, Plan, SolveLog, plan_feedforward, solve_log
 from sphere_ocp.control.plant import Plant
 from sphere_ocp.control.scenario import Scenario
 from sphere_ocp.errors import SphereOcpError
@@ -128,6 +128,8 @@ class RunRecord:
     tau_max : float
         The saturation [N m].
     wall_time_s : float
+    solves : SolveLog, optional
+        The controller's online solves (NMPC); None for a controller without.
     """
 
     run: int
@@ -146,6 +148,7 @@ class RunRecord:
     errors: dict[str, float]
     tau_max: float
     wall_time_s: float
+    solves: SolveLog | None = None
 
     @property
     def position_error(self) -> np.ndarray:
@@ -288,6 +291,7 @@ def run_closed_loop(
         errors=dict(draw.errors),
         tau_max=tau_max,
         wall_time_s=time.perf_counter() - start,
+        solves=solve_log(controller),
     )
 
 

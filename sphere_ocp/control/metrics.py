@@ -13,6 +13,11 @@ The heading error follows the plan's heading term: the shell's Euler heading q4 
 An ensemble (:func:`ensemble_summary`) counts the runs that diverged and gives the
 median, 95th percentile and largest of every figure over the runs that did not (a
 diverged run's figures stop at its divergence).
+
+A controller that solves online (NMPC) logs every solve
+(:class:`~sphere_ocp.control.base.SolveLog`); :func:`real_time_summary` sets their
+wall times against the period, per run (``solves`` in :func:`run_metrics`) and over
+every solve of an ensemble (:func:`ensemble_real_time`).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.control.base import Plan
+from sphere_ocp.control.base import Plan, SolveLog
 from sphere_ocp.control.loop import RunRecord
 from sphere_ocp.ocp.transcriptions.heading import shell_angles
 from sphere_ocp.state import INDEX, QUAT, WHEEL_RATES
@@ -32,8 +37,10 @@ __all__ = [
     "PER_WHEEL_FIGURES",
     "PERCENTILES",
     "SCALAR_FIGURES",
+    "ensemble_real_time",
     "ensemble_summary",
     "heading_error",
+    "real_time_summary",
     "run_metrics",
 ]
 
@@ -114,7 +121,47 @@ def run_metrics(record: RunRecord, plan: Plan) -> dict[str, Any]:
         values = np.atleast_1d(out[key])
         if not np.all(np.isfinite(values)):
             raise ValueError(f"run {record.run}: the figure {key} is not finite ({out[key]})")
+    if record.solves is not None:
+        out["solves"] = real_time_summary([record.solves])
     return out
+
+
+def real_time_summary(logs: Sequence[SolveLog]) -> dict[str, Any]:
+    """The solves of some runs against their period.
+
+    Returns ``solves`` (how many), ``period_s``, the wall time's ``median_s``,
+    ``p99_s`` (99th percentile, nearest rank) and ``max_s``, ``real_time`` (True when
+    the 99th percentile fits in the period), the iterations' ``iterations_median`` and
+    ``iterations_max``, and ``not_converged`` and ``not_used`` (counts). With no solve
+    the times are None and ``real_time`` is None.
+    """
+    period = float(logs[0].period_s) if logs else math.nan
+    wall = np.sort(np.concatenate([np.asarray(g.wall_s, dtype=float) for g in logs] or [[]]))
+    its = np.concatenate([np.asarray(g.iterations, dtype=float) for g in logs] or [[]])
+    n = int(wall.size)
+    out: dict[str, Any] = {"solves": n, "period_s": period if logs else None}
+    if n == 0:
+        none = ("median_s", "p99_s", "max_s", "real_time", "iterations_median", "iterations_max")
+        return {**out, **dict.fromkeys(none), "not_converged": 0, "not_used": 0}
+    p99 = float(wall[max(0, math.ceil(0.99 * n) - 1)])
+    return {
+        **out,
+        "median_s": float(np.median(wall)),
+        "p99_s": p99,
+        "max_s": float(wall[-1]),
+        "real_time": bool(p99 <= period),
+        "iterations_median": float(np.median(its)),
+        "iterations_max": int(np.max(its)),
+        "not_converged": int(sum(s != "Solve_Succeeded" for g in logs for s in g.status)),
+        "not_used": int(sum(not u for g in logs for u in g.used)),
+    }
+
+
+def ensemble_real_time(records: Sequence[RunRecord]) -> dict[str, Any] | None:
+    """:func:`real_time_summary` over every solve of the runs, or None when the
+    controller solves nothing online."""
+    logs = [r.solves for r in records if r.solves is not None]
+    return real_time_summary(logs) if logs else None
 
 
 def ensemble_summary(metrics: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
