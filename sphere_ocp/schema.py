@@ -314,6 +314,14 @@ def track_run_csv(run: int) -> str:
     return f"run_{int(run):03d}.csv"
 
 
+def track_solves_csv(run: int) -> str:
+    """The CSV of run ``run``'s online solves in :data:`TRACK_RUNS_DIR` (a controller
+    that solves online, NMPC): ``run_000_solves.csv``, ... One row per solve: ``t``,
+    ``solve_s`` (its wall time, everything the controller did for that sample),
+    ``iterations``, ``converged`` and ``used`` (0 or 1)."""
+    return f"run_{int(run):03d}_solves.csv"
+
+
 TRACK_SUMMARY_KEYS: tuple[str, ...] = (
     *COMMON_SUMMARY_KEYS,
     "runs",
@@ -325,6 +333,7 @@ TRACK_SUMMARY_KEYS: tuple[str, ...] = (
     "feedforward_peak_tau_Nm",
     "peak_tau_p95_Nm",
     "headroom_ratio",
+    "real_time",
     "statistics",
     "per_run",
     "plan",
@@ -343,8 +352,15 @@ statistics (every run diverged), else null. ``controller_settings`` is what the
 controller was built with. The headroom a motor needs: ``feedforward_peak_tau_Nm``, the
 plan's largest |tau_j|, beside ``peak_tau_p95_Nm``, the 95th percentile over the runs
 that did not diverge of each run's peak, and ``headroom_ratio``, the second over the
-first (lists of 3; null where there is no statistic). ``statistics`` holds, for every
+first (lists of 3; null where there is no statistic). ``real_time`` sets the online
+solves of every run (NMPC; null for a controller without) against their period:
+``solves``, ``period_s``, the solve time's ``median_s``, ``p99_s`` and ``max_s``,
+``real_time`` (the 99th percentile within the period), ``iterations_median``,
+``iterations_max``, ``not_converged`` and ``not_used``
+(:func:`sphere_ocp.control.metrics.real_time_summary`). ``statistics`` holds, for every
 figure of a run, its ``median``, ``p95`` and ``max`` over those runs; ``per_run`` every
 run's figures, its ``diverged`` flag and ``reason``, its drawn ``parameter_errors`` and
-its ``csv``. ``plan`` names the RESULT tracked, ``scenario`` is the scenario as read
-(:data:`TRACK_SCENARIO_FILE`), ``scenario_file`` the file it came from."""
+its ``csv`` (with online solves also ``solves``, the run's own ``real_time`` figures,
+and ``solves_csv``, :func:`track_solves_csv`). ``plan`` names the RESULT tracked,
+``scenario`` is the scenario as read (:data:`TRACK_SCENARIO_FILE`), ``scenario_file``
+the file it came from."""

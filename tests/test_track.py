@@ -246,7 +246,7 @@ def test_result_track_from_python(result, tmp_path_factory, tmp_path):
     assert saved["per_run"][1]["position_error_max_m"] == tr.metrics[1]["position_error_max_m"]
     assert saved["plan"]["result"] is None and saved["scenario_file"] is None
     with pytest.raises(ConfigError, match="controller"):
-        result.track(Scenario(), controller="nmpc")
+        result.track(Scenario(), controller="mpc")
 
 
 def test_scenario_mapping_reads_back_equal():

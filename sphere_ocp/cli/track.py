@@ -171,6 +171,14 @@ def _print_table(summary: dict[str, Any], ens: Any) -> None:
     print(_row("runs, 95th percentile", summary["peak_tau_p95_Nm"]))
     print(_row("runs, largest", stats["peak_tau_Nm"]["max"]))
     print(_row("95th / feedforward", summary["headroom_ratio"], "{:9.3f}"))
+    rt = summary["real_time"]
+    if rt is not None and rt["solves"]:
+        verdict = "in real time" if rt["real_time"] else "NOT in real time"
+        print(
+            f"  {rt['solves']} online solves: median {1e3 * rt['median_s']:.1f} ms, 99th "
+            f"percentile {1e3 * rt['p99_s']:.1f} ms, against the {1e3 * rt['period_s']:.0f} ms "
+            f"period: {verdict} on this machine; {rt['not_converged']} not converged"
+        )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -42,9 +42,18 @@ from typing import Any
 
 import numpy as np
 
-from sphere_ocp.control.base import Controller, Plan, plan_feedforward
+from sphere_ocp.control.base import Controller, Plan, SolveLog, plan_feedforward, solve_log
 from sphere_ocp.control.loop import RunRecord, run_closed_loop
 from sphere_ocp.control.metrics import ensemble_summary, run_metrics
+from sphere_ocp.control.nmpc import (
+    DEFAULT_INTERVAL_S,
+    DEFAULT_INTERVALS,
+    DEFAULT_MAX_ITER,
+    DEFAULT_RATE_HZ,
+    DEFAULT_SCHEME,
+    DEFAULT_TERMINAL_S,
+    NMPC,
+)
 from sphere_ocp.control.open_loop import OpenLoop
 from sphere_ocp.control.scenario import Scenario
 from sphere_ocp.control.tvlqr import DEFAULT_TAIL_S, DEFAULT_TOLERANCES, TVLQR
@@ -105,6 +114,33 @@ def _tvlqr_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
     }
 
 
+def _nmpc_rate(scenario: Scenario) -> float:
+    """NMPC's solve rate: its default, or the loop's rate where that is lower."""
+    return min(DEFAULT_RATE_HZ, float(scenario.rate_hz))
+
+
+def _nmpc(plan: Plan, scenario: Scenario, compile: bool) -> Controller:
+    return NMPC(plan, rate_hz=_nmpc_rate(scenario), compile=compile)
+
+
+def _nmpc_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
+    tolerances = dict(DEFAULT_TOLERANCES)
+    if tolerances["torque"] is None:
+        tolerances["torque"] = plan.tau_max
+    return {
+        "rate_hz": scenario.rate_hz,
+        "solve_rate_hz": _nmpc_rate(scenario),
+        "intervals": DEFAULT_INTERVALS,
+        "interval_s": DEFAULT_INTERVAL_S,
+        "scheme": DEFAULT_SCHEME,
+        "weights": "Bryson's rule, 1 / tolerance^2",
+        "tolerances": tolerances,
+        "terminal_s": DEFAULT_TERMINAL_S,
+        "max_iter": DEFAULT_MAX_ITER,
+        "saturation_Nm": plan.tau_max,
+    }
+
+
 def _open(plan: Plan, scenario: Scenario, compile: bool) -> Controller:
     return OpenLoop(plan)
 
@@ -119,6 +155,12 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     ),
     "open": ControllerSpec(
         "open", "the plan's torques alone (the baseline)", _open, _open_settings
+    ),
+    "nmpc": ControllerSpec(
+        "nmpc",
+        "nonlinear MPC: the planner on a 1.5 s receding horizon, re-solved at 20 Hz",
+        _nmpc,
+        _nmpc_settings,
     ),
 }
 """The controllers by name, in the order of ``--help``; the first is the default."""
@@ -311,6 +353,9 @@ class _Interruptible:
 
     def reset(self) -> None:
         self.inner.reset()
+
+    def solve_log(self) -> SolveLog | None:
+        return solve_log(self.inner)
 
     def __call__(self, t: float, x_measured: np.ndarray) -> np.ndarray:
         if self.held:

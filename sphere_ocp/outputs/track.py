@@ -3,6 +3,8 @@
 A track result directory (``sphere-ocp track``, :meth:`TrackResult.save`) holds
 
 * ``runs/run_000.csv`` ...: each run (:meth:`~sphere_ocp.control.loop.RunRecord.to_csv`);
+  with a controller that solves online (NMPC) also ``runs/run_000_solves.csv`` ...,
+  every solve's wall time and iterations (:func:`~sphere_ocp.schema.track_solves_csv`);
 * ``summary.json``: the ensemble's figures (:data:`~sphere_ocp.schema.TRACK_SUMMARY_KEYS`);
 * ``scenario.yaml``: the scenario as read, every key given, so that ``--scenario`` with
   it runs the same draws again;
@@ -31,9 +33,9 @@ from sphere_ocp import schema
 from sphere_ocp.control.base import Plan
 from sphere_ocp.control.ensemble import Ensemble
 from sphere_ocp.control.loop import RunRecord
-from sphere_ocp.control.metrics import PER_WHEEL_FIGURES, SCALAR_FIGURES
+from sphere_ocp.control.metrics import PER_WHEEL_FIGURES, SCALAR_FIGURES, ensemble_real_time
 from sphere_ocp.control.scenario import Scenario
-from sphere_ocp.io import write_json
+from sphere_ocp.io import write_csv, write_json
 from sphere_ocp.outputs.report import _CSS, _SCRIPT, _esc, _figure, _fmt, _section, _table
 from sphere_ocp.outputs.staging import staged_output
 from sphere_ocp.plots.figures import save
@@ -123,7 +125,10 @@ def track_summary(ens: Ensemble, plan_result: str | Path | None = None) -> dict[
     for rec, m in zip(ens.records, ens.metrics, strict=True):
         csv = f"{schema.TRACK_RUNS_DIR}/{schema.track_run_csv(rec.run)}"
         entry = {**m, "parameter_errors": dict(rec.errors), "wall_s": rec.wall_time_s}
-        per_run.append({**entry, "csv": csv})
+        entry["csv"] = csv
+        if rec.solves is not None:
+            entry["solves_csv"] = f"{schema.TRACK_RUNS_DIR}/{schema.track_solves_csv(rec.run)}"
+        per_run.append(entry)
     plan = ens.plan
     cert = plan.result.certificate
     values = {
@@ -143,6 +148,7 @@ def track_summary(ens: Ensemble, plan_result: str | Path | None = None) -> dict[
         "feedforward_peak_tau_Nm": ff.tolist(),
         "peak_tau_p95_Nm": p95,
         "headroom_ratio": ratio,
+        "real_time": ensemble_real_time(ens.records),
         "statistics": _statistics(s),
         "per_run": per_run,
         "plan": {
@@ -204,6 +210,9 @@ def write_track_outputs(
     for rec in ens.records:
         name = schema.track_run_csv(rec.run)
         paths[Path(name).stem] = rec.to_csv(runs / name)
+        if rec.solves is not None:
+            name = schema.track_solves_csv(rec.run)
+            paths[Path(name).stem] = write_csv(runs / name, rec.solves.columns())
     summary = track_summary(ens, plan_result)
     paths["summary"] = write_json(out / schema.SUMMARY_FILE, summary)
     paths["scenario"] = out / schema.TRACK_SCENARIO_FILE
@@ -218,7 +227,8 @@ def write_track_outputs(
 
 
 # ------------------------------------------------------------------ the page
-def _mm(value: Any) -> Any:
+def _milli(value: Any) -> Any:
+    """``value`` in thousandths (m to mm, s to ms); None stays None."""
     return None if value is None else 1e3 * float(value)
 
 
@@ -253,6 +263,23 @@ def _headroom_table(summary: Mapping[str, Any]) -> str:
     return f'<table id="headroom-table">{head}{rows}</table>'
 
 
+def _real_time_table(rt: Mapping[str, Any]) -> str:
+    verdict = "yes" if rt["real_time"] else "no"
+    return _table(
+        [
+            ("solves", rt["solves"]),
+            ("period [ms]", _milli(rt["period_s"])),
+            ("solve time, median [ms]", _milli(rt["median_s"])),
+            ("solve time, 99th percentile [ms]", _milli(rt["p99_s"])),
+            ("solve time, largest [ms]", _milli(rt["max_s"])),
+            ("real time (99th percentile within the period)", verdict),
+            ("iterations, median / largest", f"{rt['iterations_median']} / {rt['iterations_max']}"),
+            ("solves that did not converge", rt["not_converged"]),
+            ("solves whose result was not used", rt["not_used"]),
+        ]
+    )
+
+
 def _runs_table(per_run: list[Mapping[str, Any]]) -> str:
     cols = (
         "run",
@@ -272,9 +299,9 @@ def _runs_table(per_run: list[Mapping[str, Any]]) -> str:
         cells = (
             m["run"],
             m["diverged"],
-            _mm(m["position_error_max_m"]),
-            _mm(m["position_error_rms_m"]),
-            _mm(m["final_position_error_m"]),
+            _milli(m["position_error_max_m"]),
+            _milli(m["position_error_rms_m"]),
+            _milli(m["final_position_error_m"]),
             m["heading_error_max_rad"],
             m["peak_tau_Nm"],
             m["saturation_time_s"],
@@ -337,6 +364,17 @@ def _report_page(
         verdict,
         _section("overview", "Overview", overview),
         _section("headroom", "Motor headroom", _headroom_table(summary)),
+        *(
+            [
+                _section(
+                    "real-time",
+                    "Online solves on this machine",
+                    _real_time_table(summary["real_time"]),
+                )
+            ]  # fmt: skip
+            if summary["real_time"] is not None
+            else []
+        ),
         _section("statistics", "Statistics over the runs", stats_body),
         _section("figures", "Figures", figures),
         _section("runs", "Runs", _runs_table(summary["per_run"])),
