@@ -77,8 +77,11 @@ def test_one_problem_class_with_typed_sections():
     from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
     from sphere_ocp.sim.reference import SCurve
 
+    # copyreg adds __slotnames__ to a class once one of its instances is pickled or
+    # copied (an earlier test in this process may have).
     assert Problem.__mro__[1] is OcpProblem and set(vars(Problem)) <= {
         "__doc__", "__module__", "solve", "__static_attributes__", "__firstlineno__",
+        "__slotnames__",
     }  # fmt: skip
     typed = Problem(
         name="s_curve_tracking", horizon=Horizon(duration=10.0),
