@@ -136,8 +136,9 @@ def real_time_summary(logs: Sequence[SolveLog]) -> dict[str, Any]:
     the times are None and ``real_time`` is None.
     """
     period = float(logs[0].period_s) if logs else math.nan
-    wall = np.sort(np.concatenate([np.asarray(g.wall_s, dtype=float) for g in logs] or [[]]))
-    its = np.concatenate([np.asarray(g.iterations, dtype=float) for g in logs] or [[]])
+    empty = [np.zeros(0)]
+    wall = np.sort(np.concatenate([np.asarray(g.wall_s, dtype=float) for g in logs] or empty))
+    its = np.concatenate([np.asarray(g.iterations, dtype=float) for g in logs] or empty)
     n = int(wall.size)
     out: dict[str, Any] = {"solves": n, "period_s": period if logs else None}
     if n == 0:

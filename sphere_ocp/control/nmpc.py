@@ -246,30 +246,41 @@ class NMPC:
     def _start(self, t: float, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """The starting point: the previous solve shifted by the time elapsed, with its
         multipliers; or, first, the plan from ``t`` on (no multipliers)."""
-        tr, T = self.transcription, self.horizon_s
         if self._last is None:
+            return self._plan_start(t, x), {}
+        return self._shifted_start(t, x)
 
-            def states(tt):
-                out = self.plan.state(t + tt)
-                out[:, SPEEDS] = np.where((t + tt > self.plan.t_end)[:, None], 0.0,
-                                          out[:, SPEEDS])  # fmt: skip
-                return out
+    def _plan_start(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The plan from ``t`` on (at rest past its end), from the measured state."""
+        tr, plan = self.transcription, self.plan
 
-            def rates(tt):
-                return self.plan.result.sample_derivative(t + tt)[:, SPEEDS]
+        def states(tt):
+            out = plan.state(t + tt)
+            past = (t + tt > plan.t_end)[:, None]
+            out[:, SPEEDS] = np.where(past, 0.0, out[:, SPEEDS])
+            return out
 
-            U = self.plan.torque(t + 0.5 * (self._times["mesh"][:-1] + self._times["mesh"][1:]))
-            w0 = tr.pack(T, states, U, rates)
-            w0[: x.size] = np.clip(x, tr.lbx[: x.size], tr.ubx[: x.size])
-            return w0, {}
-        last = self._last
+        def rates(tt):
+            return plan.result.sample_derivative(t + tt)[:, SPEEDS]
+
+        mesh = self._times["mesh"]
+        w0 = tr.pack(self.horizon_s, states, plan.torque(t + 0.5 * (mesh[:-1] + mesh[1:])), rates)
+        w0[: x.size] = np.clip(x, tr.lbx[: x.size], tr.ubx[: x.size])
+        return w0
+
+    def _shifted_start(self, t: float, x: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The last solve shifted to ``t`` (its states interpolated on its points, its
+        speed derivatives on its dynamics points, the plan past its horizon), from the
+        measured state, with the last solve's multipliers."""
+        tr, last = self.transcription, self._last
+        assert last is not None
         shift = t - last["t"]
         parts = tr.unpack(last["w"])
         pts_t, pts_X = self._points(parts)
         dyn_t = self._times["dyn"].ravel()
         dyn_v = parts["dv"].reshape(dyn_t.size, -1)
 
-        def shifted(tt):
+        def states(tt):
             tq = np.asarray(tt, dtype=float) + shift
             out = _interp(tq, pts_t, pts_X)
             past = tq > pts_t[-1]
@@ -280,7 +291,7 @@ class NMPC:
         def rates(tt):
             return _interp(np.asarray(tt, dtype=float) + shift, dyn_t, dyn_v)
 
-        w0 = tr.pack(T, shifted, self._shifted_torques(t), rates)
+        w0 = tr.pack(self.horizon_s, states, self._shifted_torques(t), rates)
         w0[: x.size] = x
         return np.clip(w0, tr.lbx, tr.ubx), {"lam_x0": last["lam_x"], "lam_g0": last["lam_g"]}
 
