@@ -109,8 +109,8 @@ class NMPC:
         The terminal weight, in seconds of the stage weight.
     scheme, degree : str, int
         The horizon's collocation (``degree`` for Radau only). The trapezoidal rule by
-        default: on 0.1 s intervals it tracks as closely as Radau IIA and solves in
-        about half the time (measured: docs/benchmarks.md, "Closed loop: NMPC").
+        default: on 0.1 s intervals it tracks as closely as Radau IIA, with fewer
+        unknowns and faster solves (measured: docs/benchmarks.md, "Closed loop: NMPC").
     max_iter : int
         IPOPT's iteration cap per solve.
     compile : bool
