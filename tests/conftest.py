@@ -2,9 +2,11 @@
 writes goes under pytest's tmp_path (or, for local work, the compile cache named by
 ``SPHERE_OCP_TEST_CACHE``).
 
-``pytest -m "not slow"`` is the fast subset for local work: a few minutes once the
-compile cache is warm, e.g. ``SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests pytest -m
-"not slow"``. CI runs the whole suite, with a fresh cache.
+``pytest -m "not slow"`` is the fast subset for local work: under a minute on 2 cores
+once the compile cache is warm, e.g. ``SPHERE_OCP_TEST_CACHE=~/.cache/sphere_ocp_tests pytest -m
+"not slow"``. A test is marked slow where it is defined when it takes over about a
+second with a warm cache (a solve, a subprocess, a compile, a fault injected into a
+run). CI runs the whole suite, with a fresh cache.
 """
 
 from __future__ import annotations

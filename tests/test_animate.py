@@ -201,6 +201,7 @@ def test_frame_times_include_both_ends():
 
 
 @pytest.mark.parametrize("fps, speed, frames", [(10, 1.0, 11), (6, 2.0, 4)])
+@pytest.mark.slow
 def test_gif_of_a_paper_run_has_the_expected_frames_and_size(
     paper_dir, tmp_path, fps, speed, frames
 ):
@@ -291,6 +292,7 @@ def test_missing_shell_orientation_is_a_config_error():
 
 
 @pytest.mark.skipif(shutil.which("ffmpeg") is None, reason="ffmpeg not installed")
+@pytest.mark.slow
 def test_mp4_with_ffmpeg(paper_dir, tmp_path):
     info = out_animate.animate_result(paper_dir, tmp_path / "a.mp4", fps=4, dpi=50.0)
     assert info.n_frames == 5 and (tmp_path / "a.mp4").stat().st_size > 0

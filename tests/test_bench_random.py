@@ -96,6 +96,7 @@ def test_obstacle_layouts_are_what_the_benchmark_says(bench, obstacle_cases):
     assert {os.path.basename(r) for r in robots} == {"robot_paper.yaml", "robot_compact.yaml"}
 
 
+@pytest.mark.slow
 def test_obstacle_mesh_and_energy_horizon_follow_the_route(bench, obstacle_cases, tmp_path):
     for case in obstacle_cases["energy"]:
         p = bench.build(case, tmp_path)
@@ -122,6 +123,7 @@ def test_time_cases_share_the_energy_layouts(bench, obstacle_cases, tmp_path):
     assert (p.cost.time, p.cost.effort) == (1.0, 1e-4)
 
 
+@pytest.mark.slow
 def test_tracking_references_stay_within_the_robots_centripetal_bound(bench, tmp_path):
     bound = {"robot_paper.yaml": 2.0, "robot_compact.yaml": 0.8}
     seen, share = set(), {name: 0.0 for name in bound}
@@ -151,6 +153,7 @@ def test_tracking_references_stay_within_the_robots_centripetal_bound(bench, tmp
     assert min(share.values()) >= 0.75  # the speeds are drawn up to the bound
 
 
+@pytest.mark.slow
 def test_short_tracking_paths_are_run_slow_enough_to_fit_their_ramps(bench):
     """A path too short to reach its drawn speed within its ramps (on seed 4242 one had
     2 ramps of 4.1 s in 8.1 s, which the path refuses) is run slower, so that every
@@ -166,6 +169,7 @@ def test_short_tracking_paths_are_run_slow_enough_to_fit_their_ramps(bench):
 
 
 @pytest.mark.parametrize("kind", ["time", "energy", "track"])
+@pytest.mark.slow
 def test_generation_is_deterministic_and_case_k_ignores_the_count(bench, kind):
     four = bench.generate(SEEDS[1], 4, kind)
     assert four == bench.generate(SEEDS[1], 4, kind)

@@ -24,6 +24,7 @@ def _run(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow
 def test_help_lists_commands():
     proc = _run("--help")
     assert proc.returncode == 0
@@ -31,6 +32,7 @@ def test_help_lists_commands():
         assert name in proc.stdout
 
 
+@pytest.mark.slow
 def test_unknown_option_exits_2():
     proc = _run("paper", "--out", "x", "--bogus")
     assert proc.returncode == 2 and "--bogus" in proc.stderr
@@ -53,6 +55,7 @@ def test_robot_and_no_compile_options():
     assert BUILDS_ROBOT | COMPILES <= set(sub.choices)
 
 
+@pytest.mark.slow
 def test_export_c_no_compile_writes_sources(tmp_path):
     out = tmp_path / "c"
     proc = _run("export-c", "--out", str(out), "--no-compile")
@@ -81,6 +84,7 @@ def test_export_c_builds_and_names_the_robot_file(tmp_path):
     assert float(ca.norm_inf(f(*args) - ref)) <= 1e-12 * float(ca.norm_inf(ref))
 
 
+@pytest.mark.slow
 def test_export_c_bad_robot_exits_2(tmp_path):
     bad = tmp_path / "r.yaml"
     bad.write_text("r: 0.06\n")
@@ -146,6 +150,7 @@ IMPORT_EVERYTHING = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_importing_the_library_selects_no_matplotlib_backend(tmp_path):
     """Every module imports, and a figure saves, without pyplot or a chosen backend."""
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}

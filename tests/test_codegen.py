@@ -265,6 +265,7 @@ def assert_cache_clean(cache: Path) -> None:
 
 
 @needs_cc
+@pytest.mark.slow
 def test_second_process_hits_cache(tmp_path: Path) -> None:
     cache = tmp_path / "shared_cache"
     first = run_child(cache, tmp_path)
@@ -278,6 +279,7 @@ def test_second_process_hits_cache(tmp_path: Path) -> None:
 
 
 @needs_cc
+@pytest.mark.slow
 def test_concurrent_processes_on_empty_cache(tmp_path: Path) -> None:
     cache = tmp_path / "race_cache"
     procs = [

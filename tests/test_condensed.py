@@ -360,6 +360,7 @@ def test_a_point_without_interval_solutions_is_an_evaluation_error_and_the_next_
     assert np.all(np.isfinite(g)) and np.isfinite(f[0])
 
 
+@pytest.mark.slow
 def test_intervals_that_cannot_be_solved_give_a_failed_result_not_a_traceback(monkeypatch):
     # Newton fails everywhere: IPOPT cannot evaluate its start; the result is the start,
     # marked failed, with a status that says why (what the CLI then writes, exit 1).

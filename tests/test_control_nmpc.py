@@ -236,6 +236,7 @@ def test_bad_settings_are_refused(plan):
             NMPC(plan, compile=False, **kw)
 
 
+@pytest.mark.slow
 def test_nmpc_recovers_from_a_push(plan, tmp_path_factory):
     """A 5 N push for 0.1 s at 0.2 s on a perfect plant: the plan's torques alone keep
     the velocity it gave and drift on; NMPC at its defaults brings the robot back, and
@@ -269,6 +270,7 @@ def test_real_time_summary_by_nearest_rank():
     assert real_time_summary([])["real_time"] is None
 
 
+@pytest.mark.slow
 def test_track_nmpc_from_the_command_line(short_s_curve_result, tmp_path_factory):
     """``sphere-ocp track --controller nmpc`` writes every run's solves and the summary's
     real-time figures, recomputed here from the solves' CSV, and the report shows them."""

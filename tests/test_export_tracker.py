@@ -205,6 +205,7 @@ def _times(tvlqr: TVLQR, plan: Plan, rng: np.random.Generator) -> np.ndarray:
     ])  # fmt: skip
 
 
+@pytest.mark.slow
 def test_c_torques_equal_the_python_law(c_tracker, tvlqr, plan):
     rng = np.random.default_rng(26)
     tau_max = plan.tau_max
@@ -286,6 +287,7 @@ class HeldLaw:
         return self.law(t, x_measured)
 
 
+@pytest.mark.slow
 def test_closed_loop_with_the_c_tracker_matches_the_python_tracker(c_tracker, tvlqr, plan):
     """The bench scenario (plant errors, friction, noise, one sample of delay) on the
     plan: the C tracker in the loop gives the Python tracker's torques on the same

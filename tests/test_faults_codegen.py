@@ -153,6 +153,7 @@ def damage(library: Path, how: str) -> None:
         "checksum_missing",
     ],
 )
+@pytest.mark.slow
 def test_damaged_cache_entry_is_rebuilt(tmp_path: Path, how: str) -> None:
     cache = tmp_path / "shared"
     first = run_child(cache)
@@ -283,6 +284,7 @@ def test_unusable_cache_compiles_into_a_private_cache(
 
 
 @needs_cc
+@pytest.mark.slow
 def test_private_cache_is_removed_at_exit(tmp_path: Path) -> None:
     (tmp_path / "plain").write_text("a file")
     env = dict(os.environ, SPHERE_OCP_CACHE=str(tmp_path / "plain" / "c"), PYTHONPATH=str(REPO))
@@ -340,6 +342,7 @@ def _cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
     )
 
 
+@pytest.mark.slow
 def test_cli_paper_with_a_failing_compiler_falls_back(tmp_path: Path) -> None:
     cache, out = tmp_path / "fresh_cache", tmp_path / "paper"
     proc = _cli("paper", "--out", str(out), "--duration", "1",

@@ -216,6 +216,7 @@ def _limit_memory() -> None:
 
 
 @pytest.mark.parametrize("where", ["name", "tau_max"])
+@pytest.mark.slow
 def test_alias_bomb_is_refused(tmp_path, where):
     text = _tracking_text()
     if where == "name":
@@ -471,6 +472,7 @@ def test_400_digit_number_names_its_key(tmp_path, old, new, key):
 
 
 # ---------------------------------------------------------------- 16: size cap
+@pytest.mark.slow
 def test_yaml_past_the_size_cap_is_refused(tmp_path, capsys):
     line = "# " + "x" * 77 + "\n"
     text = _tracking_text() + line * (MAX_YAML_BYTES // len(line) + 1)

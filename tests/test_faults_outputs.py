@@ -111,6 +111,7 @@ def test_out_under_a_regular_file_exits_2_before_any_work(tmp_path, monkeypatch,
     assert blocker.read_text() == "keep me\n"
 
 
+@pytest.mark.slow
 def test_report_out_a_regular_file_exits_2(tmp_path, capsys):
     res = tmp_path / "res"
     assert cli.main(["paper", "--out", str(res), "--duration", "0.2", "--no-compile"]) == 0
@@ -173,6 +174,7 @@ def _paper_as_user(runner: list[str], out: Path, home: Path) -> subprocess.Compl
                           capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_unreachable_out_as_an_unprivileged_user_exits_2(tmp_path):
     runner = _setpriv()
     tmp_path.chmod(0o700)  # owned by root: the user 65534 may not enter it
@@ -181,6 +183,7 @@ def test_unreachable_out_as_an_unprivileged_user_exits_2(tmp_path):
     assert "Traceback" not in proc.stderr and str(tmp_path / "out") in proc.stderr
 
 
+@pytest.mark.slow
 def test_read_only_out_as_an_unprivileged_user_exits_2(reachable):
     runner = _setpriv()
     ro = reachable / "ro"  # owned by root, mode 755: read-only to the user 65534
@@ -210,6 +213,7 @@ def test_rerun_replaces_the_result_whole(tmp_path, capsys):
     assert (out / schema.REPORT_FILE).is_file() and (out / schema.PAPER_CSV).is_file()
 
 
+@pytest.mark.slow
 def test_a_directory_that_is_not_a_result_is_refused_unless_force(tmp_path, capsys):
     out = tmp_path / "mine"
     out.mkdir()
@@ -223,6 +227,7 @@ def test_a_directory_that_is_not_a_result_is_refused_unless_force(tmp_path, caps
     assert not (out / "notes.txt").exists() and (out / schema.PAPER_CSV).is_file()
 
 
+@pytest.mark.slow
 def test_a_run_that_writes_nothing_leaves_the_old_result(tmp_path, monkeypatch, capsys):
     import sphere_ocp.sim as sim_mod
 
@@ -367,6 +372,7 @@ def test_solve_no_report_leaves_no_older_report(tmp_path):
 
 
 # ---------------------------------------------------------------- NaN and inf
+@pytest.mark.slow
 def test_nan_in_a_reference_csv_exits_2_naming_row_and_column(tmp_path):
     src = _problem_with_files(tmp_path / "src")
     ref = tmp_path / "src" / "ref.csv"
@@ -419,6 +425,7 @@ def test_nan_in_a_robot_exits_2_naming_the_key(tmp_path, capsys, key):
     assert str(path) in err and f"key '{key}'" in err and "finite" in err
 
 
+@pytest.mark.slow
 def test_nan_in_a_catalog_exits_2_naming_the_key(tmp_path, capsys):
     res = tmp_path / "res"
     assert cli.main(["paper", "--out", str(res), "--duration", "0.2", "--no-compile"]) == 0
@@ -450,6 +457,7 @@ def _result_with_nan(tmp_path: Path, *, failed: bool) -> Path:
 
 
 @pytest.mark.parametrize("command", ["report", "size", "animate"])
+@pytest.mark.slow
 def test_nan_in_a_result_csv_exits_2_naming_row_and_column(tmp_path, capsys, command):
     res = _result_with_nan(tmp_path, failed=False)
     out = tmp_path / "o"
@@ -464,12 +472,14 @@ def test_nan_in_a_result_csv_exits_2_naming_row_and_column(tmp_path, capsys, com
     assert schema.PAPER_CSV in err and "row 5 (line 6)" in err and "tau8" in err and "finite" in err
 
 
+@pytest.mark.slow
 def test_a_result_marked_failed_may_hold_nan(tmp_path, capsys):
     res = _result_with_nan(tmp_path, failed=True)
     assert cli.main(["report", str(res), "--out", str(res)]) == 0
     assert (res / schema.REPORT_FILE).is_file()
 
 
+@pytest.mark.slow
 def test_nan_in_a_summary_exits_2(tmp_path, capsys):
     res = tmp_path / "res"
     assert cli.main(["paper", "--out", str(res), "--duration", "0.2", "--no-compile"]) == 0

@@ -129,6 +129,7 @@ def _file_limit(nbytes: int):
     [(8_000, "the CSV"), (30_000, "a figure (PIL)")],  # the CSV is 16 KB, a figure 50+ KB
     ids=["csv", "figure"],
 )
+@pytest.mark.slow
 def test_a_disk_error_keeps_the_previous_result(paper_result, limit, where):
     before = _snapshot(paper_result)
     proc = _cli_with("", *_paper(paper_result, "0.3"), preexec=_file_limit(limit))
@@ -141,6 +142,7 @@ def test_a_disk_error_keeps_the_previous_result(paper_result, limit, where):
     assert _beside(paper_result) == []  # no staging, no lock file
 
 
+@pytest.mark.slow
 def test_a_disk_error_on_a_new_directory_leaves_nothing(tmp_path):
     out = tmp_path / "new"
     proc = _cli_with("", *_paper(out), preexec=_file_limit(8_000))
@@ -183,6 +185,7 @@ def test_a_full_disk_keeps_the_previous_result(small_tmpfs):
     assert sorted(p.name for p in small_tmpfs.iterdir()) == ["filler", "p"]
 
 
+@pytest.mark.slow
 def test_a_disk_error_in_a_sweep_is_one_line_and_keeps_the_rows(tmp_path, monkeypatch, capsys):
     """The sweep's figure cannot be written: exit 1, one line; the table is intact and
     the same command finishes the job."""
@@ -209,6 +212,7 @@ def test_a_disk_error_in_a_sweep_is_one_line_and_keeps_the_rows(tmp_path, monkey
 
 
 # ---------------------------------------------------------------- 2. Ctrl-C
+@pytest.mark.slow
 def test_ctrl_c_while_writing_keeps_the_previous_result(paper_result, monkeypatch, capsys):
     import sphere_ocp.outputs.paper as paper_out
 
@@ -242,6 +246,7 @@ def test_ctrl_c_on_a_new_directory_leaves_nothing(tmp_path, monkeypatch, capsys)
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_real_sigint_while_writing_keeps_the_previous_result(paper_result):
     """SIGINT from the kernel, between two figures: exit 130, one line."""
     before = _snapshot(paper_result)
@@ -264,6 +269,7 @@ def test_a_real_sigint_while_writing_keeps_the_previous_result(paper_result):
     assert _beside(paper_result) == []
 
 
+@pytest.mark.slow
 def test_sigint_during_the_swap_waits_for_the_swap(export_result):
     """Ctrl-C while the new result is being moved into place: the move finishes, then
     the interrupt; the new result is whole."""
@@ -385,6 +391,7 @@ def _kill_at(module: str, name: str, *, after: bool) -> str:
     """
 
 
+@pytest.mark.slow
 def test_a_kill_while_writing_keeps_the_old_result_and_the_next_run_cleans_up(
     export_result,
 ):
@@ -400,6 +407,7 @@ def test_a_kill_while_writing_keeps_the_old_result_and_the_next_run_cleans_up(
     assert _beside(export_result) == []
 
 
+@pytest.mark.slow
 def test_a_kill_right_after_the_swap_leaves_the_new_result_whole(export_result):
     (export_result / "stale.txt").write_text("from the previous run\n")
     proc = _cli_with(_kill_at("sphere_ocp.outputs.staging", "exchange", after=True),
@@ -413,6 +421,7 @@ def test_a_kill_right_after_the_swap_leaves_the_new_result_whole(export_result):
     assert _beside(export_result) == []
 
 
+@pytest.mark.slow
 def test_fallback_a_kill_between_the_two_renames_puts_the_old_result_back(
     export_result, monkeypatch, capsys
 ):
@@ -454,6 +463,7 @@ def test_fallback_replaces_the_result_whole(export_result, monkeypatch):
     assert _beside(export_result) == []
 
 
+@pytest.mark.slow
 def test_leftovers_of_another_target_are_not_touched(export_result, tmp_path):
     """Only NAME's own leftovers go: not those of a target whose name starts alike."""
     other = tmp_path / ".e.staging-.staging-abcdefgh"  # the staging of a target "e.staging-"
@@ -495,6 +505,7 @@ compile_function(f)  # no fallback: an error if it fails
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.slow
 def test_a_killed_compile_kills_its_compiler_and_the_next_compile_cleans_up(tmp_path):
     from sphere_ocp.codegen import compiler_available
 
@@ -604,6 +615,7 @@ def _sweep_file(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_second_sweep_on_the_same_out_is_refused_naming_the_holder(
     tmp_path, monkeypatch, capsys, holder
 ):
@@ -658,6 +670,7 @@ def test_two_sweeps_at_once_never_corrupt_the_table(tmp_path):
     assert len(rows) == 3 and rows.count(rows[0]) == 1
 
 
+@pytest.mark.slow
 def test_a_second_paper_run_is_refused_and_the_result_kept(paper_result, capsys, holder):
     before = _snapshot(paper_result)
     other = holder(paper_result)
@@ -826,6 +839,7 @@ def _umask() -> int:
 
 
 @pytest.mark.parametrize("mask", [0o022, 0o027], ids=["umask 022", "umask 027"])
+@pytest.mark.slow
 def test_report_html_has_the_mode_of_every_other_output(paper_result, mask):
     old = os.umask(mask)
     try:

@@ -55,6 +55,7 @@ def _lines(path: Path) -> list[bytes]:
 
 # ---------------------------------------------------------------- torn results rows
 @pytest.mark.parametrize("fault", ["cut_mid_line", "half_row_appended", "garbage_appended"])
+@pytest.mark.slow
 def test_torn_row_is_computed_again(tmp_path, caplog, fault):
     out = tmp_path / "out"
     run_sweep(_chain(), out, toy_point, {}, workers=1)
@@ -82,6 +83,7 @@ def test_torn_row_is_computed_again(tmp_path, caplog, fault):
     assert not _warnings(caplog)
 
 
+@pytest.mark.slow
 def test_complete_row_without_its_line_end_is_kept(tmp_path, caplog):
     """A cut that took only the line end lost nothing: the row is kept, the file repaired."""
     out = tmp_path / "out"
@@ -98,6 +100,7 @@ def test_complete_row_without_its_line_end_is_kept(tmp_path, caplog):
 
 # ---------------------------------------------------------------- torn warm starts
 @pytest.mark.parametrize("fault", ["truncated", "garbage", "missing", "emptied"])
+@pytest.mark.slow
 def test_torn_warm_start_is_computed_again(tmp_path, caplog, fault):
     """Point 3 was killed before its row; the warm start point 2 handed on is torn: the
     rerun computes point 2 again (from point 1's) and then point 3, with one warning."""
@@ -125,6 +128,7 @@ def test_torn_warm_start_is_computed_again(tmp_path, caplog, fault):
     assert float(expected[3]) == pytest.approx(1 + 2 + 3 + 4)
 
 
+@pytest.mark.slow
 def test_kill_leftovers_are_removed(tmp_path):
     """A temporary file of a write cut short is not left behind."""
     out = tmp_path / "out"
@@ -135,6 +139,7 @@ def test_kill_leftovers_are_removed(tmp_path):
 
 
 # ---------------------------------------------------------------- stale results
+@pytest.mark.slow
 def test_other_settings_are_refused_naming_the_setting(tmp_path):
     out = tmp_path / "out"
     run_sweep(_chain(2), out, toy_point, {}, workers=1, settings={"discretisation.N": "40"})
@@ -150,6 +155,7 @@ def test_other_settings_are_refused_naming_the_setting(tmp_path):
     assert run.computed == 1 and run.skipped == 2
 
 
+@pytest.mark.slow
 def test_another_source_is_refused(tmp_path, monkeypatch):
     """The package's version stays 0.1.0 across changes: its source hash is in the key."""
     out = tmp_path / "out"
@@ -207,6 +213,7 @@ def _one_error(capsys) -> str:
     return err[0]
 
 
+@pytest.mark.slow
 def test_cli_rerun_with_other_n_exits_2(tmp_path, capsys, toy_planner):
     out = tmp_path / "out"
     problem = PROBLEMS / "s_curve_sizing.yaml"
@@ -225,6 +232,7 @@ def test_cli_rerun_with_other_n_exits_2(tmp_path, capsys, toy_planner):
     assert meta["settings"]["discretisation.N"] == "40"
 
 
+@pytest.mark.slow
 def test_cli_rerun_with_another_robot_exits_2(tmp_path, capsys, toy_planner):
     out = tmp_path / "out"
     path = _sweep_file(tmp_path, PROBLEMS / "s_curve_sizing.yaml")
@@ -247,6 +255,7 @@ def test_cli_rerun_with_another_robot_exits_2(tmp_path, capsys, toy_planner):
 
 
 @pytest.mark.parametrize("edit", ["problem", "catalog_file", "robot_file", "sweep_motors"])
+@pytest.mark.slow
 def test_cli_rerun_with_other_content_exits_2(tmp_path, capsys, toy_planner, edit):
     """An edit of the problem, or of a file it names, is a change of the sweep."""
     for name in ("s_curve_tracking_motor.yaml", "motors.yaml", "robot_paper.yaml"):
@@ -275,6 +284,7 @@ def test_cli_rerun_with_other_content_exits_2(tmp_path, capsys, toy_planner, edi
     assert (out / "results.csv").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_cli_row_of_older_format_exits_2(tmp_path, capsys, toy_planner):
     """Rows written before the keys existed cannot be told apart: refused, not trusted."""
     out = tmp_path / "out"

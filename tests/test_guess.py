@@ -127,6 +127,7 @@ def test_other_headings_take_their_guesses(kind):
 @pytest.mark.parametrize(
     "case", ["point_to_point_min_energy.yaml", "obstacles/two_zones_energy.yaml"]
 )
+@pytest.mark.slow
 def test_inverse_guess_kind_rolls_along_the_straight_path_with_its_torques(case):
     """``guess.kind: inverse``: the same path as ``straight`` (the cubic, timed alike; or
     the route around the zones, which it times more slowly in the turns), with the

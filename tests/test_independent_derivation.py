@@ -187,6 +187,7 @@ def test_oracle_potential_at_rest():
     assert np.max(np.abs(qdd)) < 1e-12  # the upright rest state is an equilibrium
 
 
+@pytest.mark.slow
 def test_oracle_conserves_energy_rk4():
     """RK4 with constant torques: T + V - W is conserved with 4th-order convergence."""
     params = ORACLE_ROBOTS["asym"]

@@ -147,6 +147,7 @@ def find_cycle(g: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
+@pytest.mark.slow
 def test_no_circle():
     cycle = find_cycle(graph())
     assert cycle is None, "import circle: " + " -> ".join(cycle or [])

@@ -185,6 +185,7 @@ def test_no_path_out_of_a_ring():
         shortest_paths((0.0, 0.0), (3.0, 0.0), C, np.full(6, 0.6))
 
 
+@pytest.mark.slow
 def test_the_default_guess_keeps_out_of_every_zone():
     from sphere_ocp.ocp.guess.guesses import make_guess
     from sphere_ocp.ocp.problem.ocp_problem import model_of

@@ -101,6 +101,7 @@ def test_cli_paper_short(tmp_path):
 
 
 @pytest.mark.parametrize("value", ["-1", "0", "0.005", "1.234", "inf", "nan", "ten"])
+@pytest.mark.slow
 def test_cli_bad_duration_exits_2(tmp_path, value):
     proc = subprocess.run(
         [sys.executable, "-m", "sphere_ocp.cli", "paper", "--out", str(tmp_path), "--duration",

@@ -93,6 +93,7 @@ def test_not_a_mapping_and_missing_file(tmp_path):
         RobotParams.from_yaml(tmp_path / "nope.yaml")
 
 
+@pytest.mark.slow
 def test_cli_exits_2_without_traceback(tmp_path):
     data = _paper_mapping()
     data["m1"] = -1

@@ -149,6 +149,7 @@ def test_walled_in_goal_among_far_zones_is_found_from_its_side(bench):
     assert st.edges == alone.edges and st.searches == alone.searches == 0
 
 
+@pytest.mark.slow
 def test_route_asks_only_for_the_side_words_it_takes(bench, monkeypatch):
     """``guess.route: k`` searches for the k + 1 shortest side words and takes the k-th
     of the all-pairs graph; a leg between via-points searches for the shortest. Never
@@ -179,6 +180,7 @@ def test_degenerate_layouts_give_the_all_pairs_paths(bench, name):
     _assert_same_as_all_pairs(bench, start, goal, np.array(C, float), np.array(r, float))
 
 
+@pytest.mark.slow
 def test_random_layouts_give_the_all_pairs_paths(bench):
     for layout in _mixed_layouts(12, seed=7):
         _assert_same_as_all_pairs(bench, *layout)
@@ -196,6 +198,7 @@ def test_benchmark_layouts_give_the_all_pairs_paths(bench):
         _assert_same_as_all_pairs(bench, *layout)
 
 
+@pytest.mark.slow
 def test_vectorised_tests_agree_with_the_scalar_ones():
     """:class:`_Graph`'s batched segment-circle and ray tests give the answers of
     :func:`segment_hits_circle` and :func:`_crosses_ray`, on random segments and on

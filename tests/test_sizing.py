@@ -371,6 +371,7 @@ WEAK = {  # plenty of thermal and speed reserve, almost no current: the envelope
 SLOW = {**WEAK, "I_max": 50.0, "R_m": 0.5, "max_speed": 5.0}  # strong but may not spin fast
 
 
+@pytest.mark.slow
 def test_size_end_to_end_on_a_paper_run(tmp_path, paper_result, capsys):
     result_dir, run = paper_result
     data = _catalog_dict()

@@ -124,6 +124,7 @@ def test_summary_agrees_with_the_run_csvs(bench, result, short_s_curve_result):
     np.testing.assert_allclose(summary["max_abs_tau_Nm"], np.max(peaks, axis=0), rtol=1e-10)
 
 
+@pytest.mark.slow
 def test_one_and_two_workers_give_identical_runs(plan, tmp_path_factory):
     bench = load_scenario(SCENARIOS / "bench.yaml")
     with _session_cache(tmp_path_factory):
@@ -191,6 +192,7 @@ def test_bad_result_and_runs_exit_2(bench, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_a_diverging_scenario_exits_1_with_every_file_written(
     short_s_curve_result, result, tmp_path, capsys
 ):
@@ -221,6 +223,7 @@ def test_a_diverging_scenario_exits_1_with_every_file_written(
         assert (out / name).is_file()
 
 
+@pytest.mark.slow
 def test_result_track_from_python(result, tmp_path_factory, tmp_path):
     """Open loop on a perfect plant replays the plan: within its certificate."""
     cert = result.certificate

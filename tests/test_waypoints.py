@@ -44,6 +44,7 @@ def _polyline_lengths(path: WaypointPath, n: int = 20001) -> np.ndarray:
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_speeds_set_the_timing_and_the_path_passes_every_point():
     v = (0.0, 0.3, 0.4, 0.3, 0.25, 0.0)
     path = WaypointPath(x=XS, y=YS, speeds=v)
@@ -148,6 +149,7 @@ def test_bad_waypoints_name_their_key(tmp_path, change, key, match):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_inverse_dynamics_guess_follows_the_waypoints():
     pb = load_problem(CASE)
     run = G.from_inverse(SphereRobot(pb.robot), pb)
