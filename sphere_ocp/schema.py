@@ -307,6 +307,9 @@ TRACK_FIGURES: dict[str, str] = {
 }
 """The figures of a track result by name: the runs' paths around the plan's, the
 torque envelopes per wheel with the plan's torques, and the errors against time."""
+TRACK_SOLVES_FIGURE = "track_solves.png"
+"""With a controller that solves online (NMPC), one more figure: every solve's time
+against the period, along the runs and as a histogram."""
 
 
 def track_run_csv(run: int) -> str:

@@ -293,5 +293,8 @@ def test_track_nmpc_from_the_command_line(short_s_curve_result, tmp_path_factory
     assert rt["real_time"] == bool(rt["p99_s"] <= 0.05)
     assert summary["controller_settings"]["solve_rate_hz"] == 20.0
     assert summary["statistics"]["position_error_max_m"]["max"] < 1e-3
-    assert 'id="real-time"' in (out / schema.REPORT_FILE).read_text()
+    page = (out / schema.REPORT_FILE).read_text()
+    assert 'id="real-time"' in page and schema.TRACK_SOLVES_FIGURE in page
+    assert (out / schema.TRACK_SOLVES_FIGURE).stat().st_size > 0
+    assert page.count("data:image/png;base64,") == len(schema.TRACK_FIGURES) + 1
     assert set(STATE_NAMES) <= set(read_csv(out / run["csv"]))

@@ -8,7 +8,8 @@ A track result directory (``sphere-ocp track``, :meth:`TrackResult.save`) holds
 * ``summary.json``: the ensemble's figures (:data:`~sphere_ocp.schema.TRACK_SUMMARY_KEYS`);
 * ``scenario.yaml``: the scenario as read, every key given, so that ``--scenario`` with
   it runs the same draws again;
-* the figures (:data:`~sphere_ocp.schema.TRACK_FIGURES`) and ``report.html``, one
+* the figures (:data:`~sphere_ocp.schema.TRACK_FIGURES`; with online solves also
+  :data:`~sphere_ocp.schema.TRACK_SOLVES_FIGURE`) and ``report.html``, one
   self-contained page;
 * ``run.json`` (:mod:`sphere_ocp.outputs.staging`): ``failed`` when a run diverged.
 
@@ -39,7 +40,7 @@ from sphere_ocp.io import write_csv, write_json
 from sphere_ocp.outputs.report import _CSS, _SCRIPT, _esc, _figure, _fmt, _section, _table
 from sphere_ocp.outputs.staging import staged_output
 from sphere_ocp.plots.figures import save
-from sphere_ocp.plots.track import FIGURES
+from sphere_ocp.plots.track import FIGURES, SOLVES_FIGURE, solves_figure
 from sphere_ocp.state import WHEEL_RATES, WHEELS
 
 __all__ = [
@@ -99,6 +100,11 @@ def _peak_power(records: list[RunRecord]) -> np.ndarray:
 
 def _statistics(summary: Mapping[str, Any]) -> dict[str, Any]:
     return {k: summary[k] for k in (*SCALAR_FIGURES, *PER_WHEEL_FIGURES)}
+
+
+def _solves_online(ens: Ensemble) -> bool:
+    """Whether the ensemble's controller solved online (its runs carry solve logs)."""
+    return any(rec.solves is not None for rec in ens.records)
 
 
 def _status(ens: Ensemble) -> str:
@@ -219,6 +225,9 @@ def write_track_outputs(
     paths["scenario"].write_text(_scenario_text(ens.scenario), encoding="utf-8")
     for name, file in schema.TRACK_FIGURES.items():
         paths[name] = save(FIGURES[name](ens), out / file, tight=False)  # laid out as drawn
+    if _solves_online(ens):
+        target = out / schema.TRACK_SOLVES_FIGURE
+        paths[SOLVES_FIGURE] = save(solves_figure(ens), target, tight=False)
     if report:
         page = _report_page(ens, summary, paths, Path(shown_as) if shown_as else out)
         paths["report"] = out / schema.REPORT_FILE
@@ -355,6 +364,12 @@ def _report_page(
         _figure(paths[name], f"{file}: {_FIGURE_CAPTIONS[name]}")
         for name, file in schema.TRACK_FIGURES.items()
     )
+    real_time = ""
+    if summary["real_time"] is not None:
+        real_time = _real_time_table(summary["real_time"])
+        if SOLVES_FIGURE in paths:
+            caption = f"{schema.TRACK_SOLVES_FIGURE}: every solve's time against the period"
+            real_time += _figure(paths[SOLVES_FIGURE], caption)
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -365,13 +380,7 @@ def _report_page(
         _section("overview", "Overview", overview),
         _section("headroom", "Motor headroom", _headroom_table(summary)),
         *(
-            [
-                _section(
-                    "real-time",
-                    "Online solves on this machine",
-                    _real_time_table(summary["real_time"]),
-                )
-            ]  # fmt: skip
+            [_section("real-time", "Online solves on this machine", real_time)]
             if summary["real_time"] is not None
             else []
         ),
@@ -524,9 +533,13 @@ class TrackResult:
 
     def figure(self, name: str) -> Figure:
         """A figure by name (``paths``, ``torques``, ``errors``;
-        :data:`~sphere_ocp.schema.TRACK_FIGURES`), a new matplotlib Figure."""
-        if name not in FIGURES:
-            raise KeyError(f"unknown figure {name!r}; allowed: {', '.join(FIGURES)}")
+        :data:`~sphere_ocp.schema.TRACK_FIGURES`; and ``solves`` for a controller that
+        solves online), a new matplotlib Figure."""
+        allowed = [*FIGURES, *([SOLVES_FIGURE] if _solves_online(self.ensemble) else [])]
+        if name not in allowed:
+            raise KeyError(f"unknown figure {name!r}; allowed: {', '.join(allowed)}")
+        if name == SOLVES_FIGURE:
+            return solves_figure(self.ensemble)
         return FIGURES[name](self.ensemble)
 
     def save(

@@ -7,6 +7,8 @@
   (smallest to largest, and the 5th to 95th percentile) with the plan's torques and the
   saturation.
 * :func:`errors_figure`: each run's position and heading error against time.
+* :func:`solves_figure` (a controller that solves online, NMPC): every solve's wall
+  time against the period, along each run and as a histogram.
 
 Runs that diverged are drawn in red; they end where they diverged. The applied torques
 are those at the control samples, held over the step (a step that a mesh time splits
@@ -22,11 +24,11 @@ from matplotlib.figure import Figure
 
 from sphere_ocp.control.ensemble import Ensemble
 from sphere_ocp.control.loop import RunRecord
-from sphere_ocp.control.metrics import heading_error
+from sphere_ocp.control.metrics import heading_error, real_time_summary
 from sphere_ocp.plots.figures import new_figure
 from sphere_ocp.state import WHEELS, XY
 
-__all__ = ["FIGURES", "errors_figure", "paths_figure", "torques_figure"]
+__all__ = ["FIGURES", "errors_figure", "paths_figure", "solves_figure", "torques_figure"]
 
 _RUN = {"color": "tab:blue", "lw": 0.7, "alpha": 0.45}
 _DIVERGED = {"color": "tab:red", "lw": 0.9, "alpha": 0.8}
@@ -185,9 +187,45 @@ def errors_figure(ens: Ensemble) -> Figure:
     return fig
 
 
+def solves_figure(ens: Ensemble) -> Figure:
+    """Every online solve's wall time along each run, and their histogram, with the
+    period, the median and the 99th percentile (:func:`real_time_summary`)."""
+    logs = [rec.solves for rec in ens.records if rec.solves is not None]
+    if not logs:
+        raise ValueError(f"the controller {ens.controller!r} solves nothing online")
+    rt = real_time_summary(logs)
+    fig = new_figure(figsize=(10, 6.5))
+    along, hist = fig.subplots(2, 1)
+    for rec in ens.records:
+        if rec.solves is not None:
+            along.plot(rec.solves.t, 1e3 * np.asarray(rec.solves.wall_s), **_style(rec))
+    wall = 1e3 * np.concatenate([np.asarray(g.wall_s, dtype=float) for g in logs])
+    hist.hist(wall, bins=min(60, max(10, wall.size // 20)), color="tab:blue", alpha=0.7)
+    lines = (("period", rt["period_s"], "k", "-"), ("median", rt["median_s"], "tab:green", "--"),
+             ("99th percentile", rt["p99_s"], "tab:orange", "--"))  # fmt: skip
+    for label, value, color, ls in lines:
+        if value is None:
+            continue
+        ms = 1e3 * float(value)
+        along.axhline(ms, color=color, ls=ls, lw=1.0, label=f"{label} {ms:.1f} ms")
+        hist.axvline(ms, color=color, ls=ls, lw=1.0)
+    along.set(xlabel="t [s]", ylabel="solve time [ms]", title="Each solve along the runs")
+    along.legend(fontsize=8)
+    hist.set(xlabel="solve time [ms]", ylabel="solves", title=f"{rt['solves']} solves")
+    for a in (along, hist):
+        a.grid(True, lw=0.4)
+    verdict = "in real time" if rt["real_time"] else "NOT in real time"
+    fig.suptitle(f"Online solves ({verdict} on this machine). {_title(ens)}", fontsize=10)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.08, top=0.9, hspace=0.4)
+    return fig
+
+
 FIGURES: dict[str, Callable[[Ensemble], Figure]] = {
     "paths": paths_figure,
     "torques": torques_figure,
     "errors": errors_figure,
 }
 """The figures by name (the names of :data:`sphere_ocp.schema.TRACK_FIGURES`)."""
+SOLVES_FIGURE = "solves"
+"""The name of :func:`solves_figure` (:data:`sphere_ocp.schema.TRACK_SOLVES_FIGURE`),
+drawn only for a controller that solves online."""
