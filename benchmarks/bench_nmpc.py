@@ -87,7 +87,7 @@ def run_group(plan, scenario, kind: str, runs: int) -> tuple[list[dict[str, Any]
         rec = run_closed_loop(plan, ctrl, scenario, run)
         m = run_metrics(rec, plan)
         m["peak_tau_commanded_Nm"] = [float(v) for v in np.max(np.abs(rec.tau_commanded), axis=0)]
-        m.update(maneuver=None, controller=kind, scenario="bench")
+        m["controller"] = kind
         m["wall_s"] = time.perf_counter() - t1
         rows.append(m)
         if rec.solves is not None:

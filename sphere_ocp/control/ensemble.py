@@ -101,14 +101,19 @@ def _tvlqr(plan: Plan, scenario: Scenario, compile: bool) -> Controller:
     return TVLQR(plan, rate_hz=scenario.rate_hz, compile=compile)
 
 
-def _tvlqr_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
+def _tolerances(plan: Plan) -> dict[str, Any]:
+    """Bryson's rule's default tolerances, the torque's the plan's ``tau_max``."""
     tolerances = dict(DEFAULT_TOLERANCES)
     if tolerances["torque"] is None:
         tolerances["torque"] = plan.tau_max
+    return tolerances
+
+
+def _tvlqr_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
     return {
         "rate_hz": scenario.rate_hz,
         "weights": "Bryson's rule, 1 / tolerance^2",
-        "tolerances": tolerances,
+        "tolerances": _tolerances(plan),
         "tail_s": DEFAULT_TAIL_S,
         "saturation_Nm": plan.tau_max,
     }
@@ -124,9 +129,6 @@ def _nmpc(plan: Plan, scenario: Scenario, compile: bool) -> Controller:
 
 
 def _nmpc_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
-    tolerances = dict(DEFAULT_TOLERANCES)
-    if tolerances["torque"] is None:
-        tolerances["torque"] = plan.tau_max
     return {
         "rate_hz": scenario.rate_hz,
         "solve_rate_hz": _nmpc_rate(scenario),
@@ -134,7 +136,7 @@ def _nmpc_settings(plan: Plan, scenario: Scenario) -> dict[str, Any]:
         "interval_s": DEFAULT_INTERVAL_S,
         "scheme": DEFAULT_SCHEME,
         "weights": "Bryson's rule, 1 / tolerance^2",
-        "tolerances": tolerances,
+        "tolerances": _tolerances(plan),
         "terminal_s": DEFAULT_TERMINAL_S,
         "max_iter": DEFAULT_MAX_ITER,
         "saturation_Nm": plan.tau_max,
