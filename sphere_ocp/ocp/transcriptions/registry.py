@@ -71,10 +71,11 @@ def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) ->
 
 
 def kind_of(tr: Transcription) -> TranscriptionKind:
-    """The entry of a built transcription (its exact class)."""
-    for kind in TRANSCRIPTIONS.values():
-        if type(tr) is kind.build:
-            return kind
+    """The entry of a built transcription: its class's, or the nearest base class's."""
+    for cls in type(tr).__mro__:  # a subclass runs as the transcription it extends
+        for kind in TRANSCRIPTIONS.values():
+            if cls is kind.build:
+                return kind
     raise TypeError(f"{type(tr).__name__} is not a registered transcription")
 
 
