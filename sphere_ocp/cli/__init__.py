@@ -25,7 +25,18 @@ import logging
 import sys
 from collections.abc import Sequence
 
-from sphere_ocp.cli import animate, export_c, inverse, paper, report, size, solve, sweep, track
+from sphere_ocp.cli import (
+    animate,
+    design,
+    export_c,
+    inverse,
+    paper,
+    report,
+    size,
+    solve,
+    sweep,
+    track,
+)
 from sphere_ocp.cli.common import (
     EXIT_BAD_INPUT,
     EXIT_FAILED,
@@ -39,10 +50,10 @@ from sphere_ocp.errors import ConfigError, SphereOcpError
 
 log = logging.getLogger("sphere_ocp")
 
-COMMANDS = (paper, inverse, export_c, size, sweep, animate, report, solve, track)
+COMMANDS = (paper, inverse, export_c, size, sweep, animate, report, solve, track, design)
 """The command modules, in the order of ``--help``."""
 
-QUIET_COMMANDS = (paper, inverse, solve, sweep, track)
+QUIET_COMMANDS = (paper, inverse, solve, sweep, track, design)
 """The commands that compile, and take ``--quiet`` to hide the compile progress."""
 
 __all__ = ["COMMANDS", "build_parser", "main"]

@@ -1,0 +1,121 @@
+"""The design study's report (``report.md``): the design, the plans at it, the snap and
+the sensitivities as "1 cm more L1 costs X mN m"."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .run import DesignResult
+
+#: The step each sensitivity is shown for, and its text.
+STEPS = {
+    "L1": (0.01, "1 cm more L1"), "r": (0.01, "1 cm more r"),
+    "alpha_deg": (1.0, "1 deg more alpha"), "psi0_deg": (1.0, "1 deg more psi0"),
+    "ratio": (1.0, "a ratio 1 higher"), "m1": (0.1, "100 g more payload on m1"),
+    "m2": (0.1, "100 g more shell"), "m3": (0.01, "10 g more per wheel"),
+}  # fmt: skip
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def design_report(res: DesignResult) -> str:
+    """The Markdown report."""
+    spec = res.spec
+    lines = [f"# Design study `{spec.name}`", ""]
+    lines.append(
+        f"From `{spec.file}`. The design NLP: {res.status} after {res.iterations} "
+        f"IPOPT iterations, {res.t_solve_s:.2f} s (built in {res.t_build_s:.1f} s)."
+    )
+    lines += ["", "| variable | lower | upper | start | optimum |", "|---|---|---|---|---|"]
+    for v in spec.variables:
+        lines.append(
+            f"| {v.name} | {_fmt(v.lower)} | {_fmt(v.upper)} | {_fmt(v.start)} | "
+            f"{_fmt(res.values[v.name])} |"
+        )
+    lines += [
+        "",
+        "Objective: "
+        + " + ".join(f"{w:g} x {k}" for k, w in spec.objective.items())
+        + f"; in the design NLP {_fmt(res.objective)}.",
+    ]
+    if res.plans is not None:
+        p = res.plans
+        lines += [
+            "",
+            "## The scenarios planned from the defaults at the optimum",
+            "",
+            f"Objective {_fmt(p.objective)}; every plan certified: {p.certified}.",
+            "",
+            "| scenario | certified | peak torque [N m] | RMS shaft torque [mN m] | "
+            "peak wheel speed [rad/s] | energy [J] |",
+            "|---|---|---|---|---|---|",
+        ]
+        for pb, r, q in zip(p.problems, p.results, p.requirements, strict=True):
+            ok = r.certificate is not None and r.certificate.passed
+            lines.append(
+                f"| {pb.name} | {ok} | {_fmt(max(q['peak_torque_Nm']))} | "
+                f"{_fmt(1e3 * max(q['rms_shaft_torque_Nm']))} | "
+                f"{_fmt(max(q['peak_speed_rad_s']))} | {_fmt(q['energy_J'])} |"
+            )
+    sn = res.snapped
+    if sn is not None:
+        lines += ["", "## Snapped to the catalog", ""]
+        if sn.get("motor"):
+            lines.append(
+                f"Cheapest that works: {sn['motor']} through {sn['gearhead']} at "
+                f"{sn['ratio']:g}:1 (price {sn['price']:g}); objective "
+                f"{_fmt(sn['objective'])} against {_fmt(res.objective)} continuous."
+            )
+        else:
+            lines.append("No catalog combination near the optimum drives every scenario.")
+        lines += [
+            "",
+            "| motor | gearhead | ratio | price | fits | certified |",
+            "|---|---|---|---|---|---|",
+        ]
+        for t in sn["tried"]:
+            lines.append(
+                f"| {t['motor']} | {t['gearhead']} | {t['ratio']:g} | {t['price']:g} | "
+                f"{t['fits']} | {t.get('certified', '-')} |"
+            )
+    if res.sensitivities:
+        lines += [
+            "",
+            "## Sensitivities at the optimum",
+            "",
+            "From each scenario's KKT conditions at its optimum (no finite "
+            "differences). A peak marked *kink* is reached by more than one interval "
+            "or wheel: the derivative is the active one's.",
+            "",
+        ]
+        for s in res.sensitivities:
+            lines += [
+                f"### {s['scenario']}",
+                "",
+                "| change | objective | peak torque [mN m] | RMS torque [mN m] | energy [J] |",
+                "|---|---|---|---|---|",
+            ]
+            g = s["gradients"]
+            wheel = max(
+                (k for k in s["values"] if k.startswith("peak_torque_")),
+                key=lambda k: s["values"][k],
+            )
+            rwheel = max(
+                (k for k in s["values"] if k.startswith("rms_torque_")),
+                key=lambda k: s["values"][k],
+            )
+            kink = " (kink)" if s["kinks"].get(wheel) else ""
+            for name, (step, text) in STEPS.items():
+                if name not in g["objective"]:
+                    continue
+                lines.append(
+                    f"| {text} | {_fmt(step * g['objective'][name])} | "
+                    f"{_fmt(1e3 * step * g[wheel][name])}{kink} | "
+                    f"{_fmt(1e3 * step * g[rwheel][name])} | "
+                    f"{_fmt(step * g['energy'][name])} |"
+                )
+            lines.append("")
+    return "\n".join(lines) + "\n"

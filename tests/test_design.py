@@ -1,0 +1,167 @@
+"""Structure design by optimisation (sphere_ocp.design): the design file, the design NLP
+against a scan of re-solves, the sensitivities against finite differences, and the
+CLI's exits.
+
+The scenario is a 4 s circle on 20 trapezoidal intervals, driven by the catalog's 30 W
+motor through a two-stage gearhead."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support.paths import PROBLEMS
+
+from sphere_ocp import cli
+from sphere_ocp.design.nlp import DesignNlp
+from sphere_ocp.design.sensitivity import ScenarioSensitivity
+from sphere_ocp.design.spec import load_design
+from sphere_ocp.errors import ConfigError
+
+SCENARIO = f"""\
+name: small_circle
+robot: {PROBLEMS / "robot_paper.yaml"}
+horizon: {{duration: 4.0}}
+discretisation: {{scheme: trapezoidal, N: 20}}
+reference: {{kind: circle, radius: 0.5, speed: 0.4, ramp_s: 1.0, direction: right}}
+cost: {{tracking: 1000.0, effort: 0.01}}
+limits: {{tau_max: 1.0}}
+initial: {{preset: reference_start}}
+"""
+
+MOTOR = (f"motor: {{catalog: {PROBLEMS / 'motors.yaml'}, name: bldc_24v_30w, "
+         "gearhead: planetary_2stage}\n")  # fmt: skip
+
+
+def _files(tmp_path: Path, variables: str, objective: str = "rms_torque",
+           scenario: str = SCENARIO, extra: str = "") -> Path:  # fmt: skip
+    (tmp_path / "scenario.yaml").write_text(scenario)
+    design = (f"name: small\nrobot: {PROBLEMS / 'robot_paper.yaml'}\n{MOTOR}"
+              f"variables:\n{variables}scenarios:\n  - file: scenario.yaml\n"
+              f"objective: {objective}\n{extra}")  # fmt: skip
+    path = tmp_path / "design.yaml"
+    path.write_text(design)
+    return path
+
+
+RATIO = "  ratio: {lower: 5, upper: 60, start: 14}\n"
+
+
+@pytest.mark.slow
+def test_one_variable_design_meets_a_fine_scan_of_re_solves(tmp_path):
+    """The gear ratio alone: the design NLP's optimum is the best of a scan of the same
+    NLP re-solved at fixed ratios (a 1-D scan, fine around its minimum)."""
+    spec = load_design(_files(tmp_path, RATIO))
+    nlp = DesignNlp(spec)
+    solver = nlp.solver()
+    lbx, ubx = nlp.bounds()
+    x0 = nlp.start_vector()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    assert solver.stats()["success"]
+    x = np.array(sol["x"]).ravel()
+    best_ratio, best_f = nlp.values(x)["ratio"], float(sol["f"])
+
+    def at(ratio: float) -> float:
+        lo, hi = nlp.bounds({"ratio": ratio})
+        s = solver(x0=nlp.start_vector({"ratio": ratio}), lbx=lo, ubx=hi, lbg=nlp.lbg,
+                   ubg=nlp.ubg)  # fmt: skip
+        assert solver.stats()["success"], ratio
+        return float(s["f"])
+
+    coarse = np.linspace(5, 60, 12)
+    fc = [at(g) for g in coarse]
+    k = int(np.argmin(fc))
+    fine = np.linspace(coarse[max(k - 1, 0)], coarse[min(k + 1, 11)], 41)
+    ff = [at(g) for g in fine]
+    j = int(np.argmin(ff))
+    assert best_f <= min(ff) + 1e-7 * abs(min(ff))
+    assert abs(best_ratio - fine[j]) <= 2 * (fine[1] - fine[0])
+    # The objective is not flat there: the scan's neighbours cost more.
+    assert max(ff[max(j - 5, 0)], ff[min(j + 5, 40)]) > best_f
+
+
+@pytest.mark.slow
+def test_sensitivities_agree_with_central_differences_of_re_solves(tmp_path):
+    """dJ*/dtheta and the RMS and energy requirements' derivatives, from the KKT
+    conditions, against central differences of full re-solves (at L1 = 0.1 m, where
+    no constraint is weakly active: see the module docstring of
+    sphere_ocp.design.sensitivity)."""
+    spec = load_design(_files(tmp_path, RATIO))
+    pb = spec.problems_at({"ratio": 14.0, "L1": 0.1})[0]
+    ss = ScenarioSensitivity(pb)
+    s = ss.sensitivity()
+    assert s.success
+    for par in ("L1", "alpha_deg", "ratio", "m1", "J_B2"):
+        h = 1e-4 * abs(s.theta[par])
+        up = ss.sensitivity({par: s.theta[par] + h})
+        dn = ss.sensitivity({par: s.theta[par] - h})
+        for name in ("objective", "rms_torque_8", "energy"):
+            fd = (up.values[name] - dn.values[name]) / (2 * h)
+            an = s.gradients[name][par]
+            assert an == pytest.approx(fd, rel=1e-4, abs=1e-9 * max(1.0, abs(fd))), (par, name)
+
+
+@pytest.mark.parametrize(
+    ("variables", "key"),
+    [
+        ("  stroke: {lower: 0, upper: 1, start: 0.5}\n", "variables.stroke"),
+        ("  L1: {lower: 0.2, upper: 0.1, start: 0.15}\n", "variables.L1.upper"),
+        ("  L1: {lower: 0.1, upper: 0.2, start: 0.3}\n", "variables.L1.start"),
+        ("  L1: {lower: 0.1, upper: 0.2}\n", "variables.L1"),
+        ("  alpha_deg: {lower: 10, upper: 89, start: 80}\n", "variables.alpha_deg.start"),
+    ],
+)
+def test_bad_variables_exit_2_naming_the_key(tmp_path, capsys, variables, key):
+    path = _files(tmp_path, variables)
+    code = cli.main(["design", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert key in err and str(path) in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_missing_scenario_file_exits_2(tmp_path, capsys):
+    path = _files(tmp_path, RATIO)
+    path.write_text(path.read_text().replace("file: scenario.yaml", "file: nowhere.yaml"))
+    code = cli.main(["design", str(path), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and "scenarios[0].file" in err and "nowhere.yaml" in err
+
+
+def test_an_unknown_objective_is_refused(tmp_path):
+    with pytest.raises(ConfigError, match="objective.torque"):
+        load_design(_files(tmp_path, RATIO, objective="torque"))
+
+
+def test_the_time_objective_needs_a_free_horizon(tmp_path):
+    with pytest.raises(ConfigError, match="objective.time"):
+        load_design(_files(tmp_path, RATIO, objective="time"))
+
+
+INFEASIBLE = f"""\
+name: too_weak
+robot: {PROBLEMS / "robot_paper.yaml"}
+horizon: {{duration: 2.0}}
+discretisation: {{scheme: trapezoidal, N: 16}}
+cost: {{effort: 1.0}}
+limits: {{tau_max: 1.0}}
+initial: {{preset: zero}}
+final: {{preset: rest, x: 2.0}}
+"""
+
+
+@pytest.mark.slow
+def test_bounds_that_make_the_scenario_infeasible_exit_1_with_what_it_has(tmp_path, capsys):
+    """2 m in 2 s from rest to rest through a ratio of at most 1.2: the current limit
+    (1.2 x 0.81 x 0.0255 x 5 = 0.12 N m at the wheel) cannot do it."""
+    path = _files(tmp_path, "  ratio: {lower: 1.0, upper: 1.2, start: 1.1}\n",
+                  scenario=INFEASIBLE)  # fmt: skip
+    out = tmp_path / "out"
+    code = cli.main(["design", str(path), "--out", str(out)])
+    assert code == 1
+    summary = json.loads((out / "design.json").read_text())
+    assert summary["success"] is False
+    assert summary["variables"][0]["name"] == "ratio"
+    assert (out / "design_history.csv").is_file() and (out / "report.md").is_file()
