@@ -36,7 +36,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sphere_ocp.sweep",),
     ("sphere_ocp.control",),
     ("sphere_ocp.plots",),
-    ("sphere_ocp.outputs", "sphere_ocp.export_c"),
+    ("sphere_ocp.outputs", "sphere_ocp.export_c", "sphere_ocp.design"),
     ("sphere_ocp.cli", "sphere_ocp.api"),
 )
 #: The package's own ``__init__`` is its front door: it may re-export from any layer.

@@ -3,10 +3,7 @@ the sensitivities as "1 cm more L1 costs X mN m"."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .run import DesignResult
+from typing import Any
 
 #: The step each sensitivity is shown for, and its text.
 STEPS = {
@@ -21,8 +18,8 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def design_report(res: DesignResult) -> str:
-    """The Markdown report."""
+def design_report(res: Any) -> str:
+    """The Markdown report of a :class:`~sphere_ocp.design.run.DesignResult`."""
     spec = res.spec
     lines = [f"# Design study `{spec.name}`", ""]
     lines.append(
