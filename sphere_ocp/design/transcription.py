@@ -35,6 +35,7 @@ from sphere_ocp.model.params import N_DRIVE, N_PARAMS, PARAM_NAMES
 from sphere_ocp.ocp.transcriptions.layout import NX
 from sphere_ocp.ocp.transcriptions.lifted import Transcription
 from sphere_ocp.ocp.transcriptions.nlp_parameters import N_MOTOR
+from sphere_ocp.state import WHEEL_RATES
 
 #: Design quantities a sensitivity can be taken in, and a design variable can be (the
 #: first five). Angles in degrees; ``ratio`` is the gear ratio of the design's motor.
@@ -50,6 +51,9 @@ _DEG = {"alpha_deg": "alpha", "psi0_deg": "psi0"}
 class DesignTranscription(Transcription):
     """The lifted transcription with derivatives in the robot's, drive's and motor's
     numbers (its per-interval Function differentiable in all inputs)."""
+
+    #: IPOPT runs on it as on the lifted form (``registry.kind_of``).
+    runs_as = "lifted"
 
     def structure(self) -> tuple:
         return (*super().structure(), "differentiable in p")
@@ -153,3 +157,19 @@ def open_torque_bounds(tr: Transcription) -> None:
         lbx[k * lay.nb + sl.start : k * lay.nb + sl.stop] = -tau_max
         ubx[k * lay.nb + sl.start : k * lay.nb + sl.stop] = tau_max
     tr.lbx, tr.ubx = lbx, ubx
+
+
+def positive_work(tr: Transcription, w: Any, U: Any, h: Any) -> Any:
+    """The quadrature of ``sum_j max(0, tau_j w_j)`` at the dynamics points [J] (its
+    derivative is the active terms')."""
+    lay, sc = tr.layout, tr.scheme
+    W = ca.reshape(w[: lay.N * lay.nb], lay.nb, lay.N)
+    sl = lay.slices()
+    Xk = W[sl["X"], :]
+    Xs = W[sl["Xs"], :]
+    pts = ([Xk] if sc.left_is_dyn else []) + [Xs[NX * j : NX * (j + 1), :] for j in range(sc.ns)]
+    total: Any = 0
+    for l, Xl in enumerate(pts[: sc.nd]):
+        rate = Xl[WHEEL_RATES.start : WHEEL_RATES.stop, :]
+        total = total + float(sc.b[l]) * ca.mtimes(ca.sum1(ca.fmax(0, rate * U.T)), h)
+    return total

@@ -71,11 +71,16 @@ def make_transcription(problem: OcpProblem, robot: SphereRobot | None = None) ->
 
 
 def kind_of(tr: Transcription) -> TranscriptionKind:
-    """The entry of a built transcription: its class's, or the nearest base class's."""
-    for cls in type(tr).__mro__:  # a subclass runs as the transcription it extends
-        for kind in TRANSCRIPTIONS.values():
-            if cls is kind.build:
-                return kind
+    """The entry of a built transcription: its exact class's, or the one its class names
+    in its own ``runs_as``."""
+    for kind in TRANSCRIPTIONS.values():
+        if type(tr) is kind.build:
+            return kind
+    # A subclass that says so runs as the transcription it names (its NLP is the same
+    # shape); any other subclass is refused.
+    runs_as = type(tr).__dict__.get("runs_as")
+    if runs_as in TRANSCRIPTIONS and isinstance(tr, TRANSCRIPTIONS[runs_as].build):
+        return TRANSCRIPTIONS[runs_as]
     raise TypeError(f"{type(tr).__name__} is not a registered transcription")
 
 
