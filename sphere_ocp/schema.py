@@ -32,6 +32,14 @@ REPORT_FILE = "report.html"
 RUN_FILE = "run.json"
 """Written by every staged run (:mod:`sphere_ocp.outputs.staging`): the command, its
 ``complete`` or ``failed`` status and the error."""
+DESIGN_HISTORY_CSV = "design_history.csv"
+"""A design study's design over the design NLP's iterations (``sphere-ocp design``)."""
+DESIGN_SCENARIOS_DIR = "scenarios"
+"""A design study's folder of each scenario's plan at the optimum (``snapped/``: at the
+snapped design)."""
+DESIGN_REPORT_FILE = "report.md"
+DESIGN_FIGURE = "design_requirements.png"
+"""Each requirement against each design variable near the optimum."""
 RESULT_KINDS: dict[str, str] = {SOLUTION_CSV: "solve", PAPER_CSV: "paper", INVERSE_CSV: "inverse"}
 """The CSV of each kind of RESULT directory, in order of preference, with its kind."""
 RESULT_CSVS = tuple(RESULT_KINDS)

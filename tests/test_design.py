@@ -161,7 +161,7 @@ def test_bounds_that_make_the_scenario_infeasible_exit_1_with_what_it_has(tmp_pa
     out = tmp_path / "out"
     code = cli.main(["design", str(path), "--out", str(out)])
     assert code == 1
-    summary = json.loads((out / "design.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["success"] is False
     assert summary["variables"][0]["name"] == "ratio"
     assert (out / "design_history.csv").is_file() and (out / "report.md").is_file()

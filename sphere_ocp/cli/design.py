@@ -4,6 +4,7 @@ together with every scenario's trajectory (:mod:`sphere_ocp.design`)."""
 from __future__ import annotations
 
 import argparse
+import logging
 from pathlib import Path
 
 from sphere_ocp.cli.common import EXIT_FAILED, EXIT_OK, add_out_option
@@ -33,6 +34,9 @@ def run(args: argparse.Namespace) -> int:
     from sphere_ocp.design.spec import load_design
     from sphere_ocp.outputs.staging import check_output_dir, staged_output
 
+    if not getattr(args, "quiet", False):  # the study's steps are its progress
+        logging.getLogger("sphere_ocp.design").setLevel(min(logging.INFO,
+                                                            logging.getLogger().level))  # fmt: skip
     spec = load_design(args.design)
     out = Path(args.out)
     check_output_dir(out, force=args.force)

@@ -57,6 +57,7 @@ from .transcription import (
     current_rows,
     design_parameters,
     open_torque_bounds,
+    positive_work,
     steps,
     torques,
 )
@@ -192,7 +193,8 @@ class DesignNlp:
                 work = F(w, pw)[0]
                 if tr.layout.free_time and tr.problem.cost.time > 0:
                     work = work - tr.problem.cost.time * T
-            metrics.append({"rms_shaft": rms_shaft, "copper": copper, "work": work, "T": T,
+            metrics.append({"rms_shaft": rms_shaft, "copper": copper, "T": T,
+                            "work": positive_work(tr, w, U, h),
                             "U": U, "own": fs})  # fmt: skip
             if "peak_torque" in E:
                 tp = E["peak_torque"]

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from sphere_ocp import schema
 from sphere_ocp.io import write_csv, write_json
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.solving.result import OcpResult
@@ -22,10 +23,10 @@ from .spec import OBJECTIVE_TEXT, DesignSpec
 
 log = logging.getLogger(__name__)
 
-DESIGN_FILE = "design.json"
-HISTORY_CSV = "design_history.csv"
-SCENARIOS_DIR = "scenarios"
-REPORT_FILE = "report.md"
+DESIGN_FILE = schema.SUMMARY_FILE
+HISTORY_CSV = schema.DESIGN_HISTORY_CSV
+SCENARIOS_DIR = schema.DESIGN_SCENARIOS_DIR
+REPORT_FILE = schema.DESIGN_REPORT_FILE
 
 
 @dataclass
@@ -62,6 +63,7 @@ class DesignResult:
     plans: Plans | None
     snapped: dict[str, Any] | None
     sensitivities: list[dict[str, Any]] = field(default_factory=list)
+    scan: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
 
 def requirements_of(result: OcpResult, problem: OcpProblem) -> dict[str, Any]:
@@ -164,6 +166,10 @@ def _history_callback(nlp: DesignNlp, history: list[dict[str, float]]) -> Any:
             row = {"iteration": float(len(history)), "objective": float(arg[1])}
             row.update(nlp.values(x))
             history.append(row)
+            if len(history) % 10 == 1:
+                vals = ", ".join(f"{k} {v:.5g}" for k, v in nlp.values(x).items())
+                log.info("design iteration %d: objective %.6g, %s", len(history) - 1,
+                         row["objective"], vals)  # fmt: skip
             return [0]
 
     return _Recorder()
@@ -231,8 +237,42 @@ def snap(spec: DesignSpec, values: dict[str, float], plans: Plans) -> dict[str, 
     return {"motor": None, "tried": tried}
 
 
+def near_optimum(nlp: DesignNlp, solver: Any, x_opt: np.ndarray, *, points: int = 5,
+                 share: float = 0.05) -> dict[str, list[dict[str, Any]]]:  # fmt: skip
+    """The design NLP re-solved with each variable moved by up to ``share`` of its range
+    about the optimum (the others held at theirs), from the optimum: per variable, the
+    points' value, success, design objective and requirements (largest peak wheel
+    torque, largest RMS shaft torque, total energy)."""
+    spec = nlp.spec
+    opt = nlp.values(x_opt)
+    weights = [s.weight for s in spec.scenarios]
+    out: dict[str, list[dict[str, Any]]] = {}
+    for v in spec.variables:
+        d = share * (v.upper - v.lower)
+        vals = sorted({float(np.clip(opt[v.name] + f * d, v.lower, v.upper))
+                       for f in np.linspace(-1, 1, points)})  # fmt: skip
+        pts = []
+        for val in vals:
+            fixed = {**opt, v.name: val}
+            lbx, ubx = nlp.bounds(fixed)
+            x0 = np.clip(x_opt, lbx, ubx)
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+            x = np.array(sol["x"]).ravel()
+            m = nlp.metrics(x)
+            pts.append({
+                "value": val, "success": bool(solver.stats().get("success")),
+                "nlp_objective": float(sol["f"]), "objective": phi(spec, nlp.terms(x)),
+                "peak_torque_Nm": max(s["peak_torque"] for s in m),
+                "rms_shaft_torque_Nm": max(max(s["rms_shaft"]) for s in m),
+                "energy_J": sum(w * (s["work"] + s["copper"]) for w, s in zip(weights, m,
+                                                                               strict=True)),
+            })  # fmt: skip
+        out[v.name] = pts
+    return out
+
+
 def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
-           sensitivities: bool = True) -> DesignResult:  # fmt: skip
+           sensitivities: bool = True, scan: bool = True) -> DesignResult:  # fmt: skip
     """Run a design study: the design NLP from the start, the scenarios planned from the
     defaults at its optimum, the catalog snap and the sensitivities there."""
     log.info("design %s: planning %d scenarios at the start", spec.name, len(spec.scenarios))
@@ -254,7 +294,11 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
              ", ".join(f"{k} {v:.6g}" for k, v in values.items()))  # fmt: skip
     plans = snapped = None
     sens: list[dict[str, Any]] = []
+    near: dict[str, list[dict[str, Any]]] = {}
     if success:
+        if scan:
+            log.info("design %s: the requirements near the optimum", spec.name)
+            near = near_optimum(nlp, nlp.solver(), x)
         plans = plan_at(spec, values)
         if snapping:
             snapped = snap(spec, values, plans)
@@ -268,12 +312,12 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
         iterations=int(st.get("iter_count", -1)), t_solve_s=float(st.get("t_wall_total", math.nan)),
         t_build_s=nlp.t_build_s, start=spec.start, values=values, terms=terms,
         objective=phi(spec, terms), history=history, plans=plans, snapped=snapped,
-        sensitivities=sens,
+        sensitivities=sens, scan=near,
     )  # fmt: skip
 
 
 def summary(res: DesignResult) -> dict[str, Any]:
-    """The ``design.json`` content."""
+    """The study's ``summary.json``."""
     spec = res.spec
     out: dict[str, Any] = {
         "name": spec.name,
@@ -314,11 +358,13 @@ def summary(res: DesignResult) -> dict[str, Any]:
         out["snapped"] = sn
     if res.sensitivities:
         out["sensitivities"] = res.sensitivities
+    if res.scan:
+        out["near_optimum"] = res.scan
     return out
 
 
 def write_design(res: DesignResult, out: Path) -> dict[str, Path]:
-    """Write a study into ``out``: ``design.json``, the history, each scenario's plan at
+    """Write a study into ``out``: ``summary.json``, the history, each scenario's plan at
     the optimum (and at the snapped design) and the report."""
     from sphere_ocp.outputs.solve import write_solve_outputs
 
@@ -338,6 +384,10 @@ def write_design(res: DesignResult, out: Path) -> dict[str, Path]:
     ]
     cols += [(n, units[n], np.array([r[n] for r in res.history])) for n in res.spec.names]
     paths["history"] = write_csv(out / HISTORY_CSV, cols)  # fmt: skip
+    if res.scan:
+        from .figure import requirements_figure
+
+        paths["figure"] = requirements_figure(res.scan, res.values, out / schema.DESIGN_FIGURE)
     paths["design"] = write_json(out / DESIGN_FILE, summary(res))
     from .report import design_report
 

@@ -44,6 +44,7 @@ from .transcription import (
     design_parameters,
     mesh_states,
     open_torque_bounds,
+    positive_work,
     steps,
     theta_of,
     torques,
@@ -160,7 +161,7 @@ class ScenarioSensitivity:
         rms = ca.sqrt(ms + 1e-16) / (G * eta)
         X = mesh_states(tr, w)
         wr = X[:, WHEEL_RATES]
-        work = self._positive_work(w, U, h)
+        work = positive_work(self.tr, w, U, h)
         copper = 0
         if self.geared is not None:
             m = self.geared.motor
@@ -170,24 +171,6 @@ class ScenarioSensitivity:
                  + [f"peak_speed_{j}" for j in WHEELS] + ["energy"])  # fmt: skip
         kinds = ["peak_torque", "rms", "peak_speed", "energy"]
         return ca.vertcat(*rows), names, kinds
-
-    def _positive_work(self, w: Any, U: Any, h: Any) -> Any:
-        """The quadrature of sum_j max(0, tau_j w_j) at the dynamics points."""
-        lay, sc = self.tr.layout, self.tr.scheme
-        W = ca.reshape(w[: lay.N * lay.nb], lay.nb, lay.N)
-        sl = lay.slices()
-        Xk = W[sl["X"], :]
-        Xs = W[sl["Xs"], :]
-        nx = Xk.size1()
-        pts = ([Xk] if sc.left_is_dyn else []) + [
-            Xs[nx * j : nx * (j + 1), :] for j in range(sc.ns)
-        ]
-        total = 0
-        for l, Xl in enumerate(pts[: sc.nd]):
-            rate = Xl[WHEEL_RATES.start : WHEEL_RATES.stop, :]
-            pw = ca.fmax(0, rate * U.T)
-            total = total + float(sc.b[l]) * ca.mtimes(ca.sum1(pw), h)
-        return total
 
     def solve(self, theta: dict[str, float], w0: np.ndarray | None = None) -> dict[str, Any]:
         """Solve at ``theta`` (names left out stay nominal); returns the nlpsol result."""
