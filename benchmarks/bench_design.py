@@ -1,0 +1,174 @@
+"""Structure design by optimisation against a grid, and its sensitivities against
+finite differences.
+
+For a design file (default ``problems/design_paper.yaml``) it runs, in the same run:
+
+* **the co-design**: :class:`~sphere_ocp.design.nlp.DesignNlp` built (the scenarios'
+  start plans included) and solved once from the file's start;
+* **the grid**: every variable at ``--points`` values over its bounds (the ratio
+  continuous, as in the design), the same NLP solved with the design fixed at each
+  grid point, split over ``--workers`` processes (each builds its own NLP);
+* **sensitivities**: at the optimum and at two other designs (each variable a quarter
+  of its range below and above the optimum, clipped to its bounds), each scenario's
+  KKT sensitivities (:mod:`sphere_ocp.design.sensitivity`) of its objective, the
+  energy and each wheel's RMS torque against central differences of full re-solves
+  (step ``--step`` relative), for every parameter.
+
+It prints the co-design's optimum and objective against the grid's best, both wall
+times and their ratio, and the sensitivities' largest relative error per quantity
+(peak values are left out: they are maxima, with kinks). It never fails on them.
+
+Run::
+
+    python benchmarks/bench_design.py
+    python benchmarks/bench_design.py --points 3 --workers 2 --no-sensitivities
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy: repeatable figures
+
+import argparse
+import itertools
+import json
+import logging
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from sphere_ocp.design.nlp import DesignNlp  # noqa: E402
+from sphere_ocp.design.sensitivity import ScenarioSensitivity  # noqa: E402
+from sphere_ocp.design.spec import load_design  # noqa: E402
+
+SMOOTH = ("objective", "energy", "rms_torque_7", "rms_torque_8", "rms_torque_9")
+
+
+def _grid_worker(args: tuple[str, list[dict[str, float]]]) -> list[tuple[dict, float, bool]]:
+    file, points = args
+    spec = load_design(file)
+    nlp = DesignNlp(spec)
+    solver = nlp.solver()
+    out = []
+    for values in points:
+        lbx, ubx = nlp.bounds(values)
+        sol = solver(x0=nlp.start_vector(values), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        out.append((values, float(sol["f"]), bool(solver.stats()["success"])))
+    return out
+
+
+def co_design(file: str) -> dict:
+    t0 = time.perf_counter()
+    spec = load_design(file)
+    nlp = DesignNlp(spec)
+    solver = nlp.solver()
+    lbx, ubx = nlp.bounds()
+    sol = solver(x0=nlp.start_vector(), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    st = solver.stats()
+    x = np.array(sol["x"]).ravel()
+    return {"values": nlp.values(x), "f": float(sol["f"]), "success": bool(st["success"]),
+            "iterations": int(st["iter_count"]), "wall_s": time.perf_counter() - t0,
+            "t_build_s": nlp.t_build_s, "spec": spec}  # fmt: skip
+
+
+def grid(file: str, points: int, workers: int) -> dict:
+    spec = load_design(file)
+    axes = [np.linspace(v.lower, v.upper, points) for v in spec.variables]
+    pts = [dict(zip(spec.names, map(float, p), strict=True)) for p in itertools.product(*axes)]
+    chunks = [pts[i::workers] for i in range(workers)]
+    t0 = time.perf_counter()
+    with mp.get_context("spawn").Pool(workers) as pool:
+        rows = [r for part in pool.map(_grid_worker, [(file, c) for c in chunks]) for r in part]
+    wall = time.perf_counter() - t0
+    ok = [r for r in rows if r[2]]
+    best = min(ok, key=lambda r: r[1]) if ok else None
+    return {"wall_s": wall, "points": len(rows), "solved": len(ok),
+            "best": None if best is None else {"values": best[0], "f": best[1]}}  # fmt: skip
+
+
+def sensitivities(spec, optimum: dict[str, float], step: float) -> list[dict]:
+    designs = [("optimum", optimum)]
+    for sign, label in ((-1, "below"), (1, "above")):
+        d = {v.name: float(np.clip(optimum[v.name] + sign * 0.25 * (v.upper - v.lower),
+                                   v.lower, v.upper)) for v in spec.variables}  # fmt: skip
+        designs.append((label, d))
+    rows = []
+    for label, values in designs:
+        for pb in spec.problems_at(values):
+            ss = ScenarioSensitivity(pb)
+            s = ss.sensitivity()
+            worst: dict[str, float] = {}
+            for par in ss.names:
+                h = step * max(abs(s.theta[par]), 1e-3)
+                up = ss.sensitivity({par: s.theta[par] + h})
+                dn = ss.sensitivity({par: s.theta[par] - h})
+                for q in SMOOTH:
+                    fd = (up.values[q] - dn.values[q]) / (2 * h)
+                    an = s.gradients[q][par]
+                    scale = max(abs(fd), 1e-6 * max(abs(s.values[q]), 1e-12))
+                    err = abs(an - fd) / scale
+                    worst[q] = max(worst.get(q, 0.0), err)
+            rows.append({"design": label, "scenario": pb.name, "success": s.success,
+                         "worst_rel_error": worst})  # fmt: skip
+            print(f"  sensitivities at {label}, {pb.name}: " + ", ".join(
+                f"{k} {v:.1e}" for k, v in worst.items()), flush=True)  # fmt: skip
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("design", nargs="?", default=str(ROOT / "problems" / "design_paper.yaml"))
+    ap.add_argument("--points", type=int, default=6, help="grid points per variable")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--step", type=float, default=1e-4, help="relative difference step")
+    ap.add_argument("--no-grid", action="store_true")
+    ap.add_argument("--no-sensitivities", action="store_true")
+    ap.add_argument("--json", help="write the figures here")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    print(f"co-design of {args.design}", flush=True)
+    cd = co_design(args.design)
+    spec = cd.pop("spec")
+    vals = ", ".join(f"{k} {v:.6g}" for k, v in cd["values"].items())
+    print(f"  {'converged' if cd['success'] else 'FAILED'} in {cd['iterations']} iterations, "
+          f"{cd['wall_s']:.1f} s wall ({cd['t_build_s']:.1f} s of it building): {vals}; "
+          f"objective {cd['f']:.8g}", flush=True)  # fmt: skip
+    out = {"co_design": cd}
+    if not args.no_grid:
+        print(f"grid of {args.points}^{len(spec.variables)} on {args.workers} workers", flush=True)
+        gr = grid(args.design, args.points, args.workers)
+        out["grid"] = gr
+        best = gr["best"]
+        print(f"  {gr['solved']} of {gr['points']} solved in {gr['wall_s']:.1f} s wall",
+              flush=True)  # fmt: skip
+        if best is not None:
+            bvals = ", ".join(f"{k} {v:.6g}" for k, v in best["values"].items())
+            rel = (cd["f"] - best["f"]) / abs(best["f"])
+            print(f"  best point: {bvals}; objective {best['f']:.8g}")
+            print(
+                f"  co-design against the grid's best: {rel:+.2e} relative "
+                f"({'at least as good' if rel <= 1e-6 else 'WORSE'}); wall time ratio "
+                f"{cd['wall_s'] / gr['wall_s']:.3f} (target at most 0.1)"
+            )
+    if not args.no_sensitivities:
+        print("sensitivities against central differences of re-solves", flush=True)
+        out["sensitivities"] = sensitivities(spec, cd["values"], args.step)
+        worst = max(max(r["worst_rel_error"].values()) for r in out["sensitivities"])
+        print(
+            f"  largest relative error over every parameter, design and scenario: "
+            f"{worst:.2e} (target 1e-4)"
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
