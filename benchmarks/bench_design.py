@@ -56,10 +56,12 @@ def _grid_worker(args: tuple[str, list[dict[str, float]]]) -> list[tuple[dict, f
     spec = load_design(file)
     nlp = DesignNlp(spec)
     solver = nlp.solver()
+    lam_g0, lam_x0 = nlp.start_duals()
     out = []
     for values in points:
         lbx, ubx = nlp.bounds(values)
-        sol = solver(x0=nlp.start_vector(values), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        sol = solver(x0=nlp.start_vector(values), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
+                     lam_g0=lam_g0, lam_x0=lam_x0)  # fmt: skip
         out.append((values, float(sol["f"]), bool(solver.stats()["success"])))
     return out
 
@@ -70,7 +72,9 @@ def co_design(file: str) -> dict:
     nlp = DesignNlp(spec)
     solver = nlp.solver()
     lbx, ubx = nlp.bounds()
-    sol = solver(x0=nlp.start_vector(), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    lam_g0, lam_x0 = nlp.start_duals()
+    sol = solver(x0=nlp.start_vector(), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
+                 lam_g0=lam_g0, lam_x0=lam_x0)  # fmt: skip
     st = solver.stats()
     x = np.array(sol["x"]).ravel()
     return {"values": nlp.values(x), "f": float(sol["f"]), "success": bool(st["success"]),

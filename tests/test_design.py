@@ -58,7 +58,9 @@ def test_one_variable_design_meets_a_fine_scan_of_re_solves(tmp_path):
     solver = nlp.solver()
     lbx, ubx = nlp.bounds()
     x0 = nlp.start_vector()
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    lam_g0, lam_x0 = nlp.start_duals()
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_g0=lam_g0,
+                 lam_x0=lam_x0)  # fmt: skip
     assert solver.stats()["success"]
     x = np.array(sol["x"]).ravel()
     best_ratio, best_f = nlp.values(x)["ratio"], float(sol["f"])

@@ -64,6 +64,15 @@ from .transcription import (
 
 log = logging.getLogger(__name__)
 
+#: IPOPT starts at the scenarios' own optima (primal and dual): a small barrier, close
+#: pushes.
+WARM_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-4,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.warm_start_slack_bound_push": 1e-6,
+}
 #: Clearance kept on the robot's geometric checks inside the design NLP [m].
 GEOMETRY_CLEARANCE_M = 1e-3
 #: The work weight a scenario's own objective gets when the energy term needs its work
@@ -80,6 +89,7 @@ class ScenarioPart:
     weight: float
     tr: DesignTranscription
     start: OcpResult
+    start_limit: float | None = None  # the current-limit torque at the start design
     offset: int = 0  # where w_s starts in x
     rows: dict[str, slice] = field(default_factory=dict)
 
@@ -124,7 +134,8 @@ class DesignNlp:
             tr = DesignTranscription(pb)
             plan = _start_plan(pb, tr, verbose=False)
             open_torque_bounds(tr)
-            self.parts.append(ScenarioPart(pb, sc.weight, tr, plan))
+            limit = None if pb.motor is None else pb.motor.geared.current_limit_torque
+            self.parts.append(ScenarioPart(pb, sc.weight, tr, plan, limit))
         self._build()
         self.t_build_s = time.perf_counter() - t0
 
@@ -288,11 +299,37 @@ class DesignNlp:
                                      for s in m) * 1.01  # fmt: skip
         return x
 
+    def start_duals(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lam_g0, lam_x0)``: each scenario's multipliers at its start plan (a torque
+        bound at the current limit moves to its current row); zero elsewhere."""
+        lam_g = np.zeros(self.lbg.size)
+        lam_x = np.zeros(self.nx)
+        for part in self.parts:
+            tr, st = part.tr, part.start
+            n = tr.layout.nw
+            lx = np.asarray(st.lam_x, float).copy()
+            lam_g[part.rows["scenario"]] = st.lam_g[: tr.lbg.size]
+            if "current" in part.rows:
+                lay = tr.layout
+                sl = lay.slices()["U"]
+                idx = np.array([k * lay.nb + j for k in range(lay.N)
+                                for j in range(sl.start, sl.stop)])  # fmt: skip
+                limit = part.start_limit
+                moved = np.abs(lx[idx]) > 0
+                if limit is not None and limit < tr.problem.limits.tau_max:
+                    cur = np.zeros(idx.size)
+                    cur[moved] = lx[idx][moved] * limit
+                    # idx runs interval by interval; the rows are vec(U), wheel by wheel
+                    lam_g[part.rows["current"]] = cur.reshape(lay.N, 3).T.ravel()
+                    lx[idx] = 0.0
+            lam_x[part.offset : part.offset + n] = lx
+        return lam_g, lam_x
+
     def solver(self, options: Mapping[str, Any] | None = None) -> ca.Function:
         """IPOPT on the design NLP (the first scenario's options, then ``options``)."""
         opts = ipopt_options(self.parts[0].problem, verbose=self.verbose)
         opts.update({"ipopt.max_iter": 1000})
-        opts.pop("ipopt.mumps_pivot_order", None)
+        opts.update(WARM_OPTIONS)
         opts.update(options or {})
         return ca.nlpsol("design", "ipopt", {"x": self.x, "f": self.f, "g": self.g}, opts)
 

@@ -131,7 +131,8 @@ def plan_at(spec: DesignSpec, values: dict[str, float], motor: Any = None) -> Pl
     return Plans(dict(values), problems, results, reqs, terms, phi(spec, terms))
 
 
-def _history_callback(nlp: DesignNlp, history: list[dict[str, float]]) -> Any:
+def _history_callback(nlp: DesignNlp, history: list[dict[str, float]],
+                      recording: dict[str, bool]) -> Any:  # fmt: skip
     import casadi as ca
 
     class _Recorder(ca.Callback):
@@ -162,6 +163,8 @@ def _history_callback(nlp: DesignNlp, history: list[dict[str, float]]) -> Any:
             return ca.Sparsity(0, 0)
 
         def eval(self, arg: Any) -> list:
+            if not recording["on"]:
+                return [0]
             x = np.array(arg[0]).ravel()
             row = {"iteration": float(len(history)), "objective": float(arg[1])}
             row.update(nlp.values(x))
@@ -237,12 +240,14 @@ def snap(spec: DesignSpec, values: dict[str, float], plans: Plans) -> dict[str, 
     return {"motor": None, "tried": tried}
 
 
-def near_optimum(nlp: DesignNlp, solver: Any, x_opt: np.ndarray, *, points: int = 5,
+def near_optimum(nlp: DesignNlp, solver: Any, x_opt: np.ndarray,
+                 duals: tuple[np.ndarray, np.ndarray], *, points: int = 5,
                  share: float = 0.05) -> dict[str, list[dict[str, Any]]]:  # fmt: skip
     """The design NLP re-solved with each variable moved by up to ``share`` of its range
     about the optimum (the others held at theirs), from the optimum: per variable, the
     points' value, success, design objective and requirements (largest peak wheel
-    torque, largest RMS shaft torque, total energy)."""
+    torque, largest RMS shaft torque, total energy). ``duals`` are the optimum's
+    ``(lam_g, lam_x)``: every re-solve starts from the optimum, primal and dual."""
     spec = nlp.spec
     opt = nlp.values(x_opt)
     weights = [s.weight for s in spec.scenarios]
@@ -256,7 +261,8 @@ def near_optimum(nlp: DesignNlp, solver: Any, x_opt: np.ndarray, *, points: int 
             fixed = {**opt, v.name: val}
             lbx, ubx = nlp.bounds(fixed)
             x0 = np.clip(x_opt, lbx, ubx)
-            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_g0=duals[0],
+                         lam_x0=duals[1])  # fmt: skip
             x = np.array(sol["x"]).ravel()
             m = nlp.metrics(x)
             pts.append({
@@ -278,14 +284,18 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
     log.info("design %s: planning %d scenarios at the start", spec.name, len(spec.scenarios))
     nlp = DesignNlp(spec, verbose=verbose)
     history: list[dict[str, float]] = []
-    cb = _history_callback(nlp, history)
+    recording = {"on": True}
+    cb = _history_callback(nlp, history, recording)
     solver = nlp.solver({"iteration_callback": cb})
+    lam_g0, lam_x0 = nlp.start_duals()
     lbx, ubx = nlp.bounds()
     x0 = nlp.start_vector()
     log.info("design %s: one NLP of %d variables and %d rows", spec.name, nlp.nx, nlp.lbg.size)
-    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_g0=lam_g0,
+                 lam_x0=lam_x0)  # fmt: skip
     st = solver.stats()
     x = np.array(sol["x"]).ravel()
+    duals = (np.array(sol["lam_g"]).ravel(), np.array(sol["lam_x"]).ravel())
     success = bool(st.get("success"))
     values = nlp.values(x)
     terms = nlp.terms(x)
@@ -298,7 +308,8 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
     if success:
         if scan:
             log.info("design %s: the requirements near the optimum", spec.name)
-            near = near_optimum(nlp, nlp.solver(), x)
+            recording["on"] = False  # the scan's iterations are not the design's
+            near = near_optimum(nlp, solver, x, duals)
         plans = plan_at(spec, values)
         if snapping:
             snapped = snap(spec, values, plans)
