@@ -21,12 +21,13 @@ across it differs (measured on a 20-interval circle: 7e-4 relative on one RMS
 requirement's derivative in the gear ratio, where others agree to 1e-6).
 
 nlpsol's own derivatives (``solver.factory(..., ["jac:x:p"])``) failed to evaluate on
-these NLPs; the same KKT system is solved here with CasADi's sparse LU (csparse).
+these NLPs; the same KKT system is solved here, by a sparse QR.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,6 +50,20 @@ from .transcription import (
     theta_of,
     torques,
 )
+
+
+def _solve_checked(K: ca.DM, rhs: ca.DM) -> ca.DM:
+    """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
+    systems where MUMPS through CasADi and an LU without pivoting did not; a residual
+    above 1e-8 of the right-hand side's size is logged."""
+    out = ca.solve(K, rhs, "qr")
+    res = float(ca.norm_inf(ca.mtimes(K, out) - rhs))
+    if res > 1e-8 * max(float(ca.norm_inf(rhs)), 1e-300):
+        log.warning("the KKT system is solved to a residual of %.2g only", res)
+    return out
+
+
+log = logging.getLogger(__name__)
 
 #: An inequality row or a bound whose multiplier exceeds this is active.
 ACTIVE_LAMBDA = 1e-7
@@ -233,7 +248,7 @@ class ScenarioSensitivity:
         na = A.size1()
         K = ca.blockcat([[H, A.T], [A, ca.DM(na, na)]])
         rhs = -ca.vertcat(ca.densify(Hxp), ca.densify(Ap))
-        sol_k = ca.solve(K, rhs, "csparse")
+        sol_k = _solve_checked(K, rhs)
         dxdp = np.array(sol_k[:nx, :])
         return np.array(dLdp).ravel(), dxdp
 
