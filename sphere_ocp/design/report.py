@@ -89,6 +89,15 @@ def design_report(res: Any) -> str:
             "",
         ]
         for s in res.sensitivities:
+            if "error" in s:
+                lines += [f"### {s['scenario']}", "", f"No sensitivities: {s['error']}", ""]
+                continue
+            if s.get("kkt_residual", 0.0) > 1e-8:
+                lines += [
+                    f"*{s['scenario']}: approximate (its active set is rank-deficient; the "
+                    f"KKT system's relative residual is {s['kkt_residual']:.1e}).*",
+                    "",
+                ]
             lines += [
                 f"### {s['scenario']}",
                 "",

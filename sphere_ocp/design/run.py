@@ -316,7 +316,12 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
         if sensitivities:
             for pb in plans.problems:
                 log.info("sensitivities of %s", pb.name)
-                s = ScenarioSensitivity(pb).sensitivity()
+                try:
+                    s = ScenarioSensitivity(pb).sensitivity()
+                except RuntimeError as exc:  # a solve or a linear system that fails
+                    log.warning("no sensitivities of %s: %s", pb.name, str(exc)[:200])
+                    sens.append({"scenario": pb.name, "error": str(exc)[:500]})
+                    continue
                 sens.append({"scenario": pb.name, **s.to_dict()})
     return DesignResult(
         spec=spec, success=success, status=str(st.get("return_status")),

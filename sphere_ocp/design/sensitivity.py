@@ -17,8 +17,7 @@ the derivative given is the active one's, and the entry says so.
 The active set is read from the multipliers (above :data:`ACTIVE_LAMBDA`). Where a
 constraint is weakly active (at its bound with a multiplier near zero) the optimum is
 not differentiable there: the derivative given is one side's, and a central difference
-across it differs (measured on a 20-interval circle: 7e-4 relative on one RMS
-requirement's derivative in the gear ratio, where others agree to 1e-6).
+across it differs (docs/benchmarks.md, "Structure design").
 
 nlpsol's own derivatives (``solver.factory(..., ["jac:x:p"])``) failed to evaluate on
 these NLPs; the same KKT system is solved here, by a sparse QR.
@@ -52,15 +51,25 @@ from .transcription import (
 )
 
 
-def _solve_checked(K: ca.DM, rhs: ca.DM) -> ca.DM:
+def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float]:
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
     systems where MUMPS through CasADi and an LU without pivoting did not; a residual
     above 1e-8 of the right-hand side's size is logged."""
-    out = ca.solve(K, rhs, "qr")
+    try:
+        out = ca.solve(K, rhs, "qr")
+    except RuntimeError:
+        # A rank-deficient active set (dependent active rows): the least-norm-like answer
+        # of the system regularised as IPOPT does (+d on the primal, -d on the dual block).
+        n = K.size1()
+        d = 1e-9 * max(float(ca.norm_inf(K)), 1.0)
+        nx = nx_primal if nx_primal is not None else n
+        reg = ca.DM(ca.Sparsity.diag(n), np.r_[np.full(nx, d), np.full(n - nx, -d)])
+        log.warning("the KKT system is singular: solved regularised by %.1e", d)
+        out = ca.solve(K + reg, rhs, "qr")
     res = float(ca.norm_inf(ca.mtimes(K, out) - rhs))
     if res > 1e-8 * max(float(ca.norm_inf(rhs)), 1e-300):
         log.warning("the KKT system is solved to a residual of %.2g only", res)
-    return out
+    return out, res / max(float(ca.norm_inf(rhs)), 1e-300)
 
 
 log = logging.getLogger(__name__)
@@ -87,6 +96,10 @@ class Sensitivity:
         For each maximum, whether another entry reaches it (name -> bool).
     success : bool
         The scenario's solve converged.
+    kkt_residual : float
+        The KKT system's residual, relative to its right-hand side: above 1e-8 the
+        active set was rank-deficient and the system was solved regularised (the
+        derivatives are then approximate).
     """
 
     theta: dict[str, float]
@@ -95,6 +108,7 @@ class Sensitivity:
     kinks: dict[str, bool]
     success: bool
     status: str
+    kkt_residual: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -227,7 +241,7 @@ class ScenarioSensitivity:
         active["energy"] = o
         return vals, active, kinks
 
-    def kkt_sensitivity(self, sol: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    def kkt_sensitivity(self, sol: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float]:
         """``(dJ*/dtheta, dx*/dtheta)`` at a solution, from its KKT conditions with the
         active set it found (equalities; inequality rows and bounds with a multiplier
         above :data:`ACTIVE_LAMBDA`; an active bound holds its variable).
@@ -248,15 +262,15 @@ class ScenarioSensitivity:
         na = A.size1()
         K = ca.blockcat([[H, A.T], [A, ca.DM(na, na)]])
         rhs = -ca.vertcat(ca.densify(Hxp), ca.densify(Ap))
-        sol_k = _solve_checked(K, rhs)
+        sol_k, residual = _solve_checked(K, rhs, nx)
         dxdp = np.array(sol_k[:nx, :])
-        return np.array(dLdp).ravel(), dxdp
+        return np.array(dLdp).ravel(), dxdp, residual
 
     def sensitivity(self, theta: dict[str, float] | None = None) -> Sensitivity:
         """Solve at ``theta`` (default nominal) and take every derivative there."""
         theta = dict(self.theta0 if theta is None else {**self.theta0, **theta})
         sol = self.solve(theta)
-        dfdp, dxdp = self.kkt_sensitivity(sol)
+        dfdp, dxdp, residual = self.kkt_sensitivity(sol)
         R = np.array(self.R(sol["x"], sol["p"])).ravel()
         Jx, Jp = (np.array(a) for a in self.dR(sol["x"], sol["p"]))
         dR = Jx @ dxdp + Jp
@@ -265,4 +279,4 @@ class ScenarioSensitivity:
         grads = {"objective": dict(zip(self.names, map(float, dfdp), strict=True))}
         for name, i in active.items():
             grads[name] = dict(zip(self.names, map(float, dR[i]), strict=True))
-        return Sensitivity(theta, values, grads, kinks, sol["success"], sol["status"])
+        return Sensitivity(theta, values, grads, kinks, sol["success"], sol["status"], residual)
