@@ -27,7 +27,8 @@ from sphere_ocp.ocp.problem.ocp_problem import load_problem
 
 #: The YAML files of problems/ that are problems (robots, catalogs and sweeps are not).
 NOT_PROBLEMS = {"motors.yaml", "robot_compact.yaml", "robot_paper.yaml",
-                "sizing_s_curve_speed.yaml", "design_paper.yaml"}  # fmt: skip
+                "sizing_s_curve_speed.yaml", "design_paper.yaml",
+                "design_compact.yaml"}  # fmt: skip
 #: Folders of problems/ that hold other files (closed-loop scenarios).
 NOT_PROBLEM_DIRS = {"scenarios"}
 PROBLEM_FILES = sorted(
