@@ -53,7 +53,7 @@ from sphere_ocp.ocp.problem.sections import (
     Horizon,
     fixed,
 )
-from sphere_ocp.ocp.solving.solver import ipopt_options
+from sphere_ocp.ocp.solving.solver import NEARBY_WARM_START_OPTIONS, ipopt_options
 from sphere_ocp.ocp.transcriptions.state_tracking import StateTrackingTranscription
 from sphere_ocp.state import QUAT, SPEEDS, STATE_NAMES
 
@@ -79,14 +79,7 @@ DEFAULT_MAX_ITER = 30
 #: IPOPT's options of a solve warm-started from the previous one. MUMPS orders the
 #: horizon's small KKT system by QAMD, not the lifted form's METIS (measured:
 #: docs/benchmarks.md, "Closed loop: NMPC").
-WARM_OPTIONS: dict[str, Any] = {
-    "ipopt.mumps_pivot_order": 6,
-    "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-4,
-    "ipopt.warm_start_bound_push": 1e-6,
-    "ipopt.warm_start_mult_bound_push": 1e-6,
-    "ipopt.warm_start_slack_bound_push": 1e-6,
-}
+WARM_OPTIONS: dict[str, Any] = {"ipopt.mumps_pivot_order": 6, **NEARBY_WARM_START_OPTIONS}
 
 _T_EPS = 1e-9
 #: The horizon problem's own effort weight [1 / (N m)^2 s].

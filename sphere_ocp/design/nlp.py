@@ -48,7 +48,12 @@ import numpy as np
 
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.solving.result import OcpResult
-from sphere_ocp.ocp.solving.solver import ipopt_options, solve, solve_transcription
+from sphere_ocp.ocp.solving.solver import (
+    NEARBY_WARM_START_OPTIONS,
+    ipopt_options,
+    solve,
+    solve_transcription,
+)
 from sphere_ocp.ocp.transcriptions.nlp_parameters import COST_WEIGHTS, N_P
 
 from .spec import DesignSpec
@@ -64,15 +69,6 @@ from .transcription import (
 
 log = logging.getLogger(__name__)
 
-#: IPOPT starts at the scenarios' own optima (primal and dual): a small barrier, close
-#: pushes.
-WARM_OPTIONS = {
-    "ipopt.warm_start_init_point": "yes",
-    "ipopt.mu_init": 1e-4,
-    "ipopt.warm_start_bound_push": 1e-6,
-    "ipopt.warm_start_mult_bound_push": 1e-6,
-    "ipopt.warm_start_slack_bound_push": 1e-6,
-}
 #: Clearance kept on the robot's geometric checks inside the design NLP [m].
 GEOMETRY_CLEARANCE_M = 1e-3
 #: The work weight a scenario's own objective gets when the energy term needs its work
@@ -329,7 +325,7 @@ class DesignNlp:
         """IPOPT on the design NLP (the first scenario's options, then ``options``)."""
         opts = ipopt_options(self.parts[0].problem, verbose=self.verbose)
         opts.update({"ipopt.max_iter": 1000})
-        opts.update(WARM_OPTIONS)
+        opts.update(NEARBY_WARM_START_OPTIONS)  # from the scenarios' own optima
         opts.update(options or {})
         return ca.nlpsol("design", "ipopt", {"x": self.x, "f": self.f, "g": self.g}, opts)
 

@@ -54,6 +54,17 @@ NEIGHBOUR_WARM_START_OPTIONS = {
     "ipopt.warm_start_slack_bound_push": 1e-5,
 }
 
+#: Warm start from a nearby optimum of a related problem (the previous horizon of a
+#: receding-horizon controller; the scenarios' own plans inside a design NLP): a small
+#: barrier and close pushes, between the two above.
+NEARBY_WARM_START_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.mu_init": 1e-4,
+    "ipopt.warm_start_bound_push": 1e-6,
+    "ipopt.warm_start_mult_bound_push": 1e-6,
+    "ipopt.warm_start_slack_bound_push": 1e-6,
+}
+
 
 def spral_env_set() -> bool:
     """True if ``OMP_CANCELLATION`` and ``OMP_PROC_BIND`` are TRUE in the environment.
