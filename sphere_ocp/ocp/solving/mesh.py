@@ -460,10 +460,14 @@ def solve_refined(
     )  # fmt: skip
     result.mesh_refinement["tolerance_met"] = bool(met)
     if not met:
+        # Both must be within: the intervals' estimate and the whole plan's deviation
+        # from its re-simulation (the local errors add up along the plan).
+        resim = None if cert is None else configuration_deviation(cert)
         log.warning(
             "mesh refinement stopped after %d rounds without meeting the tolerance %.3g "
-            "(largest estimate %s)", rounds, tol,
-            "n/a" if est is None else f"{est.max_error:.3g}",
+            "(largest interval estimate %s, deviation from the re-simulation %s)", rounds,
+            tol, "n/a" if est is None else f"{est.max_error:.3g}",
+            "n/a" if resim is None else f"{resim:.3g}",
         )  # fmt: skip
     if certificate and cert is not None:
         result = result.with_certificate(cert)
