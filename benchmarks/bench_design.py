@@ -7,12 +7,16 @@ For a design file (default ``problems/design_paper.yaml``) it runs, in the same 
   start plans included) and solved once from the file's start;
 * **the grid**: every variable at ``--points`` values over its bounds (the ratio
   continuous, as in the design), the same NLP solved with the design fixed at each
-  grid point, split over ``--workers`` processes (each builds its own NLP);
+  grid point, split over ``--workers`` processes (each builds its own NLP). The points
+  are walked so that each is next to the one before, and each solve starts from its
+  neighbour's optimum (the fastest grid we know how to run; ``--independent`` starts
+  each from the start design's plans instead, as separate runs would);
 * **sensitivities**: at the optimum and at two other designs (each variable a quarter
   of its range below and above the optimum, clipped to its bounds), each scenario's
   KKT sensitivities (:mod:`sphere_ocp.design.sensitivity`) of its objective, the
   energy and each wheel's RMS torque against central differences of full re-solves
-  (step ``--step`` relative), for every parameter.
+  (step ``--step`` relative; every solve to IPOPT ``--tol``, each re-solve started
+  from the scenario's optimum), for every parameter.
 
 It prints the co-design's optimum and objective against the grid's best, both wall
 times and their ratio, and the sensitivities' largest relative error per quantity
@@ -31,13 +35,14 @@ import os
 os.environ["OPENBLAS_NUM_THREADS"] = "1"  # before numpy: repeatable figures
 
 import argparse
-import itertools
+import dataclasses
 import json
 import logging
 import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,18 +56,45 @@ from sphere_ocp.design.spec import load_design  # noqa: E402
 SMOOTH = ("objective", "energy", "rms_torque_7", "rms_torque_8", "rms_torque_9")
 
 
-def _grid_worker(args: tuple[str, list[dict[str, float]]]) -> list[tuple[dict, float, bool]]:
-    file, points = args
+def _grid_worker(args: tuple[str, list[dict[str, float]], bool]) -> list[tuple]:
+    file, points, chain = args
     spec = load_design(file)
     nlp = DesignNlp(spec)
     solver = nlp.solver()
-    lam_g0, lam_x0 = nlp.start_duals()
+    start_duals = nlp.start_duals()
     out = []
+    prev = None  # the last optimum: x, lam_g, lam_x
     for values in points:
         lbx, ubx = nlp.bounds(values)
-        sol = solver(x0=nlp.start_vector(values), lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg,
-                     lam_g0=lam_g0, lam_x0=lam_x0)  # fmt: skip
-        out.append((values, float(sol["f"]), bool(solver.stats()["success"])))
+        if chain and prev is not None:  # from the neighbouring grid point's optimum
+            x0, lg, lx = prev
+        else:
+            x0, (lg, lx) = nlp.start_vector(values), start_duals
+        t0 = time.perf_counter()
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=nlp.lbg, ubg=nlp.ubg, lam_g0=lg, lam_x0=lx)
+        st = solver.stats()
+        ok = bool(st["success"])
+        if ok:
+            prev = tuple(np.array(sol[k]).ravel() for k in ("x", "lam_g", "lam_x"))
+        it, f = int(st["iter_count"]), float(sol["f"])
+        dt = time.perf_counter() - t0
+        status = "solved" if ok else "FAILED"
+        print(f"    {values}: {status} in {it} iterations, {dt:.1f} s; objective {f:.8g}",
+              flush=True)  # fmt: skip
+        out.append((values, f, ok, it))
+    return out
+
+
+def snake(axes: list[np.ndarray]) -> list[tuple[float, ...]]:
+    """Every grid point, ordered so that consecutive points are neighbours (a
+    boustrophedon path: the inner axes reverse on every step of the outer ones)."""
+    if len(axes) == 1:
+        return [(float(a),) for a in axes[0]]
+    inner = snake(axes[1:])
+    out = []
+    for i, a in enumerate(axes[0]):
+        for p in inner if i % 2 == 0 else inner[::-1]:
+            out.append((float(a), *p))
     return out
 
 
@@ -82,22 +114,31 @@ def co_design(file: str) -> dict:
             "t_build_s": nlp.t_build_s, "spec": spec}  # fmt: skip
 
 
-def grid(file: str, points: int, workers: int) -> dict:
+def grid(file: str, points: int, workers: int, chain: bool) -> dict:
     spec = load_design(file)
     axes = [np.linspace(v.lower, v.upper, points) for v in spec.variables]
-    pts = [dict(zip(spec.names, map(float, p), strict=True)) for p in itertools.product(*axes)]
-    chunks = [pts[i::workers] for i in range(workers)]
+    pts = [dict(zip(spec.names, p, strict=True)) for p in snake(axes)]
+    size = -(-len(pts) // workers)
+    chunks = [pts[i : i + size] for i in range(0, len(pts), size)]
     t0 = time.perf_counter()
     with mp.get_context("spawn").Pool(workers) as pool:
-        rows = [r for part in pool.map(_grid_worker, [(file, c) for c in chunks]) for r in part]
+        rows = [r for part in pool.map(_grid_worker, [(file, c, chain) for c in chunks])
+                for r in part]  # fmt: skip
     wall = time.perf_counter() - t0
     ok = [r for r in rows if r[2]]
     best = min(ok, key=lambda r: r[1]) if ok else None
-    return {"wall_s": wall, "points": len(rows), "solved": len(ok),
+    its = [r[3] for r in rows]
+    return {"wall_s": wall, "points": len(rows), "solved": len(ok), "chain": chain,
+            "median_iterations": float(np.median(its)),
             "best": None if best is None else {"values": best[0], "f": best[1]}}  # fmt: skip
 
 
-def sensitivities(spec, optimum: dict[str, float], step: float) -> list[dict]:
+def _values(ss: ScenarioSensitivity, sol: dict) -> dict[str, float]:
+    vals = ss.reduce(np.array(ss.R(sol["x"], sol["p"])).ravel())[0]
+    return {"objective": sol["f"], **vals}
+
+
+def sensitivities(spec, optimum: dict[str, float], step: float, tol: float) -> list[dict]:
     designs = [("optimum", optimum)]
     for sign, label in ((-1, "below"), (1, "above")):
         d = {v.name: float(np.clip(optimum[v.name] + sign * 0.25 * (v.upper - v.lower),
@@ -106,23 +147,36 @@ def sensitivities(spec, optimum: dict[str, float], step: float) -> list[dict]:
     rows = []
     for label, values in designs:
         for pb in spec.problems_at(values):
+            t0 = time.perf_counter()
+            pb = pb.replace(solver=dataclasses.replace(pb.solver, tol=tol))
             ss = ScenarioSensitivity(pb)
             s = ss.sensitivity()
-            worst: dict[str, float] = {}
+            nominal = ss.solve(s.theta)
+            worst: dict[str, tuple[float, str]] = {}
+            failed = []
             for par in ss.names:
                 h = step * max(abs(s.theta[par]), 1e-3)
-                up = ss.sensitivity({par: s.theta[par] + h})
-                dn = ss.sensitivity({par: s.theta[par] - h})
+                up = ss.solve({**s.theta, par: s.theta[par] + h}, w0=nominal["x"])
+                dn = ss.solve({**s.theta, par: s.theta[par] - h}, w0=nominal["x"])
+                if not (up["success"] and dn["success"]):
+                    failed.append(par)
+                vu, vd = _values(ss, up), _values(ss, dn)
                 for q in SMOOTH:
-                    fd = (up.values[q] - dn.values[q]) / (2 * h)
+                    fd = (vu[q] - vd[q]) / (2 * h)
                     an = s.gradients[q][par]
-                    scale = max(abs(fd), 1e-6 * max(abs(s.values[q]), 1e-12))
+                    scale = max(abs(fd), abs(an), 1e-9 * max(abs(s.values[q]), 1e-12))
                     err = abs(an - fd) / scale
-                    worst[q] = max(worst.get(q, 0.0), err)
-            rows.append({"design": label, "scenario": pb.name, "success": s.success,
-                         "worst_rel_error": worst})  # fmt: skip
-            print(f"  sensitivities at {label}, {pb.name}: " + ", ".join(
-                f"{k} {v:.1e}" for k, v in worst.items()), flush=True)  # fmt: skip
+                    if err >= worst.get(q, (-1.0, ""))[0]:
+                        worst[q] = (err, par)
+            rows.append({"design": label, "values": values, "scenario": pb.name,
+                         "success": s.success, "kkt_residual": s.kkt_residual,
+                         "failed_differences": failed,
+                         "worst_rel_error": {q: w[0] for q, w in worst.items()},
+                         "worst_parameter": {q: w[1] for q, w in worst.items()}})  # fmt: skip
+            print(f"  at {label}, {pb.name} ({time.perf_counter() - t0:.0f} s, KKT residual "
+                  f"{s.kkt_residual:.1e}{', re-solves failed: ' + str(failed) if failed else ''}): "
+                  + ", ".join(f"{k} {v[0]:.1e} ({v[1]})" for k, v in worst.items()),
+                  flush=True)  # fmt: skip
     return rows
 
 
@@ -132,26 +186,39 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--points", type=int, default=6, help="grid points per variable")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--step", type=float, default=1e-4, help="relative difference step")
+    ap.add_argument("--tol", type=float, default=1e-10,
+                    help="IPOPT tol of the sensitivity solves and their re-solves (a "
+                         "difference's error is about tol / step)")  # fmt: skip
     ap.add_argument("--no-grid", action="store_true")
+    ap.add_argument("--independent", action="store_true",
+                    help="start every grid point from the start design's plans, not from "
+                         "its neighbour's optimum")  # fmt: skip
     ap.add_argument("--no-sensitivities", action="store_true")
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--optimum", metavar="JSON",
+                    help="take the co-design from this earlier --json output instead of "
+                         "solving it again (with --no-grid)")  # fmt: skip
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     print(f"co-design of {args.design}", flush=True)
-    cd = co_design(args.design)
-    spec = cd.pop("spec")
+    if args.optimum:
+        cd = json.loads(Path(args.optimum).read_text())["co_design"]
+        spec = load_design(args.design)
+    else:
+        cd = co_design(args.design)
+        spec = cd.pop("spec")
     vals = ", ".join(f"{k} {v:.6g}" for k, v in cd["values"].items())
     print(f"  {'converged' if cd['success'] else 'FAILED'} in {cd['iterations']} iterations, "
           f"{cd['wall_s']:.1f} s wall ({cd['t_build_s']:.1f} s of it building): {vals}; "
           f"objective {cd['f']:.8g}", flush=True)  # fmt: skip
-    out = {"co_design": cd}
+    out: dict[str, Any] = {"co_design": cd}
     if not args.no_grid:
         print(f"grid of {args.points}^{len(spec.variables)} on {args.workers} workers", flush=True)
-        gr = grid(args.design, args.points, args.workers)
+        gr = grid(args.design, args.points, args.workers, chain=not args.independent)
         out["grid"] = gr
         best = gr["best"]
-        print(f"  {gr['solved']} of {gr['points']} solved in {gr['wall_s']:.1f} s wall",
-              flush=True)  # fmt: skip
+        print(f"  {gr['solved']} of {gr['points']} solved in {gr['wall_s']:.1f} s wall, median "
+              f"{gr['median_iterations']:.0f} iterations", flush=True)  # fmt: skip
         if best is not None:
             bvals = ", ".join(f"{k} {v:.6g}" for k, v in best["values"].items())
             rel = (cd["f"] - best["f"]) / abs(best["f"])
@@ -163,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             )
     if not args.no_sensitivities:
         print("sensitivities against central differences of re-solves", flush=True)
-        out["sensitivities"] = sensitivities(spec, cd["values"], args.step)
+        out["sensitivities"] = sensitivities(spec, cd["values"], args.step, args.tol)
         worst = max(max(r["worst_rel_error"].values()) for r in out["sensitivities"])
         print(
             f"  largest relative error over every parameter, design and scenario: "
