@@ -8,11 +8,12 @@ motor through a two-stage gearhead."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from support.paths import PROBLEMS
+from support.paths import PROBLEMS, ROOT
 
 from sphere_ocp import cli
 from sphere_ocp.design.nlp import DesignNlp
@@ -167,3 +168,32 @@ def test_bounds_that_make_the_scenario_infeasible_exit_1_with_what_it_has(tmp_pa
     assert summary["success"] is False
     assert summary["variables"][0]["name"] == "ratio"
     assert (out / "design_history.csv").is_file() and (out / "report.md").is_file()
+
+
+def test_the_readme_design_command_names_a_valid_design_file():
+    text = (ROOT / "README.md").read_text()
+    files = re.findall(r"sphere-ocp design (problems/\S+\.yaml) --out", text)
+    assert files, "the README shows no design command"
+    for f in files:
+        spec = load_design(ROOT / f)
+        assert spec.scenarios and spec.variables
+
+
+def test_a_singular_kkt_system_from_dependent_active_rows_is_solved_exactly():
+    # min 0.5 |x|^2 - c.x subject to x0 = 1 written twice: the primal step is unique,
+    # the multipliers are not, and K is singular.
+    import casadi as ca
+
+    from sphere_ocp.design.sensitivity import _solve_checked
+
+    H = np.diag([2.0, 3.0, 1.0])
+    A = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    K = np.block([[H, A.T], [A, np.zeros((3, 3))]])
+    dx = np.array([0.5, -0.2, 0.7])  # the unique primal answer for this right-hand side
+    lam = np.array([0.3, 0.1, -0.4])
+    rhs = K @ np.r_[dx, lam]
+    out, residual = _solve_checked(ca.sparsify(ca.DM(K)), ca.DM(rhs), nx_primal=3)
+    out = np.array(out).ravel()
+    assert residual < 1e-10
+    assert np.allclose(out[:3], dx, atol=1e-10)
+    assert np.isclose(out[3] + out[4], lam[0] + lam[1], atol=1e-10)

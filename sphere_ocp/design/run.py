@@ -281,7 +281,8 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
            sensitivities: bool = True, scan: bool = True) -> DesignResult:  # fmt: skip
     """Run a design study: the design NLP from the start, the scenarios planned from the
     defaults at its optimum, the catalog snap and the sensitivities there."""
-    log.info("design %s: planning %d scenarios at the start", spec.name, len(spec.scenarios))
+    n = len(spec.scenarios)
+    log.info("design %s: planning %d scenario%s at the start", spec.name, n, "" if n == 1 else "s")
     nlp = DesignNlp(spec, verbose=verbose)
     history: list[dict[str, float]] = []
     recording = {"on": True}
@@ -314,10 +315,10 @@ def design(spec: DesignSpec, *, verbose: bool = False, snapping: bool = True,
         if snapping:
             snapped = snap(spec, values, plans)
         if sensitivities:
-            for pb in plans.problems:
+            for pb, planned in zip(plans.problems, plans.results, strict=True):
                 log.info("sensitivities of %s", pb.name)
                 try:
-                    s = ScenarioSensitivity(pb).sensitivity()
+                    s = ScenarioSensitivity(pb, start=planned).sensitivity()
                 except RuntimeError as exc:  # a solve or a linear system that fails
                     log.warning("no sensitivities of %s: %s", pb.name, str(exc)[:200])
                     sens.append({"scenario": pb.name, "error": str(exc)[:500]})

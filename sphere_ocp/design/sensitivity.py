@@ -34,6 +34,7 @@ import casadi as ca
 import numpy as np
 
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
+from sphere_ocp.ocp.solving.result import OcpResult
 from sphere_ocp.ocp.solving.solver import ipopt_options
 from sphere_ocp.state import WHEEL_RATES, WHEELS
 
@@ -53,24 +54,41 @@ from .transcription import (
 
 def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float]:
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
-    systems where MUMPS through CasADi and an LU without pivoting did not; a residual
-    above 1e-8 of the right-hand side's size is logged."""
+    systems where MUMPS through CasADi and an LU without pivoting did not; returns the
+    answer and its residual relative to the right-hand side (above 1e-8 is logged)."""
+    scale = max(float(ca.norm_inf(rhs)), 1e-300)
     try:
         out = ca.solve(K, rhs, "qr")
     except RuntimeError:
-        # A rank-deficient active set (dependent active rows): the least-norm-like answer
-        # of the system regularised as IPOPT does (+d on the primal, -d on the dual block).
+        # A rank-deficient active set (dependent active rows). The system is consistent
+        # (the primal step is unique, the multipliers are not): regularise as IPOPT does
+        # (+d on the primal, -d on the dual block) and refine against K itself, which
+        # converges to an exact solution of the singular system.
         n = K.size1()
-        d = 1e-9 * max(float(ca.norm_inf(K)), 1.0)
+        d = REG_SHARE * max(float(ca.norm_inf(K)), 1.0)
         nx = nx_primal if nx_primal is not None else n
         reg = ca.DM(ca.Sparsity.diag(n), np.r_[np.full(nx, d), np.full(n - nx, -d)])
-        log.warning("the KKT system is singular: solved regularised by %.1e", d)
-        out = ca.solve(K + reg, rhs, "qr")
-    res = float(ca.norm_inf(ca.mtimes(K, out) - rhs))
-    if res > 1e-8 * max(float(ca.norm_inf(rhs)), 1e-300):
-        log.warning("the KKT system is solved to a residual of %.2g only", res)
-    return out, res / max(float(ca.norm_inf(rhs)), 1e-300)
+        Kr = K + reg
+        ls = ca.Linsol("kkt", "qr", Kr.sparsity())
+        ls.sfact(Kr)
+        ls.nfact(Kr)
+        out = ls.solve(Kr, rhs)
+        for _ in range(REFINE_STEPS):
+            r = rhs - ca.mtimes(K, out)
+            if float(ca.norm_inf(r)) <= 1e-12 * scale:
+                break
+            out = out + ls.solve(Kr, r)
+        log.info("the KKT system is singular: solved regularised by %.1e and refined", d)
+    res = float(ca.norm_inf(ca.mtimes(K, out) - rhs)) / scale
+    if res > 1e-8:
+        log.warning("the KKT system is solved to a relative residual of %.2g only", res)
+    return out, res
 
+
+#: Iterative refinement steps on a singular KKT system at most.
+REFINE_STEPS = 50
+#: The regularisation of a singular KKT system, as a share of its largest entry.
+REG_SHARE = 1e-10
 
 log = logging.getLogger(__name__)
 
@@ -97,9 +115,9 @@ class Sensitivity:
     success : bool
         The scenario's solve converged.
     kkt_residual : float
-        The KKT system's residual, relative to its right-hand side: above 1e-8 the
-        active set was rank-deficient and the system was solved regularised (the
-        derivatives are then approximate).
+        The KKT system's residual, relative to its right-hand side. A rank-deficient
+        active set is solved regularised and refined; a residual above 1e-8 says the
+        refinement did not converge, and the derivatives are then approximate.
     """
 
     theta: dict[str, float]
@@ -123,9 +141,12 @@ class ScenarioSensitivity:
     ----------
     problem : OcpProblem
         The scenario, its robot and motor the nominal ones.
+    start : OcpResult, optional
+        A plan of the same scenario to start from (any transcription or mesh: it is
+        interpolated); default, the scenario planned from the defaults on its mesh.
     """
 
-    def __init__(self, problem: OcpProblem):
+    def __init__(self, problem: OcpProblem, start: OcpResult | None = None):
         pb = problem.replace(solver=dataclasses.replace(problem.solver, transcription="lifted"))
         self.problem = pb
         tr = DesignTranscription(pb)
@@ -166,13 +187,14 @@ class ScenarioSensitivity:
             [ca.hessian(lag, w)[0], ca.jacobian(grad, th), ca.jacobian(g, w), ca.jacobian(g, th),
              ca.gradient(lag, th)],
         )  # fmt: skip
-        self.w0 = self._start()
+        self.w0 = self._start(start)
 
-    def _start(self) -> np.ndarray:
+    def _start(self, first: OcpResult | None) -> np.ndarray:
         from sphere_ocp.ocp.guess.guesses import from_result
         from sphere_ocp.ocp.solving.solver import solve
 
-        first = solve(self.problem.with_discretisation(refine=False), verbose=False)
+        if first is None:
+            first = solve(self.problem.with_discretisation(refine=False), verbose=False)
         g = from_result(first)
         n = self.tr.layout.N
         tmid = g.T * 0.5 * (self.tr.fractions[:-1] + self.tr.fractions[1:])
