@@ -92,15 +92,14 @@ def design_report(res: Any) -> str:
             if "error" in s:
                 lines += [f"### {s['scenario']}", "", f"No sensitivities: {s['error']}", ""]
                 continue
+            lines += [f"### {s['scenario']}", ""]
             if s.get("kkt_residual", 0.0) > 1e-8:
                 lines += [
-                    f"*{s['scenario']}: approximate (its active set is rank-deficient; the "
-                    f"KKT system's relative residual is {s['kkt_residual']:.1e}).*",
+                    "*Approximate: its active set is rank-deficient, and the KKT system's "
+                    f"relative residual is {s['kkt_residual']:.1e}.*",
                     "",
                 ]
             lines += [
-                f"### {s['scenario']}",
-                "",
                 "| change | objective | peak torque [mN m] | RMS torque [mN m] | energy [J] |",
                 "|---|---|---|---|---|",
             ]
