@@ -15,12 +15,14 @@ For a design file (default ``problems/design_paper.yaml``) it runs, in the same 
   of its range below and above the optimum, clipped to its bounds), each scenario's
   KKT sensitivities (:mod:`sphere_ocp.design.sensitivity`) of its objective, the
   energy and each wheel's RMS torque against central differences of full re-solves
-  (step ``--step`` relative; every solve to IPOPT ``--tol``, each re-solve started
-  from the scenario's optimum), for every parameter.
+  (steps ``--steps`` relative, each derivative judged at the step where it agrees
+  best; every solve to IPOPT ``--tol``, each re-solve started from the scenario's
+  optimum), for every parameter.
 
 It prints the co-design's optimum and objective against the grid's best, both wall
 times and their ratio, and the sensitivities' largest relative error per quantity
-(peak values are left out: they are maxima, with kinks). It never fails on them.
+(the peak values only where no kink lies at the optimum or within the step). It never
+fails on them.
 
 Run::
 
@@ -52,8 +54,18 @@ sys.path.insert(0, str(ROOT))
 from sphere_ocp.design.nlp import DesignNlp  # noqa: E402
 from sphere_ocp.design.sensitivity import ScenarioSensitivity  # noqa: E402
 from sphere_ocp.design.spec import load_design  # noqa: E402
+from sphere_ocp.state import WHEELS  # noqa: E402
 
-SMOOTH = ("objective", "energy", "rms_torque_7", "rms_torque_8", "rms_torque_9")
+#: The size a relative step is taken of where a parameter's value is smaller (psi0 is 0
+#: on the paper's robot: a step relative to it would be lost in the solves' tolerance).
+STEP_FLOOR = {"psi0_deg": 10.0, "alpha_deg": 10.0}
+#: A derivative that changes its value by less than this share over the parameter's
+#: whole size (its value, or STEP_FLOOR) counts as zero.
+ZERO_DERIVATIVE = 1e-8
+SMOOTH = ("objective", "energy", *(f"rms_torque_{j}" for j in WHEELS))
+#: Maxima: compared where no other interval or wheel reaches them, at the optimum and
+#: at both re-solves.
+PEAKS = tuple(f"{k}_{j}" for k in ("peak_torque", "peak_speed") for j in WHEELS)
 
 
 def _grid_worker(args: tuple[str, list[dict[str, float]], bool]) -> list[tuple]:
@@ -133,51 +145,77 @@ def grid(file: str, points: int, workers: int, chain: bool) -> dict:
             "best": None if best is None else {"values": best[0], "f": best[1]}}  # fmt: skip
 
 
-def _values(ss: ScenarioSensitivity, sol: dict) -> dict[str, float]:
-    vals = ss.reduce(np.array(ss.R(sol["x"], sol["p"])).ravel())[0]
-    return {"objective": sol["f"], **vals}
+def _values(ss: ScenarioSensitivity, sol: dict) -> tuple[dict[str, float], dict[str, int]]:
+    vals, active, _ = ss.reduce(np.array(ss.R(sol["x"], sol["p"])).ravel())
+    return {"objective": sol["f"], **vals}, active
 
 
-def sensitivities(spec, optimum: dict[str, float], step: float, tol: float) -> list[dict]:
+def _sensitivity_worker(args: tuple[str, str, dict[str, float], str, tuple, float]) -> dict:
+    file, label, values, name, steps, tol = args
+    t0 = time.perf_counter()
+    spec = load_design(file)
+    pb = next(p for p in spec.problems_at(values) if p.name == name)
+    pb = pb.replace(solver=dataclasses.replace(pb.solver, tol=tol))
+    ss = ScenarioSensitivity(pb)
+    s = ss.sensitivity()
+    nominal = ss.solve(s.theta)
+    active = _values(ss, nominal)[1]
+    compared: set[str] = set()
+    worst: dict[str, tuple[float, str, float]] = {}  # error, parameter, step
+    pair: dict[str, tuple[float, float, float]] = {}  # analytic, difference, value / scale
+    failed = []
+    for par in ss.names:
+        scale = max(abs(s.theta[par]), STEP_FLOOR.get(par, 1e-3))
+        best: dict[str, tuple[float, float, float]] = {}  # q -> error, step, difference
+        for step in steps:
+            h = step * scale
+            up = ss.solve({**s.theta, par: s.theta[par] + h}, w0=nominal["x"])
+            dn = ss.solve({**s.theta, par: s.theta[par] - h}, w0=nominal["x"])
+            if not (up["success"] and dn["success"]):
+                failed.append((par, step))
+                continue
+            (vu, au), (vd, ad) = _values(ss, up), _values(ss, dn)
+            for q in SMOOTH + PEAKS:
+                if q in PEAKS and (s.kinks.get(q) or not au[q] == ad[q] == active[q]):
+                    continue  # a kink at the optimum or within the step
+                fd = (vu[q] - vd[q]) / (2 * h)
+                an = s.gradients[q][par]
+                # A derivative below ZERO_DERIVATIVE (the value's relative change over
+                # the parameter's whole size) is zero for a designer: judged so.
+                floor = ZERO_DERIVATIVE * abs(s.values[q]) / scale
+                err = abs(an - fd) / max(abs(fd), abs(an), floor, 1e-300)
+                if q not in best or err < best[q][0]:
+                    best[q] = (err, step, fd)
+        for q, (err, step, fd) in best.items():
+            compared.add(q)
+            if err >= worst.get(q, (-1.0, "", 0.0))[0]:
+                worst[q] = (err, par, step)
+                pair[q] = (s.gradients[q][par], fd, s.values[q] / scale)
+    row = {"design": label, "values": values, "scenario": name, "success": s.success,
+           "kkt_residual": s.kkt_residual, "failed_differences": failed,
+           "worst_rel_error": {q: w[0] for q, w in worst.items()},
+           "worst_parameter": {q: w[1] for q, w in worst.items()},
+           "worst_step": {q: w[2] for q, w in worst.items()},
+           "worst_analytic_difference_valuescale": pair,
+           "peaks_not_compared": sorted(set(PEAKS) - compared)}  # fmt: skip
+    print(f"  at {label}, {name} ({time.perf_counter() - t0:.0f} s, KKT residual "
+          f"{s.kkt_residual:.1e}{', re-solves failed: ' + str(failed) if failed else ''}): "
+          + ", ".join(f"{k} {v[0]:.1e} ({v[1]})" for k, v in worst.items()),
+          flush=True)  # fmt: skip
+    return row
+
+
+def sensitivities(file: str, spec, optimum: dict[str, float], steps: tuple, tol: float,
+                  workers: int) -> list[dict]:  # fmt: skip
     designs = [("optimum", optimum)]
     for sign, label in ((-1, "below"), (1, "above")):
         d = {v.name: float(np.clip(optimum[v.name] + sign * 0.25 * (v.upper - v.lower),
                                    v.lower, v.upper)) for v in spec.variables}  # fmt: skip
         designs.append((label, d))
-    rows = []
-    for label, values in designs:
-        for pb in spec.problems_at(values):
-            t0 = time.perf_counter()
-            pb = pb.replace(solver=dataclasses.replace(pb.solver, tol=tol))
-            ss = ScenarioSensitivity(pb)
-            s = ss.sensitivity()
-            nominal = ss.solve(s.theta)
-            worst: dict[str, tuple[float, str]] = {}
-            failed = []
-            for par in ss.names:
-                h = step * max(abs(s.theta[par]), 1e-3)
-                up = ss.solve({**s.theta, par: s.theta[par] + h}, w0=nominal["x"])
-                dn = ss.solve({**s.theta, par: s.theta[par] - h}, w0=nominal["x"])
-                if not (up["success"] and dn["success"]):
-                    failed.append(par)
-                vu, vd = _values(ss, up), _values(ss, dn)
-                for q in SMOOTH:
-                    fd = (vu[q] - vd[q]) / (2 * h)
-                    an = s.gradients[q][par]
-                    scale = max(abs(fd), abs(an), 1e-9 * max(abs(s.values[q]), 1e-12))
-                    err = abs(an - fd) / scale
-                    if err >= worst.get(q, (-1.0, ""))[0]:
-                        worst[q] = (err, par)
-            rows.append({"design": label, "values": values, "scenario": pb.name,
-                         "success": s.success, "kkt_residual": s.kkt_residual,
-                         "failed_differences": failed,
-                         "worst_rel_error": {q: w[0] for q, w in worst.items()},
-                         "worst_parameter": {q: w[1] for q, w in worst.items()}})  # fmt: skip
-            print(f"  at {label}, {pb.name} ({time.perf_counter() - t0:.0f} s, KKT residual "
-                  f"{s.kkt_residual:.1e}{', re-solves failed: ' + str(failed) if failed else ''}): "
-                  + ", ".join(f"{k} {v[0]:.1e} ({v[1]})" for k, v in worst.items()),
-                  flush=True)  # fmt: skip
-    return rows
+    tasks = [(file, label, values, pb.name, steps, tol)
+             for label, values in designs for pb in spec.problems_at(values)]  # fmt: skip
+    with mp.get_context("spawn").Pool(workers) as pool:
+        return pool.map(_sensitivity_worker, tasks, chunksize=1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -185,8 +223,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("design", nargs="?", default=str(ROOT / "problems" / "design_paper.yaml"))
     ap.add_argument("--points", type=int, default=6, help="grid points per variable")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--step", type=float, default=1e-4, help="relative difference step")
-    ap.add_argument("--tol", type=float, default=1e-10,
+    ap.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-4],
+                    help="relative difference steps: each derivative is judged at the one "
+                         "of them where the difference agrees best (a difference's error "
+                         "falls with the step until the solves' tolerance takes over)")  # fmt: skip
+    ap.add_argument("--tol", type=float, default=1e-12,
                     help="IPOPT tol of the sensitivity solves and their re-solves (a "
                          "difference's error is about tol / step)")  # fmt: skip
     ap.add_argument("--no-grid", action="store_true")
@@ -230,12 +271,16 @@ def main(argv: list[str] | None = None) -> int:
             )
     if not args.no_sensitivities:
         print("sensitivities against central differences of re-solves", flush=True)
-        out["sensitivities"] = sensitivities(spec, cd["values"], args.step, args.tol)
-        worst = max(max(r["worst_rel_error"].values()) for r in out["sensitivities"])
-        print(
-            f"  largest relative error over every parameter, design and scenario: "
-            f"{worst:.2e} (target 1e-4)"
+        out["sensitivities"] = sensitivities(
+            args.design, spec, cd["values"], tuple(args.steps), args.tol, args.workers
         )
+        rows = out["sensitivities"]
+        for label, names in (("objective, energy and RMS torques", SMOOTH), ("peaks", PEAKS)):
+            errs = [e for r in rows for q, e in r["worst_rel_error"].items() if q in names]
+            over = sum(e > 1e-4 for e in errs)
+            top = max(errs, default=float("nan"))
+            print(f"  {label}: largest relative error {top:.2e} over every parameter, design "
+                  f"and scenario; {over} of {len(errs)} above 1e-4")  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=str))
     return 0
