@@ -179,12 +179,16 @@ def test_the_readme_design_command_names_a_valid_design_file():
         assert spec.scenarios and spec.variables
 
 
-def test_a_singular_kkt_system_from_dependent_active_rows_is_solved_exactly():
-    # min 0.5 |x|^2 - c.x subject to x0 = 1 written twice: the primal step is unique,
-    # the multipliers are not, and K is singular.
+def test_a_singular_kkt_system_from_dependent_active_rows_is_solved_exactly(monkeypatch):
+    # Three active rows, the first two the same: the primal step is unique, the
+    # multipliers are not, and K is singular. A regularisation large enough to be
+    # visible (1e-4) leaves the answer exact only if it is refined away.
     import casadi as ca
 
+    from sphere_ocp.design import sensitivity
     from sphere_ocp.design.sensitivity import _solve_checked
+
+    monkeypatch.setattr(sensitivity, "REG_SHARE", 1e-4)
 
     H = np.diag([2.0, 3.0, 1.0])
     A = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .sensitivity import KKT_RESIDUAL_OK
+
 #: The step each sensitivity is shown for, and its text.
 STEPS = {
     "L1": (0.01, "1 cm more L1"), "r": (0.01, "1 cm more r"),
@@ -93,7 +95,7 @@ def design_report(res: Any) -> str:
                 lines += [f"### {s['scenario']}", "", f"No sensitivities: {s['error']}", ""]
                 continue
             lines += [f"### {s['scenario']}", ""]
-            if s.get("kkt_residual", 0.0) > 1e-8:
+            if s.get("kkt_residual", 0.0) > KKT_RESIDUAL_OK:
                 lines += [
                     "*Approximate: its active set is rank-deficient, and the KKT system's "
                     f"relative residual is {s['kkt_residual']:.1e}.*",

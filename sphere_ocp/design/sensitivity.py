@@ -51,11 +51,21 @@ from .transcription import (
     torques,
 )
 
+log = logging.getLogger(__name__)
+
+#: Iterative refinement steps on a singular KKT system at most.
+REFINE_STEPS = 50
+#: The regularisation of a singular KKT system, as a share of its largest entry.
+REG_SHARE = 1e-10
+#: A KKT system solved to a larger relative residual gives approximate derivatives.
+KKT_RESIDUAL_OK = 1e-8
+
 
 def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float]:
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
     systems where MUMPS through CasADi and an LU without pivoting did not; returns the
-    answer and its residual relative to the right-hand side (above 1e-8 is logged)."""
+    answer and its residual relative to the right-hand side (logged above
+    :data:`KKT_RESIDUAL_OK`)."""
     scale = max(float(ca.norm_inf(rhs)), 1e-300)
     try:
         out = ca.solve(K, rhs, "qr")
@@ -80,17 +90,10 @@ def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[
             out = out + ls.solve(Kr, r)
         log.info("the KKT system is singular: solved regularised by %.1e and refined", d)
     res = float(ca.norm_inf(ca.mtimes(K, out) - rhs)) / scale
-    if res > 1e-8:
+    if res > KKT_RESIDUAL_OK:
         log.warning("the KKT system is solved to a relative residual of %.2g only", res)
     return out, res
 
-
-#: Iterative refinement steps on a singular KKT system at most.
-REFINE_STEPS = 50
-#: The regularisation of a singular KKT system, as a share of its largest entry.
-REG_SHARE = 1e-10
-
-log = logging.getLogger(__name__)
 
 #: An inequality row or a bound whose multiplier exceeds this is active.
 ACTIVE_LAMBDA = 1e-7
@@ -116,8 +119,9 @@ class Sensitivity:
         The scenario's solve converged.
     kkt_residual : float
         The KKT system's residual, relative to its right-hand side. A rank-deficient
-        active set is solved regularised and refined; a residual above 1e-8 says the
-        refinement did not converge, and the derivatives are then approximate.
+        active set is solved regularised and refined; a residual above
+        :data:`KKT_RESIDUAL_OK` says the refinement did not converge, and the
+        derivatives are then approximate.
     """
 
     theta: dict[str, float]
