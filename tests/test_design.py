@@ -96,10 +96,13 @@ def test_sensitivities_agree_with_central_differences_of_re_solves(tmp_path):
     ss = ScenarioSensitivity(pb)
     s = ss.sensitivity()
     assert s.success
+    assert not s.one_sided  # the active rows are independent
     for par in ("L1", "alpha_deg", "ratio", "m1", "J_B2"):
         h = 1e-4 * abs(s.theta[par])
+        assert s.radius[par] is None or s.radius[par] > h, par  # the step stays in reach
         up = ss.sensitivity({par: s.theta[par] + h})
         dn = ss.sensitivity({par: s.theta[par] - h})
+        assert up.radius[par] is None or up.radius[par] > h, par
         for name in ("objective", "rms_torque_8", "energy"):
             fd = (up.values[name] - dn.values[name]) / (2 * h)
             an = s.gradients[name][par]
@@ -196,8 +199,59 @@ def test_a_singular_kkt_system_from_dependent_active_rows_is_solved_exactly(monk
     dx = np.array([0.5, -0.2, 0.7])  # the unique primal answer for this right-hand side
     lam = np.array([0.3, 0.1, -0.4])
     rhs = K @ np.r_[dx, lam]
-    out, residual = _solve_checked(ca.sparsify(ca.DM(K)), ca.DM(rhs), nx_primal=3)
+    out, residual, singular = _solve_checked(ca.sparsify(ca.DM(K)), ca.DM(rhs), nx_primal=3)
+    assert singular
     out = np.array(out).ravel()
     assert residual < 1e-10
     assert np.allclose(out[:3], dx, atol=1e-10)
     assert np.isclose(out[3] + out[4], lam[0] + lam[1], atol=1e-10)
+
+
+def _toy_derivatives(f, g, x, theta, theta0, lbg, ubg):
+    """Solve a toy NLP in ``x`` at ``theta0`` with IPOPT and take kkt_derivatives."""
+    import casadi as ca
+
+    from sphere_ocp.design.sensitivity import kkt_derivatives
+
+    lam = ca.SX.sym("lam", g.size1())
+    lag = f + ca.dot(lam, g)
+    nlp = {"x": x, "p": theta, "f": f, "g": g}
+    solver = ca.nlpsol("toy", "ipopt", nlp, {"print_time": False, "ipopt.print_level": 0,
+                                              "ipopt.tol": 1e-12})  # fmt: skip
+    sol = solver(x0=np.zeros(x.size1()), p=theta0, lbg=lbg, ubg=ubg)
+    assert solver.stats()["success"]
+    parts = ca.Function("parts", [x, theta, lam], [
+        ca.hessian(lag, x)[0], ca.jacobian(ca.gradient(lag, x), theta), ca.jacobian(g, x),
+        ca.jacobian(g, theta), ca.gradient(lag, theta)])  # fmt: skip
+    xs, lg = np.array(sol["x"]).ravel(), np.array(sol["lam_g"]).ravel()
+    gs = np.array(ca.Function("g", [x, theta], [g])(xs, theta0)).ravel()
+    inf = np.full(x.size1(), np.inf)
+    return kkt_derivatives(parts(xs, theta0, lg), xs, gs, lg, np.array(sol["lam_x"]).ravel(),
+                           (np.asarray(lbg, float), np.asarray(ubg, float)), (-inf, inf))  # fmt: skip
+
+
+def test_the_active_sets_reach_is_where_a_row_or_a_multiplier_meets_its_bound():
+    # min (x - t1)^2 + (y - t2)^2, x >= 1, y <= 2.5, at t = (0, 2): x = 1 held by its
+    # row (multiplier -2(1 - t1), zero at t1 = 1), y = t2 free until t2 = 2.5.
+    import casadi as ca
+
+    x, t = ca.SX.sym("x", 2), ca.SX.sym("t", 2)
+    f = (x[0] - t[0]) ** 2 + (x[1] - t[1]) ** 2
+    k = _toy_derivatives(f, x, x, t, [0.0, 2.0], [1.0, -np.inf], [np.inf, 2.5])
+    assert np.allclose(k["dfdp"], [-2.0, 0.0], atol=1e-8)  # v = (1 - t1)^2
+    assert np.allclose(k["dxdp"], [[0.0, 0.0], [0.0, 1.0]], atol=1e-8)
+    assert np.allclose(k["radius"], [1.0, 0.5], rtol=1e-6)
+    assert k["one_sided"] is None
+
+
+def test_a_kink_from_dependent_active_rows_gives_both_one_sided_derivatives():
+    # min x with x >= t and x >= -t: v(t) = |t|. At t = 0 both rows hold x = 0, their
+    # multipliers are any pair summing to -1, and v's derivatives are -1 and +1.
+    import casadi as ca
+
+    x, t = ca.SX.sym("x"), ca.SX.sym("t")
+    k = _toy_derivatives(x, ca.vertcat(x - t, x + t), x, t, [0.0], [0.0, 0.0],
+                         [np.inf, np.inf])  # fmt: skip
+    assert k["one_sided"] is not None
+    assert np.allclose(k["one_sided"][:, 0], [-1.0, 1.0], atol=1e-8)
+    assert k["dfdp"][0] == pytest.approx(0.0, abs=1e-6)  # IPOPT's central multipliers

@@ -14,10 +14,19 @@ dynamics points; and the energy, positive work plus copper loss, over the wheels
 A maximum that another interval (or point) reaches within :data:`KINK_RTOL` is a kink:
 the derivative given is the active one's, and the entry says so.
 
-The active set is read from the multipliers (above :data:`ACTIVE_LAMBDA`). Where a
-constraint is weakly active (at its bound with a multiplier near zero) the optimum is
-not differentiable there: the derivative given is one side's, and a central difference
-across it differs (docs/benchmarks.md, "Structure design").
+The active set is read from the multipliers (above :data:`ACTIVE_LAMBDA`). The
+derivatives hold while it does: :attr:`Sensitivity.radius` gives, per parameter, the
+change at which (to first order) an inactive constraint reaches its bound or an active
+one's multiplier reaches zero. Over a larger change the plan's structure changes, and a
+difference across it is a secant of pieces, not this derivative.
+
+Where the active rows are dependent (a rank-deficient active set: several constraints
+pin the same variables, as the positive-work slacks of a coasting wheel do), the
+multipliers are not unique. The objective's directional derivatives are then the
+Lagrangian's derivative maximised (forward) and minimised (backward) over the multiplier
+set (Gauvin and Dubeau's theorem, under Mangasarian-Fromovitz): two small LPs per
+parameter (HiGHS), :attr:`Sensitivity.one_sided`. Where they differ the objective has a
+kink in that parameter, and the entry says so.
 
 nlpsol's own derivatives (``solver.factory(..., ["jac:x:p"])``) failed to evaluate on
 these NLPs; the same KKT system is solved here, by a sparse QR.
@@ -35,7 +44,7 @@ import numpy as np
 
 from sphere_ocp.ocp.problem.ocp_problem import OcpProblem
 from sphere_ocp.ocp.solving.result import OcpResult
-from sphere_ocp.ocp.solving.solver import ipopt_options
+from sphere_ocp.ocp.solving.solver import NEARBY_WARM_START_OPTIONS, ipopt_options
 from sphere_ocp.state import WHEEL_RATES, WHEELS
 
 from .transcription import (
@@ -61,11 +70,12 @@ REG_SHARE = 1e-10
 KKT_RESIDUAL_OK = 1e-8
 
 
-def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float]:
+def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float, bool]:
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
     systems where MUMPS through CasADi and an LU without pivoting did not; returns the
-    answer and its residual relative to the right-hand side (logged above
-    :data:`KKT_RESIDUAL_OK`)."""
+    answer, its residual relative to the right-hand side (logged above
+    :data:`KKT_RESIDUAL_OK`) and whether ``K`` was singular."""
+    singular = False
     scale = max(float(ca.norm_inf(rhs)), 1e-300)
     try:
         out = ca.solve(K, rhs, "qr")
@@ -89,10 +99,56 @@ def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[
                 break
             out = out + ls.solve(Kr, r)
         log.info("the KKT system is singular: solved regularised by %.1e and refined", d)
+        singular = True
     res = float(ca.norm_inf(ca.mtimes(K, out) - rhs)) / scale
     if res > KKT_RESIDUAL_OK:
         log.warning("the KKT system is solved to a relative residual of %.2g only", res)
-    return out, res
+    return out, res, singular
+
+
+#: One-sided derivatives of the objective that differ by more than this share of their
+#: size (or of :data:`SPREAD_ATOL`) are a kink.
+SPREAD_RTOL = 1e-6
+SPREAD_ATOL = 1e-9
+#: The LPs' primal feasibility tolerance (HiGHS), on the stationarity rows.
+LP_TOL = 1e-10
+
+
+def one_sided_differ(backward: Any, forward: Any) -> Any:
+    """Whether one-sided derivatives differ (a kink), by :data:`SPREAD_RTOL`."""
+    size = np.maximum(np.abs(forward), np.abs(backward))
+    return np.abs(np.asarray(forward) - backward) > SPREAD_RTOL * size + SPREAD_ATOL
+
+
+def multiplier_range(At: ca.DM, mu: np.ndarray, sign: np.ndarray, c: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """``(min, max)`` of ``c[:, j] . (mu + dmu)`` over the multiplier set, per column j:
+    ``At dmu = 0`` (stationarity kept), ``mu + dmu`` of each inequality on its side
+    (``sign`` +1: at an upper bound, >= 0; -1: at a lower bound, <= 0; 0: an equality,
+    free). The set is bounded under Mangasarian-Fromovitz; a box of 1e3 times the
+    largest multiplier keeps the LPs bounded regardless, and an answer on it is logged.
+    """
+    n = mu.size
+    box = 1e3 * max(1.0, float(np.max(np.abs(mu), initial=0.0)))
+    lo = np.where(sign > 0, -mu, -box)
+    hi = np.where(sign < 0, -mu, box)
+    opts = {"highs": {"output_flag": False, "log_to_console": False,
+                      "primal_feasibility_tolerance": LP_TOL,
+                      "dual_feasibility_tolerance": LP_TOL}}  # fmt: skip
+    lp = ca.conic("multipliers", "highs", {"a": At.sparsity(), "h": ca.Sparsity(n, n)}, opts)
+    zero = np.zeros(At.size1())
+    out = np.zeros((2, c.shape[1]))
+    for j in range(c.shape[1]):
+        base = float(c[:, j] @ mu)
+        for k, direction in enumerate((1.0, -1.0)):
+            sol = lp(g=direction * c[:, j], a=At, lba=zero, uba=zero, lbx=lo, ubx=hi)
+            if not lp.stats().get("success"):
+                raise RuntimeError(f"the multiplier LP failed: {lp.stats().get('return_status')}")
+            d = np.array(sol["x"]).ravel()
+            if np.any(np.isclose(np.abs(d), box)):
+                log.warning("the multiplier set reaches the LP's box: the range is a bound")
+            out[k, j] = base + float(c[:, j] @ d)
+    return out[0], out[1]
 
 
 #: An inequality row or a bound whose multiplier exceeds this is active.
@@ -122,6 +178,13 @@ class Sensitivity:
         active set is solved regularised and refined; a residual above
         :data:`KKT_RESIDUAL_OK` says the refinement did not converge, and the
         derivatives are then approximate.
+    radius : dict
+        Per parameter, the change (its units) at which the active set changes, to first
+        order (None: no change ahead). The derivatives hold within it.
+    one_sided : dict
+        Where the multipliers are not unique: the objective's backward and forward
+        derivatives, per parameter (``{"objective": {parameter: [backward, forward]}}``);
+        ``kinks["objective"]`` says whether any pair differs. Empty otherwise.
     """
 
     theta: dict[str, float]
@@ -131,10 +194,83 @@ class Sensitivity:
     success: bool
     status: str
     kkt_residual: float = 0.0
+    radius: dict[str, float | None] = dataclasses.field(default_factory=dict)
+    one_sided: dict[str, dict[str, list[float]]] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
         return dataclasses.asdict(self)
+
+
+def _reach(room_up: np.ndarray, room_down: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """Per column of ``rate`` (the rows' derivatives in one parameter), the smallest
+    change of the parameter, either way, that closes a row's room to a bound (a row
+    rising towards its upper bound falls towards its lower one the other way)."""
+    room = np.minimum(room_up, room_down)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = room / np.abs(rate)
+    return np.min(np.where(np.isnan(t), np.inf, t), axis=0, initial=np.inf)
+
+
+def kkt_derivatives(
+    parts: Any, x: np.ndarray, g: np.ndarray, lam_g: np.ndarray, lam_x: np.ndarray,
+    g_bounds: tuple[np.ndarray, np.ndarray], x_bounds: tuple[np.ndarray, np.ndarray],
+) -> dict[str, Any]:  # fmt: skip
+    """The derivatives at a solution ``(x, lam_g, lam_x)`` of ``min f(x, theta)``,
+    ``lbg <= g(x, theta) <= ubg``, ``lbx <= x <= ubx`` (CasADi's sign conventions), from
+    its KKT conditions with the active set it found: equalities; inequality rows and
+    bounds with a multiplier above :data:`ACTIVE_LAMBDA` (an active bound holds its
+    variable).
+
+    ``parts`` is ``(H, H_xtheta, g_x, g_theta, L_theta)`` of the Lagrangian
+    ``L = f + lam_g' g``. ``dJ*/dtheta = L_theta`` (the envelope theorem);
+    ``[dx; dmu]`` solves ``[H A'; A 0] [dx; dmu] = -[H_xtheta; A_theta]``.
+
+    Returns ``dfdp`` (npar,), ``dxdp`` (nx, npar), ``residual``, ``radius`` (npar,:
+    the parameter's change at which the active set changes, inf if none ahead) and, if
+    the system is singular, ``one_sided`` (2, npar: the objective's backward and forward
+    derivatives over the multiplier set; else None).
+    """
+    H, Hxp, Jg, Jgp, dLdp = parts
+    lbg, ubg = g_bounds
+    lbx, ubx = x_bounds
+    eq = lbg == ubg
+    act = np.flatnonzero(eq | (np.abs(lam_g) > ACTIVE_LAMBDA))
+    fixed = np.flatnonzero((np.abs(lam_x) > ACTIVE_LAMBDA) | (lbx == ubx))
+    nx, npar = x.size, Jgp.size2()
+    E = ca.DM(ca.Sparsity.triplet(fixed.size, nx, list(range(fixed.size)), fixed.tolist()), 1.0)
+    A = ca.vertcat(ca.DM(Jg)[act.tolist(), :], E)
+    Jgp_act = ca.densify(ca.DM(Jgp)[act.tolist(), :])
+    Ap = ca.vertcat(Jgp_act, ca.DM(fixed.size, npar))
+    na = A.size1()
+    K = ca.blockcat([[ca.DM(H), A.T], [A, ca.DM(na, na)]])
+    rhs = -ca.vertcat(ca.densify(ca.DM(Hxp)), ca.densify(Ap))
+    sol_k, residual, singular = _solve_checked(K, rhs, nx)
+    step = np.array(sol_k)
+    dxdp, dmu = step[:nx, :], step[nx:, :]
+    mu = np.r_[lam_g[act], lam_x[fixed]]
+    ineq = np.r_[~eq[act], lbx[fixed] != ubx[fixed]]
+    # The active set's reach: inactive rows and bounds to their bounds, active
+    # inequalities' multipliers to zero (with dependent rows, dmu is one of many).
+    dg = np.array(ca.mtimes(ca.DM(Jg), ca.DM(dxdp)) + Jgp)
+    free_g = np.setdiff1d(np.arange(g.size), act)
+    free_x = np.setdiff1d(np.arange(nx), fixed)
+    reach = [
+        _reach(ubg[free_g] - g[free_g], g[free_g] - lbg[free_g], dg[free_g]),
+        _reach(ubx[free_x] - x[free_x], x[free_x] - lbx[free_x], dxdp[free_x]),
+        _reach(np.abs(mu[ineq]), np.abs(mu[ineq]), dmu[ineq]),
+    ]
+    radius = np.min(np.vstack(reach), axis=0)
+    dfdp = np.array(dLdp).ravel()
+    one_sided = None
+    if singular:
+        sign = np.where(ineq, np.sign(mu), 0.0)
+        c = np.vstack([np.array(Jgp_act), np.zeros((fixed.size, npar))])
+        base = dfdp - c.T @ mu  # the multiplier-free part
+        lo, hi = multiplier_range(ca.sparsify(A.T), mu, sign, c)
+        one_sided = np.vstack([base + lo, base + hi])
+    return {"dfdp": dfdp, "dxdp": dxdp, "residual": residual, "radius": radius,
+            "one_sided": one_sided}  # fmt: skip
 
 
 class ScenarioSensitivity:
@@ -179,9 +315,12 @@ class ScenarioSensitivity:
         self.nlp = {"x": w, "p": th, "f": f, "g": g}
         opts = ipopt_options(pb, verbose=False)
         opts.pop("ipopt.mumps_pivot_order", None)
+        self._options = opts
         self.solver = ca.nlpsol("scenario", "ipopt", self.nlp, opts)
+        self._near_solver: Any = None
         R, self.req_names, self.req_kinds = self._requirements(w, theta)
         self.R = ca.Function("R", [w, th], [R])
+        self.g = ca.Function("g", [w, th], [g])
         self.dR = ca.Function("dR", [w, th], [ca.jacobian(R, w), ca.jacobian(R, th)])
         lam_g = ca.MX.sym("lam_g", g.size1())
         lag = f + ca.dot(lam_g, g)
@@ -227,13 +366,26 @@ class ScenarioSensitivity:
         kinds = ["peak_torque", "rms", "peak_speed", "energy"]
         return ca.vertcat(*rows), names, kinds
 
-    def solve(self, theta: dict[str, float], w0: np.ndarray | None = None) -> dict[str, Any]:
-        """Solve at ``theta`` (names left out stay nominal); returns the nlpsol result."""
+    def solve(self, theta: dict[str, float], w0: np.ndarray | None = None,
+              near: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+        """Solve at ``theta`` (names left out stay nominal); returns the nlpsol result.
+
+        ``w0`` starts the primal from it; ``near``, a result of :meth:`solve` at a
+        nearby ``theta``, warm starts primal and dual from it
+        (:data:`~sphere_ocp.ocp.solving.solver.NEARBY_WARM_START_OPTIONS`).
+        """
         th = np.array([float(theta.get(n, self.theta0[n])) for n in self.names])
         x0 = self.w0 if w0 is None else w0
-        sol = self.solver(x0=np.clip(x0, self.tr.lbx, self.tr.ubx), p=th, lbx=self.tr.lbx,
-                          ubx=self.tr.ubx, lbg=self.lbg, ubg=self.ubg)  # fmt: skip
-        st = self.solver.stats()
+        solver, warm = self.solver, {}
+        if near is not None:
+            if self._near_solver is None:
+                opts = {**self._options, **NEARBY_WARM_START_OPTIONS}
+                self._near_solver = ca.nlpsol("scenario_near", "ipopt", self.nlp, opts)
+            solver, x0 = self._near_solver, near["x"]
+            warm = {"lam_x0": near["lam_x"], "lam_g0": near["lam_g"]}
+        sol = solver(x0=np.clip(x0, self.tr.lbx, self.tr.ubx), p=th, lbx=self.tr.lbx,
+                     ubx=self.tr.ubx, lbg=self.lbg, ubg=self.ubg, **warm)  # fmt: skip
+        st = solver.stats()
         return {
             "x": np.array(sol["x"]).ravel(),
             "f": float(sol["f"]),
@@ -242,6 +394,7 @@ class ScenarioSensitivity:
             "lam_g": np.array(sol["lam_g"]).ravel(),
             "success": bool(st.get("success")),
             "status": str(st.get("return_status")),
+            "iterations": int(st.get("iter_count", 0)),
         }
 
     def reduce(self, R: np.ndarray) -> tuple[dict[str, float], dict[str, int], dict[str, bool]]:
@@ -267,42 +420,34 @@ class ScenarioSensitivity:
         active["energy"] = o
         return vals, active, kinks
 
-    def kkt_sensitivity(self, sol: dict[str, Any]) -> tuple[np.ndarray, np.ndarray, float]:
-        """``(dJ*/dtheta, dx*/dtheta)`` at a solution, from its KKT conditions with the
-        active set it found (equalities; inequality rows and bounds with a multiplier
-        above :data:`ACTIVE_LAMBDA`; an active bound holds its variable).
-
-        ``dJ*/dtheta`` is the Lagrangian's derivative (the envelope theorem);
-        ``dx*/dtheta`` solves ``[H A'; A 0] [dx; dlam] = -[H_xtheta; A_theta]``.
-        """
-        x, th, lam_g, lam_x = sol["x"], sol["p"], sol["lam_g"], sol["lam_x"]
-        H, Hxp, Jg, Jgp, dLdp = self.kkt(x, th, lam_g)
-        eq = self.lbg == self.ubg
-        act = np.flatnonzero(eq | (np.abs(lam_g) > ACTIVE_LAMBDA))
-        fixed = np.flatnonzero((np.abs(lam_x) > ACTIVE_LAMBDA) | (self.tr.lbx == self.tr.ubx))
-        nx, npar = x.size, th.size
-        E = ca.DM(ca.Sparsity.triplet(fixed.size, nx, list(range(fixed.size)), fixed.tolist()),
-                  1.0)  # fmt: skip
-        A = ca.vertcat(Jg[act.tolist(), :], E)
-        Ap = ca.vertcat(Jgp[act.tolist(), :], ca.DM(fixed.size, npar))
-        na = A.size1()
-        K = ca.blockcat([[H, A.T], [A, ca.DM(na, na)]])
-        rhs = -ca.vertcat(ca.densify(Hxp), ca.densify(Ap))
-        sol_k, residual = _solve_checked(K, rhs, nx)
-        dxdp = np.array(sol_k[:nx, :])
-        return np.array(dLdp).ravel(), dxdp, residual
+    def kkt_sensitivity(self, sol: dict[str, Any]) -> dict[str, Any]:
+        """:func:`kkt_derivatives` at a solution of this scenario's NLP."""
+        x, th = sol["x"], sol["p"]
+        return kkt_derivatives(
+            self.kkt(x, th, sol["lam_g"]), x, np.array(self.g(x, th)).ravel(), sol["lam_g"],
+            sol["lam_x"], (self.lbg, self.ubg), (self.tr.lbx, self.tr.ubx),
+        )  # fmt: skip
 
     def sensitivity(self, theta: dict[str, float] | None = None) -> Sensitivity:
         """Solve at ``theta`` (default nominal) and take every derivative there."""
         theta = dict(self.theta0 if theta is None else {**self.theta0, **theta})
         sol = self.solve(theta)
-        dfdp, dxdp, residual = self.kkt_sensitivity(sol)
+        k = self.kkt_sensitivity(sol)
         R = np.array(self.R(sol["x"], sol["p"])).ravel()
         Jx, Jp = (np.array(a) for a in self.dR(sol["x"], sol["p"]))
-        dR = Jx @ dxdp + Jp
+        dR = Jx @ k["dxdp"] + Jp
         vals, active, kinks = self.reduce(R)
         values = {"objective": sol["f"], **vals}
-        grads = {"objective": dict(zip(self.names, map(float, dfdp), strict=True))}
+        grads = {"objective": dict(zip(self.names, map(float, k["dfdp"]), strict=True))}
         for name, i in active.items():
             grads[name] = dict(zip(self.names, map(float, dR[i]), strict=True))
-        return Sensitivity(theta, values, grads, kinks, sol["success"], sol["status"], residual)
+        radius = {n: (float(r) if np.isfinite(r) else None)
+                  for n, r in zip(self.names, k["radius"], strict=True)}  # fmt: skip
+        one_sided: dict[str, dict[str, list[float]]] = {}
+        if k["one_sided"] is not None:
+            bw, fw = k["one_sided"]
+            pairs = zip(self.names, bw, fw, strict=True)
+            one_sided["objective"] = {n: [float(b), float(f)] for n, b, f in pairs}
+            kinks["objective"] = bool(np.any(one_sided_differ(bw, fw)))
+        return Sensitivity(theta, values, grads, kinks, sol["success"], sol["status"],
+                           k["residual"], radius, one_sided)  # fmt: skip
