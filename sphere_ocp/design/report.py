@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .sensitivity import KKT_RESIDUAL_OK
+from .sensitivity import KKT_RESIDUAL_OK, one_sided_differ
 
 #: The step each sensitivity is shown for, and its text.
 STEPS = {
@@ -14,10 +14,35 @@ STEPS = {
     "ratio": (1.0, "a ratio 1 higher"), "m1": (0.1, "100 g more payload on m1"),
     "m2": (0.1, "100 g more shell"), "m3": (0.01, "10 g more per wheel"),
 }  # fmt: skip
+#: The unit each parameter's reach is shown in, and its factor from SI.
+UNITS = {
+    "L1": ("mm", 1e3), "r": ("mm", 1e3), "alpha_deg": ("deg", 1.0), "psi0_deg": ("deg", 1.0),
+    "ratio": ("", 1.0), "m1": ("g", 1e3), "m2": ("g", 1e3), "m3": ("g", 1e3),
+}  # fmt: skip
 
 
 def _fmt(v: float) -> str:
     return f"{v:.4g}"
+
+
+def _reach(s: dict[str, Any], name: str) -> str:
+    r = s.get("radius", {}).get(name, "-")
+    if r == "-":
+        return r
+    if r is None:
+        return "no change ahead"
+    unit, factor = UNITS[name]
+    return f"+-{_fmt(factor * r)} {unit}".rstrip()
+
+
+def _objective(s: dict[str, Any], name: str, step: float) -> str:
+    g = s["gradients"]["objective"][name]
+    pair = s.get("one_sided", {}).get("objective", {}).get(name)
+    if pair is not None:
+        bw, fw = pair
+        if one_sided_differ(bw, fw):
+            return f"{_fmt(step * bw)} / {_fmt(step * fw)} (kink)"
+    return _fmt(step * g)
 
 
 def design_report(res: Any) -> str:
@@ -87,7 +112,10 @@ def design_report(res: Any) -> str:
             "",
             "From each scenario's KKT conditions at its optimum (no finite "
             "differences). A peak marked *kink* is reached by more than one interval "
-            "or wheel: the derivative is the active one's.",
+            "or wheel: the derivative is the active one's. An objective marked *kink* "
+            "has different derivatives either way (less / more). *Holds for* is the "
+            "change over which the plan's active set stays the same: past it, the "
+            "plan's structure changes and the derivatives with it.",
             "",
         ]
         for s in res.sensitivities:
@@ -102,8 +130,9 @@ def design_report(res: Any) -> str:
                     "",
                 ]
             lines += [
-                "| change | objective | peak torque [mN m] | RMS torque [mN m] | energy [J] |",
-                "|---|---|---|---|---|",
+                "| change | objective | peak torque [mN m] | RMS torque [mN m] | energy [J] "
+                "| holds for |",
+                "|---|---|---|---|---|---|",
             ]
             g = s["gradients"]
             wheel = max(
@@ -119,10 +148,10 @@ def design_report(res: Any) -> str:
                 if name not in g["objective"]:
                     continue
                 lines.append(
-                    f"| {text} | {_fmt(step * g['objective'][name])} | "
+                    f"| {text} | {_objective(s, name, step)} | "
                     f"{_fmt(1e3 * step * g[wheel][name])}{kink} | "
                     f"{_fmt(1e3 * step * g[rwheel][name])} | "
-                    f"{_fmt(step * g['energy'][name])} |"
+                    f"{_fmt(step * g['energy'][name])} | {_reach(s, name)} |"
                 )
             lines.append("")
     return "\n".join(lines) + "\n"
