@@ -88,9 +88,8 @@ def test_one_variable_design_meets_a_fine_scan_of_re_solves(tmp_path):
 @pytest.mark.slow
 def test_sensitivities_agree_with_central_differences_of_re_solves(tmp_path):
     """dJ*/dtheta and the RMS and energy requirements' derivatives, from the KKT
-    conditions, against central differences of full re-solves (at L1 = 0.1 m, where
-    no constraint is weakly active: see the module docstring of
-    sphere_ocp.design.sensitivity)."""
+    conditions, against central differences of full re-solves at L1 = 0.1 m, with
+    steps inside the active set's reach (Sensitivity.radius)."""
     spec = load_design(_files(tmp_path, RATIO))
     pb = spec.problems_at({"ratio": 14.0, "L1": 0.1})[0]
     ss = ScenarioSensitivity(pb)
