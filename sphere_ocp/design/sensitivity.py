@@ -120,31 +120,47 @@ def one_sided_differ(backward: Any, forward: Any) -> Any:
     return np.abs(np.asarray(forward) - backward) > SPREAD_RTOL * size + SPREAD_ATOL
 
 
-def multiplier_range(At: ca.DM, mu: np.ndarray, sign: np.ndarray, c: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def multiplier_range(
+    At: ca.DM, mu: np.ndarray, sign: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray] | None:
     """``(min, max)`` of ``c[:, j] . (mu + dmu)`` over the multiplier set, per column j:
     ``At dmu = 0`` (stationarity kept), ``mu + dmu`` of each inequality on its side
     (``sign`` +1: at an upper bound, >= 0; -1: at a lower bound, <= 0; 0: an equality,
     free). The set is bounded under Mangasarian-Fromovitz; a box of 1e3 times the
     largest multiplier keeps the LPs bounded regardless, and an answer on it is logged.
+
+    An LP that HiGHS does not solve at :data:`LP_TOL` is solved again at ten and a
+    hundred times it; None (logged) if it still fails.
     """
     n = mu.size
     box = 1e3 * max(1.0, float(np.max(np.abs(mu), initial=0.0)))
     lo = np.where(sign > 0, -mu, -box)
     hi = np.where(sign < 0, -mu, box)
-    opts = {"highs": {"output_flag": False, "log_to_console": False,
-                      "primal_feasibility_tolerance": LP_TOL,
-                      "dual_feasibility_tolerance": LP_TOL}}  # fmt: skip
-    lp = ca.conic("multipliers", "highs", {"a": At.sparsity(), "h": ca.Sparsity(n, n)}, opts)
     zero = np.zeros(At.size1())
+    lps: dict[float, ca.Function] = {}
+
+    def solve(cost: np.ndarray) -> np.ndarray | None:
+        for tol in (LP_TOL, 10 * LP_TOL, 100 * LP_TOL):
+            if tol not in lps:
+                opts: dict[str, Any] = {"error_on_fail": False,
+                        "highs": {"output_flag": False, "log_to_console": False,
+                                  "primal_feasibility_tolerance": tol,
+                                  "dual_feasibility_tolerance": tol}}  # fmt: skip
+                lps[tol] = ca.conic("multipliers", "highs",
+                                    {"a": At.sparsity(), "h": ca.Sparsity(n, n)}, opts)  # fmt: skip
+            sol = lps[tol](g=cost, a=At, lba=zero, uba=zero, lbx=lo, ubx=hi)
+            if lps[tol].stats().get("success"):
+                return np.array(sol["x"]).ravel()
+        return None
+
     out = np.zeros((2, c.shape[1]))
     for j in range(c.shape[1]):
         base = float(c[:, j] @ mu)
         for k, direction in enumerate((1.0, -1.0)):
-            sol = lp(g=direction * c[:, j], a=At, lba=zero, uba=zero, lbx=lo, ubx=hi)
-            if not lp.stats().get("success"):
-                raise RuntimeError(f"the multiplier LP failed: {lp.stats().get('return_status')}")
-            d = np.array(sol["x"]).ravel()
+            d = solve(direction * c[:, j])
+            if d is None:
+                log.warning("the multiplier LPs failed: no one-sided derivatives")
+                return None
             if np.any(np.isclose(np.abs(d), box)):
                 log.warning("the multiplier set reaches the LP's box: the range is a bound")
             out[k, j] = base + float(c[:, j] @ d)
@@ -267,8 +283,9 @@ def kkt_derivatives(
         sign = np.where(ineq, np.sign(mu), 0.0)
         c = np.vstack([np.array(Jgp_act), np.zeros((fixed.size, npar))])
         base = dfdp - c.T @ mu  # the multiplier-free part
-        lo, hi = multiplier_range(ca.sparsify(A.T), mu, sign, c)
-        one_sided = np.vstack([base + lo, base + hi])
+        rng = multiplier_range(ca.sparsify(A.T), mu, sign, c)
+        if rng is not None:
+            one_sided = np.vstack([base + rng[0], base + rng[1]])
     return {"dfdp": dfdp, "dxdp": dxdp, "residual": residual, "radius": radius,
             "one_sided": one_sided}  # fmt: skip
 
