@@ -15,9 +15,12 @@ For a design file (default ``problems/design_paper.yaml``) it runs, in the same 
   of its range below and above the optimum, clipped to its bounds), each scenario's
   KKT sensitivities (:mod:`sphere_ocp.design.sensitivity`) of its objective, the
   energy and each wheel's RMS torque against central differences of full re-solves
-  (steps ``--steps`` relative, each derivative judged at the step where it agrees
-  best; every solve to IPOPT ``--tol``, each re-solve started from the scenario's
-  optimum), for every parameter.
+  (steps ``--steps`` relative, and half the active set's reach where that is shorter,
+  :attr:`~sphere_ocp.design.sensitivity.Sensitivity.radius`; each derivative judged
+  at the step where it agrees best; every solve to IPOPT ``--tol``, each re-solve
+  warm started from the scenario's optimum, primal and dual), for every parameter. An
+  objective with a kink (:attr:`~sphere_ocp.design.sensitivity.Sensitivity.one_sided`)
+  is compared side by side with one-sided differences.
 
 It prints the co-design's optimum and objective against the grid's best, both wall
 times and their ratio, and the sensitivities' largest relative error per quantity
@@ -52,7 +55,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from sphere_ocp.design.nlp import DesignNlp  # noqa: E402
-from sphere_ocp.design.sensitivity import ScenarioSensitivity  # noqa: E402
+from sphere_ocp.design.sensitivity import ScenarioSensitivity, one_sided_differ  # noqa: E402
 from sphere_ocp.design.spec import load_design  # noqa: E402
 from sphere_ocp.state import WHEELS  # noqa: E402
 
@@ -62,6 +65,8 @@ STEP_FLOOR = {"psi0_deg": 10.0, "alpha_deg": 10.0}
 #: A derivative that changes its value by less than this share over the parameter's
 #: whole size (its value, or STEP_FLOOR) counts as zero.
 ZERO_DERIVATIVE = 1e-8
+#: The smallest relative step: below it the solves' tolerance takes over.
+MIN_STEP = 1e-7
 SMOOTH = ("objective", "energy", *(f"rms_torque_{j}" for j in WHEELS))
 #: Maxima: compared where no other interval or wheel reaches them, at the optimum and
 #: at both re-solves.
@@ -150,8 +155,27 @@ def _values(ss: ScenarioSensitivity, sol: dict) -> tuple[dict[str, float], dict[
     return {"objective": sol["f"], **vals}, active
 
 
+def _steps(steps: tuple, reach: float | None, scale: float) -> list[float]:
+    """The relative steps for one parameter: ``steps``, and half the active set's reach
+    where that is shorter than all of them (a difference across a change of the active
+    set is a secant of two pieces), down to MIN_STEP."""
+    out = sorted(steps, reverse=True)
+    if reach is not None and 0.5 * reach / scale < out[-1]:
+        out.append(max(0.5 * reach / scale, MIN_STEP))
+    return out
+
+
 def _sensitivity_worker(args: tuple[str, str, dict[str, float], str, tuple, float]) -> dict:
-    file, label, values, name, steps, tol = args
+    try:
+        return _sensitivity_task(*args)
+    except Exception as exc:  # one scenario's failure must not lose the others'
+        print(f"  at {args[1]}, {args[3]}: FAILED: {exc}", flush=True)
+        return {"design": args[1], "values": args[2], "scenario": args[3], "error": str(exc),
+                "worst_rel_error": {}}  # fmt: skip
+
+
+def _sensitivity_task(file: str, label: str, values: dict[str, float], name: str,
+                      steps: tuple, tol: float) -> dict:  # fmt: skip
     t0 = time.perf_counter()
     spec = load_design(file)
     pb = next(p for p in spec.problems_at(values) if p.name == name)
@@ -160,17 +184,22 @@ def _sensitivity_worker(args: tuple[str, str, dict[str, float], str, tuple, floa
     s = ss.sensitivity()
     nominal = ss.solve(s.theta)
     active = _values(ss, nominal)[1]
+    kinked = s.one_sided.get("objective", {})
     compared: set[str] = set()
     worst: dict[str, tuple[float, str, float]] = {}  # error, parameter, step
     pair: dict[str, tuple[float, float, float]] = {}  # analytic, difference, value / scale
     failed = []
+    used: dict[str, list[float]] = {}
+    trail: dict[str, list[tuple[float, float]]] = {}  # the worst parameter's errors by step
     for par in ss.names:
         scale = max(abs(s.theta[par]), STEP_FLOOR.get(par, 1e-3))
         best: dict[str, tuple[float, float, float]] = {}  # q -> error, step, difference
-        for step in steps:
+        errors: dict[str, list[tuple[float, float]]] = {}  # q -> (step, error) per step
+        used[par] = _steps(steps, s.radius[par], scale)
+        for step in used[par]:
             h = step * scale
-            up = ss.solve({**s.theta, par: s.theta[par] + h}, w0=nominal["x"])
-            dn = ss.solve({**s.theta, par: s.theta[par] - h}, w0=nominal["x"])
+            up = ss.solve({**s.theta, par: s.theta[par] + h}, near=nominal)
+            dn = ss.solve({**s.theta, par: s.theta[par] - h}, near=nominal)
             if not (up["success"] and dn["success"]):
                 failed.append((par, step))
                 continue
@@ -178,12 +207,18 @@ def _sensitivity_worker(args: tuple[str, str, dict[str, float], str, tuple, floa
             for q in SMOOTH + PEAKS:
                 if q in PEAKS and (s.kinks.get(q) or not au[q] == ad[q] == active[q]):
                     continue  # a kink at the optimum or within the step
-                fd = (vu[q] - vd[q]) / (2 * h)
-                an = s.gradients[q][par]
+                cases = [((vu[q] - vd[q]) / (2 * h), s.gradients[q][par])]
+                if q == "objective" and par in kinked and one_sided_differ(*kinked[par]):
+                    # a kink in the objective: each side against its own difference
+                    bw, fw = kinked[par]
+                    v0 = s.values[q]
+                    cases = [((vu[q] - v0) / h, fw), ((v0 - vd[q]) / h, bw)]
                 # A derivative below ZERO_DERIVATIVE (the value's relative change over
                 # the parameter's whole size) is zero for a designer: judged so.
                 floor = ZERO_DERIVATIVE * abs(s.values[q]) / scale
-                err = abs(an - fd) / max(abs(fd), abs(an), floor, 1e-300)
+                err, fd = max((abs(an - fd) / max(abs(fd), abs(an), floor, 1e-300), fd)
+                              for fd, an in cases)  # fmt: skip
+                errors.setdefault(q, []).append((step, err))
                 if q not in best or err < best[q][0]:
                     best[q] = (err, step, fd)
         for q, (err, step, fd) in best.items():
@@ -191,16 +226,22 @@ def _sensitivity_worker(args: tuple[str, str, dict[str, float], str, tuple, floa
             if err >= worst.get(q, (-1.0, "", 0.0))[0]:
                 worst[q] = (err, par, step)
                 pair[q] = (s.gradients[q][par], fd, s.values[q] / scale)
+                trail[q] = errors[q]
     row = {"design": label, "values": values, "scenario": name, "success": s.success,
-           "kkt_residual": s.kkt_residual, "failed_differences": failed,
+           "kkt_residual": s.kkt_residual, "radius": s.radius, "steps": used,
+           "objective_kinks": sorted(p for p, v in kinked.items() if one_sided_differ(*v)),
+           "failed_differences": failed,
            "worst_rel_error": {q: w[0] for q, w in worst.items()},
            "worst_parameter": {q: w[1] for q, w in worst.items()},
            "worst_step": {q: w[2] for q, w in worst.items()},
-           "worst_analytic_difference_valuescale": pair,
+           "worst_analytic_difference_valuescale": pair, "worst_errors_by_step": trail,
            "peaks_not_compared": sorted(set(PEAKS) - compared)}  # fmt: skip
+    inside = sum(len(v) > len(steps) for v in used.values())
     print(f"  at {label}, {name} ({time.perf_counter() - t0:.0f} s, KKT residual "
-          f"{s.kkt_residual:.1e}{', re-solves failed: ' + str(failed) if failed else ''}): "
-          + ", ".join(f"{k} {v[0]:.1e} ({v[1]})" for k, v in worst.items()),
+          f"{s.kkt_residual:.1e}, {inside} parameters with a step inside a shorter reach"
+          f"{', objective kinks: ' + str(row['objective_kinks']) if row['objective_kinks'] else ''}"
+          f"{', re-solves failed: ' + str(failed) if failed else ''}): "
+          + ", ".join(f"{k} {v[0]:.1e} ({v[1]}, step {v[2]:.0e})" for k, v in worst.items()),
           flush=True)  # fmt: skip
     return row
 
