@@ -225,8 +225,9 @@ def _toy_derivatives(f, g, x, theta, theta0, lbg, ubg):
     xs, lg = np.array(sol["x"]).ravel(), np.array(sol["lam_g"]).ravel()
     gs = np.array(ca.Function("g", [x, theta], [g])(xs, theta0)).ravel()
     inf = np.full(x.size1(), np.inf)
-    return kkt_derivatives(parts(xs, theta0, lg), xs, gs, lg, np.array(sol["lam_x"]).ravel(),
-                           (np.asarray(lbg, float), np.asarray(ubg, float)), (-inf, inf))  # fmt: skip
+    bounds = (np.asarray(lbg, float), np.asarray(ubg, float))
+    lam_x = np.array(sol["lam_x"]).ravel()
+    return kkt_derivatives(parts(xs, theta0, lg), xs, gs, lg, lam_x, bounds, (-inf, inf))
 
 
 def test_the_active_sets_reach_is_where_a_row_or_a_multiplier_meets_its_bound():
@@ -254,3 +255,29 @@ def test_a_kink_from_dependent_active_rows_gives_both_one_sided_derivatives():
     assert k["one_sided"] is not None
     assert np.allclose(k["one_sided"][:, 0], [-1.0, 1.0], atol=1e-8)
     assert k["dfdp"][0] == pytest.approx(0.0, abs=1e-6)  # IPOPT's central multipliers
+
+
+def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_reach():
+    from types import SimpleNamespace
+
+    from sphere_ocp.design.report import design_report
+
+    grads = {"L1": 2.0, "ratio": 0.5}
+    sens = {
+        "scenario": "move", "kkt_residual": 1e-12,
+        "values": {"objective": 1.0, "peak_torque_7": 0.3, "rms_torque_7": 0.1},
+        "gradients": {q: grads for q in ("objective", "peak_torque_7", "rms_torque_7", "energy")},
+        "kinks": {"peak_torque_7": False, "objective": True},
+        "radius": {"L1": 0.005, "ratio": None},
+        "one_sided": {"objective": {"L1": [1.0, 3.0], "ratio": [0.5, 0.5]}},
+    }  # fmt: skip
+    spec = SimpleNamespace(name="s", file="s.yaml", variables=[], objective={"rms_torque": 1.0})
+    res = SimpleNamespace(spec=spec, status="Solve_Succeeded", iterations=3, t_solve_s=1.0,
+                          t_build_s=1.0, values={}, objective=1.0, plans=None, snapped=None,
+                          sensitivities=[sens])  # fmt: skip
+    rows = {line.split(" | ")[0]: line for line in design_report(res).splitlines()}
+    l1, ratio = rows["| 1 cm more L1"], rows["| a ratio 1 higher"]
+    assert "| 0.01 / 0.03 (kink) |" in l1  # backward / forward, per 1 cm
+    assert l1.endswith("| +-5 mm |")
+    assert "| 0.5 |" in ratio and "kink" not in ratio  # both sides agree
+    assert ratio.endswith("| no change ahead |")
