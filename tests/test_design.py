@@ -198,8 +198,11 @@ def test_a_singular_kkt_system_from_dependent_active_rows_is_solved_exactly(monk
     dx = np.array([0.5, -0.2, 0.7])  # the unique primal answer for this right-hand side
     lam = np.array([0.3, 0.1, -0.4])
     rhs = K @ np.r_[dx, lam]
-    out, residual, singular = _solve_checked(ca.sparsify(ca.DM(K)), ca.DM(rhs), nx_primal=3)
+    out, residual, singular, other = _solve_checked(
+        ca.sparsify(ca.DM(K)), ca.DM(rhs), nx_primal=3, second=True
+    )
     assert singular
+    assert np.allclose(np.array(other).ravel()[:3], dx, atol=1e-10)  # a consistent system
     out = np.array(out).ravel()
     assert residual < 1e-10
     assert np.allclose(out[:3], dx, atol=1e-10)
@@ -255,6 +258,7 @@ def test_a_kink_from_dependent_active_rows_gives_both_one_sided_derivatives():
     assert k["one_sided"] is not None
     assert np.allclose(k["one_sided"][:, 0], [-1.0, 1.0], atol=1e-8)
     assert k["dfdp"][0] == pytest.approx(0.0, abs=1e-6)  # IPOPT's central multipliers
+    assert np.all(np.abs(k["dxdp_spread"]) < 1e-9)  # x = 0 for every t: dx is determined
 
 
 def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_reach():
@@ -270,6 +274,7 @@ def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_rea
         "kinks": {"peak_torque_7": False, "objective": True},
         "radius": {"L1": 0.005, "ratio": None},
         "one_sided": {"objective": {"L1": [1.0, 3.0], "ratio": [0.5, 0.5]}},
+        "spread": {"rms_torque_7": {"L1": 1e-3, "ratio": 1e-9}},
     }  # fmt: skip
     spec = SimpleNamespace(name="s", file="s.yaml", variables=[], objective={"rms_torque": 1.0})
     res = SimpleNamespace(spec=spec, status="Solve_Succeeded", iterations=3, t_solve_s=1.0,
@@ -279,5 +284,6 @@ def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_rea
     l1, ratio = rows["| 1 cm more L1"], rows["| a ratio 1 higher"]
     assert "| 0.01 / 0.03 (kink) |" in l1  # backward / forward, per 1 cm
     assert l1.endswith("| +-5 mm |")
-    assert "| 0.5 |" in ratio and "kink" not in ratio  # both sides agree
+    assert "| ~20 |" in l1  # the RMS torque's derivative moves by 1e-3 of 2 between solves
+    assert "| 0.5 |" in ratio and "kink" not in ratio and "~" not in ratio
     assert ratio.endswith("| no change ahead |")

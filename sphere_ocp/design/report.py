@@ -35,6 +35,18 @@ def _reach(s: dict[str, Any], name: str) -> str:
     return f"+-{_fmt(factor * r)} {unit}".rstrip()
 
 
+#: A derivative that moves by more than this share of itself between the two solves of
+#: a singular KKT system is marked uncertain.
+SPREAD_SHOWN = 1e-4
+
+
+def _requirement(s: dict[str, Any], q: str, name: str, factor: float) -> str:
+    g = s["gradients"][q][name]
+    spread = s.get("spread", {}).get(q, {}).get(name, 0.0)
+    mark = "~" if spread > SPREAD_SHOWN * abs(g) else ""
+    return mark + _fmt(factor * g)
+
+
 def _objective(s: dict[str, Any], name: str, step: float) -> str:
     g = s["gradients"]["objective"][name]
     pair = s.get("one_sided", {}).get("objective", {}).get(name)
@@ -115,7 +127,10 @@ def design_report(res: Any) -> str:
             "or wheel: the derivative is the active one's. An objective marked *kink* "
             "has different derivatives either way (less / more). *Holds for* is the "
             "change over which the plan's active set stays the same: past it, the "
-            "plan's structure changes and the derivatives with it.",
+            "plan's structure changes and the derivatives with it. A derivative marked "
+            "~ is determined only roughly: the KKT system is singular, and two "
+            "regularisations of it give values more than 1e-4 apart (`spread` in "
+            "`summary.json`).",
             "",
         ]
         for s in res.sensitivities:
@@ -149,9 +164,9 @@ def design_report(res: Any) -> str:
                     continue
                 lines.append(
                     f"| {text} | {_objective(s, name, step)} | "
-                    f"{_fmt(1e3 * step * g[wheel][name])}{kink} | "
-                    f"{_fmt(1e3 * step * g[rwheel][name])} | "
-                    f"{_fmt(step * g['energy'][name])} | {_reach(s, name)} |"
+                    f"{_requirement(s, wheel, name, 1e3 * step)}{kink} | "
+                    f"{_requirement(s, rwheel, name, 1e3 * step)} | "
+                    f"{_requirement(s, 'energy', name, step)} | {_reach(s, name)} |"
                 )
             lines.append("")
     return "\n".join(lines) + "\n"

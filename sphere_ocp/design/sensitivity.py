@@ -68,42 +68,56 @@ REFINE_STEPS = 50
 REG_SHARE = 1e-10
 #: A KKT system solved to a larger relative residual gives approximate derivatives.
 KKT_RESIDUAL_OK = 1e-8
+#: A singular KKT system is solved a second time at this regularisation: the two
+#: answers' difference is how well it determines each derivative.
+SECOND_REG_SHARE = 1e-12
 
 
-def _solve_checked(K: ca.DM, rhs: ca.DM, nx_primal: int | None = None) -> tuple[ca.DM, float, bool]:
+def _regularised_solve(K: ca.DM, rhs: ca.DM, nx: int, share: float) -> ca.DM:
+    """A singular ``K \\ rhs``: regularised as IPOPT does (+d on the primal block, -d on
+    the dual one, d = ``share`` of K's largest entry) and refined against K itself."""
+    n = K.size1()
+    scale = max(float(ca.norm_inf(rhs)), 1e-300)
+    d = share * max(float(ca.norm_inf(K)), 1.0)
+    Kr = K + ca.DM(ca.Sparsity.diag(n), np.r_[np.full(nx, d), np.full(n - nx, -d)])
+    ls = ca.Linsol("kkt", "qr", Kr.sparsity())
+    ls.sfact(Kr)
+    ls.nfact(Kr)
+    out = ls.solve(Kr, rhs)
+    for _ in range(REFINE_STEPS):
+        r = rhs - ca.mtimes(K, out)
+        if float(ca.norm_inf(r)) <= 1e-12 * scale:
+            break
+        out = out + ls.solve(Kr, r)
+    log.info("the KKT system is singular: solved regularised by %.1e and refined", d)
+    return out
+
+
+def _solve_checked(
+    K: ca.DM, rhs: ca.DM, nx_primal: int | None = None, second: bool = False
+) -> tuple[ca.DM, float, bool, ca.DM | None]:
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
     systems where MUMPS through CasADi and an LU without pivoting did not; returns the
     answer, its residual relative to the right-hand side (logged above
-    :data:`KKT_RESIDUAL_OK`) and whether ``K`` was singular."""
-    singular = False
+    :data:`KKT_RESIDUAL_OK`), whether ``K`` was singular and, if it was and ``second``
+    is set, a second answer regularised by :data:`SECOND_REG_SHARE` (else None)."""
     scale = max(float(ca.norm_inf(rhs)), 1e-300)
+    other = None
     try:
         out = ca.solve(K, rhs, "qr")
+        singular = False
     except RuntimeError:
-        # A rank-deficient active set (dependent active rows). The system is consistent
-        # (the primal step is unique, the multipliers are not): regularise as IPOPT does
-        # (+d on the primal, -d on the dual block) and refine against K itself, which
-        # converges to an exact solution of the singular system.
-        n = K.size1()
-        d = REG_SHARE * max(float(ca.norm_inf(K)), 1.0)
-        nx = nx_primal if nx_primal is not None else n
-        reg = ca.DM(ca.Sparsity.diag(n), np.r_[np.full(nx, d), np.full(n - nx, -d)])
-        Kr = K + reg
-        ls = ca.Linsol("kkt", "qr", Kr.sparsity())
-        ls.sfact(Kr)
-        ls.nfact(Kr)
-        out = ls.solve(Kr, rhs)
-        for _ in range(REFINE_STEPS):
-            r = rhs - ca.mtimes(K, out)
-            if float(ca.norm_inf(r)) <= 1e-12 * scale:
-                break
-            out = out + ls.solve(Kr, r)
-        log.info("the KKT system is singular: solved regularised by %.1e and refined", d)
+        # A rank-deficient active set (dependent active rows): the primal step is unique
+        # where the system is consistent, the multipliers are not.
+        nx = nx_primal if nx_primal is not None else K.size1()
+        out = _regularised_solve(K, rhs, nx, REG_SHARE)
+        if second:
+            other = _regularised_solve(K, rhs, nx, SECOND_REG_SHARE)
         singular = True
     res = float(ca.norm_inf(ca.mtimes(K, out) - rhs)) / scale
     if res > KKT_RESIDUAL_OK:
         log.warning("the KKT system is solved to a relative residual of %.2g only", res)
-    return out, res, singular
+    return out, res, singular, other
 
 
 #: One-sided derivatives of the objective that differ by more than this share of their
@@ -201,6 +215,11 @@ class Sensitivity:
         Where the multipliers are not unique: the objective's backward and forward
         derivatives, per parameter (``{"objective": {parameter: [backward, forward]}}``);
         ``kinks["objective"]`` says whether any pair differs. Empty otherwise.
+    spread : dict
+        Where the KKT system is singular: per requirement and parameter, how much its
+        derivative moves between two regularisations of the system (:data:`REG_SHARE`,
+        :data:`SECOND_REG_SHARE`), how well the system determines it. Empty otherwise
+        (the objective's derivative needs no solve).
     """
 
     theta: dict[str, float]
@@ -212,6 +231,7 @@ class Sensitivity:
     kkt_residual: float = 0.0
     radius: dict[str, float | None] = dataclasses.field(default_factory=dict)
     one_sided: dict[str, dict[str, list[float]]] = dataclasses.field(default_factory=dict)
+    spread: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -245,7 +265,8 @@ def kkt_derivatives(
     Returns ``dfdp`` (npar,), ``dxdp`` (nx, npar), ``residual``, ``radius`` (npar,:
     the parameter's change at which the active set changes, inf if none ahead) and, if
     the system is singular, ``one_sided`` (2, npar: the objective's backward and forward
-    derivatives over the multiplier set; else None).
+    derivatives over the multiplier set) and ``dxdp_spread`` (nx, npar: a second solve
+    at :data:`SECOND_REG_SHARE` less the first); else both None.
     """
     H, Hxp, Jg, Jgp, dLdp = parts
     lbg, ubg = g_bounds
@@ -261,8 +282,9 @@ def kkt_derivatives(
     na = A.size1()
     K = ca.blockcat([[ca.DM(H), A.T], [A, ca.DM(na, na)]])
     rhs = -ca.vertcat(ca.densify(ca.DM(Hxp)), ca.densify(Ap))
-    sol_k, residual, singular = _solve_checked(K, rhs, nx)
+    sol_k, residual, singular, other = _solve_checked(K, rhs, nx, second=True)
     step = np.array(sol_k)
+    spread = None if other is None else np.array(other)[:nx, :] - step[:nx, :]
     dxdp, dmu = step[:nx, :], step[nx:, :]
     mu = np.r_[lam_g[act], lam_x[fixed]]
     ineq = np.r_[~eq[act], lbx[fixed] != ubx[fixed]]
@@ -287,7 +309,7 @@ def kkt_derivatives(
         if rng is not None:
             one_sided = np.vstack([base + rng[0], base + rng[1]])
     return {"dfdp": dfdp, "dxdp": dxdp, "residual": residual, "radius": radius,
-            "one_sided": one_sided}  # fmt: skip
+            "one_sided": one_sided, "dxdp_spread": spread}  # fmt: skip
 
 
 class ScenarioSensitivity:
@@ -466,5 +488,10 @@ class ScenarioSensitivity:
             pairs = zip(self.names, bw, fw, strict=True)
             one_sided["objective"] = {n: [float(b), float(f)] for n, b, f in pairs}
             kinks["objective"] = bool(np.any(one_sided_differ(bw, fw)))
+        spread: dict[str, dict[str, float]] = {}
+        if k["dxdp_spread"] is not None:
+            dS = np.abs(Jx @ k["dxdp_spread"])
+            for name, i in active.items():
+                spread[name] = dict(zip(self.names, map(float, dS[i]), strict=True))
         return Sensitivity(theta, values, grads, kinks, sol["success"], sol["status"],
-                           k["residual"], radius, one_sided)  # fmt: skip
+                           k["residual"], radius, one_sided, spread)  # fmt: skip
