@@ -191,6 +191,7 @@ def _sensitivity_task(file: str, label: str, values: dict[str, float], name: str
     failed = []
     used: dict[str, list[float]] = {}
     trail: dict[str, list[tuple[float, float]]] = {}  # the worst parameter's errors by step
+    spread: dict[str, float] = {}  # the worst parameter's derivative's spread (singular K)
     for par in ss.names:
         scale = max(abs(s.theta[par]), STEP_FLOOR.get(par, 1e-3))
         best: dict[str, tuple[float, float, float]] = {}  # q -> error, step, difference
@@ -226,6 +227,7 @@ def _sensitivity_task(file: str, label: str, values: dict[str, float], name: str
             if err >= worst.get(q, (-1.0, "", 0.0))[0]:
                 worst[q] = (err, par, step)
                 pair[q] = (s.gradients[q][par], fd, s.values[q] / scale)
+                spread[q] = s.spread.get(q, {}).get(par, 0.0)
                 trail[q] = errors[q]
     row = {"design": label, "values": values, "scenario": name, "success": s.success,
            "kkt_residual": s.kkt_residual, "radius": s.radius, "steps": used,
@@ -235,6 +237,7 @@ def _sensitivity_task(file: str, label: str, values: dict[str, float], name: str
            "worst_parameter": {q: w[1] for q, w in worst.items()},
            "worst_step": {q: w[2] for q, w in worst.items()},
            "worst_analytic_difference_valuescale": pair, "worst_errors_by_step": trail,
+           "worst_spread": spread,
            "peaks_not_compared": sorted(set(PEAKS) - compared)}  # fmt: skip
     inside = sum(len(v) > len(steps) for v in used.values())
     print(f"  at {label}, {name} ({time.perf_counter() - t0:.0f} s, KKT residual "
@@ -320,8 +323,18 @@ def main(argv: list[str] | None = None) -> int:
             errs = [e for r in rows for q, e in r["worst_rel_error"].items() if q in names]
             over = sum(e > 1e-4 for e in errs)
             top = max(errs, default=float("nan"))
+            # an entry over 1e-4 whose miss lies within its derivative's spread between
+            # two regularisations of a singular KKT system: the system does not say more
+            spread = sum(
+                r["worst_rel_error"][q] > 1e-4
+                and abs(r["worst_analytic_difference_valuescale"][q][0]
+                        - r["worst_analytic_difference_valuescale"][q][1])
+                <= r["worst_spread"][q]
+                for r in rows for q in r["worst_rel_error"] if q in names
+            )  # fmt: skip
             print(f"  {label}: largest relative error {top:.2e} over every parameter, design "
-                  f"and scenario; {over} of {len(errs)} above 1e-4")  # fmt: skip
+                  f"and scenario; {over} of {len(errs)} above 1e-4, {spread} of them within "
+                  f"their derivative's spread")  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=str))
     return 0
