@@ -258,7 +258,33 @@ def test_a_kink_from_dependent_active_rows_gives_both_one_sided_derivatives():
     assert k["one_sided"] is not None
     assert np.allclose(k["one_sided"][:, 0], [-1.0, 1.0], atol=1e-8)
     assert k["dfdp"][0] == pytest.approx(0.0, abs=1e-6)  # IPOPT's central multipliers
-    assert np.all(np.abs(k["dxdp_spread"]) < 1e-9)  # x = 0 for every t: dx is determined
+    assert np.allclose(k["dxdp"], 0.0, atol=1e-12)  # x = 0 for every t: dx is determined
+    assert k["dxdp_spread"] is None  # solved exactly, not regularised
+
+
+def test_dependent_active_rows_are_solved_by_least_squares_and_keep_a_weakly_pinned_direction():
+    # H = diag(2, 3, 1); rows x1 = 0.5 twice (the second off by 1e-13, as a solve's
+    # tolerance leaves dependent rows), and 1e-7 x2 = 0.7e-7, which pins x2 = 0.7
+    # however small its row; x3 is free: H's row gives dx3 = -0.3. Stationarity then
+    # needs dmu1 + dmu2 = -(2 * 0.5 + 0.1) (the smallest pair: -0.55 each) and
+    # 1e-7 dmu3 = -(3 * 0.7 + 0.2).
+    import casadi as ca
+
+    from sphere_ocp.design.sensitivity import _least_squares_step
+
+    H = ca.sparsify(ca.DM(np.diag([2.0, 3.0, 1.0])))
+    rows = ca.sparsify(ca.DM([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1e-7, 0.0]]))
+    Jgp = -np.array([[0.5], [0.5 + 1e-13], [0.7e-7]])
+    Hxp = np.array([[0.1], [0.2], [0.3]])
+    dx, dmu, rank, null = _least_squares_step(H, rows, Jgp, Hxp, np.array([], dtype=int))
+    assert (rank, null) == (2, 1)
+    assert np.allclose(dx.ravel(), [0.5, 0.7, -0.3], rtol=1e-12, atol=1e-12)
+    assert np.allclose(dmu.ravel(), [-0.55, -0.55, -2.3e7], rtol=1e-9)
+    # x3 at a bound instead: it does not move, and its bound's multiplier balances H's row
+    dx, dmu, rank, null = _least_squares_step(H, rows, Jgp, Hxp, np.array([2]))
+    assert (rank, null) == (2, 0)
+    assert np.allclose(dx.ravel(), [0.5, 0.7, 0.0], rtol=1e-12, atol=1e-12)
+    assert np.allclose(dmu.ravel(), [-0.55, -0.55, -2.3e7, -0.3], rtol=1e-9)
 
 
 def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_reach():

@@ -128,9 +128,9 @@ def design_report(res: Any) -> str:
             "has different derivatives either way (less / more). *Holds for* is the "
             "change over which the plan's active set stays the same: past it, the "
             "plan's structure changes and the derivatives with it. A derivative marked "
-            "~ is determined only roughly: the KKT system is singular, and two "
-            "regularisations of it give values more than 1e-4 apart (`spread` in "
-            "`summary.json`).",
+            "~ is determined only roughly: the KKT system is singular and too large "
+            "for an exact solve, and two regularisations of it give values more than "
+            "1e-4 apart (`spread` in `summary.json`).",
             "",
         ]
         for s in res.sensitivities:

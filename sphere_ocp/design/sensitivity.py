@@ -29,7 +29,9 @@ parameter (HiGHS), :attr:`Sensitivity.one_sided`. Where they differ the objectiv
 kink in that parameter, and the entry says so.
 
 nlpsol's own derivatives (``solver.factory(..., ["jac:x:p"])``) failed to evaluate on
-these NLPs; the same KKT system is solved here, by a sparse QR.
+these NLPs; the same KKT system is solved here, by a sparse QR, and where the active
+rows are dependent by the SVD of those rows (the primal step is then unique, and the
+dependent rows' inconsistency, the solve's tolerance, is left out).
 """
 
 from __future__ import annotations
@@ -71,6 +73,57 @@ KKT_RESIDUAL_OK = 1e-8
 #: A singular KKT system is solved a second time at this regularisation: the two
 #: answers' difference is how well it determines each derivative.
 SECOND_REG_SHARE = 1e-12
+#: A singular KKT system whose active rows and variables both number at most this is
+#: solved exactly, by a dense SVD of its active rows (:func:`_least_squares_step`); a
+#: larger one regularised (:func:`_regularised_solve`).
+DENSE_KKT_LIMIT = 10_000
+#: The active rows' singular values below this share of the largest are zero: rows
+#: dependent to rounding. Above it, however small, a row combination pins a direction.
+RANK_RTOL = 1e-11
+
+
+def _least_squares_step(
+    H: ca.DM, Jg_act: ca.DM, Jgp_act: np.ndarray, Hxp: np.ndarray, fixed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """``[H A'; A 0] [dx; dmu] = -[Hxp; Ap]`` where ``A`` (the active rows ``Jg_act``
+    and the unit rows of the ``fixed`` variables) has dependent rows.
+
+    The fixed variables do not move. The active rows on the others, ``A_f``, are split
+    by their SVD: the row combinations with a singular value above :data:`RANK_RTOL`
+    determine ``dx`` on their range in the least-squares sense (the dependent
+    combinations, left out, are those whose right-hand side is inconsistent only by
+    the solve's tolerance); the null space's part comes from the reduced Hessian
+    ``Z' H Z``. The multipliers are the smallest that keep stationarity. A
+    regularisation instead would bend a direction that a small singular value pins
+    (docs/benchmarks.md, "Structure design").
+
+    Returns ``dx`` (nx, npar), ``dmu`` (rows then fixed variables, npar), the rank
+    and the null space's dimension.
+    """
+    nx = H.size1()
+    free = np.setdiff1d(np.arange(nx), fixed)
+    A = np.array(ca.densify(Jg_act[:, free.tolist()]))
+    b = -np.asarray(Jgp_act)
+    U, s, Vt = np.linalg.svd(A, full_matrices=A.shape[0] < A.shape[1])
+    rank = int(np.sum(s > RANK_RTOL * s[0])) if s.size else 0
+    Ur, sr, Vr, Z = U[:, :rank], s[:rank, None], Vt[:rank].T, Vt[rank:].T
+    Hff = ca.DM(H)[free.tolist(), free.tolist()]
+    dxf = Vr @ ((Ur.T @ b) / sr)
+    if Z.shape[1]:
+        HZ = np.array(ca.mtimes(Hff, ca.DM(Z)))
+        reduced = Z.T @ HZ
+        if np.linalg.eigvalsh(0.5 * (reduced + reduced.T))[0] <= 0:
+            log.warning("the reduced Hessian is not positive definite: not a strict minimum")
+        grad = np.asarray(Hxp)[free] + np.array(ca.mtimes(Hff, ca.DM(dxf)))
+        dxf = dxf - Z @ np.linalg.solve(reduced, Z.T @ grad)
+    dx = np.zeros((nx, b.shape[1]))
+    dx[free] = dxf
+    stat = np.asarray(Hxp) + np.array(ca.mtimes(ca.DM(H), ca.DM(dx)))  # + A' dmu = 0
+    dmu_rows = Ur @ ((Vr.T @ -stat[free]) / sr)
+    dmu_fixed = -(stat[fixed] + np.array(ca.mtimes(Jg_act[:, fixed.tolist()].T, ca.DM(dmu_rows))))
+    log.info("the KKT system is singular: the active rows have rank %d of %d on %d free "
+             "variables; solved by their SVD", rank, A.shape[0], free.size)  # fmt: skip
+    return dx, np.vstack([dmu_rows, dmu_fixed]), rank, Z.shape[1]
 
 
 def _regularised_solve(K: ca.DM, rhs: ca.DM, nx: int, share: float) -> ca.DM:
@@ -205,9 +258,10 @@ class Sensitivity:
         The scenario's solve converged.
     kkt_residual : float
         The KKT system's residual, relative to its right-hand side. A rank-deficient
-        active set is solved regularised and refined; a residual above
-        :data:`KKT_RESIDUAL_OK` says the refinement did not converge, and the
-        derivatives are then approximate.
+        active set is solved by the SVD of its active rows (least squares: the residual
+        is the dependent rows' inconsistency) or, beyond :data:`DENSE_KKT_LIMIT`,
+        regularised and refined; a residual above :data:`KKT_RESIDUAL_OK` says the
+        derivatives are approximate.
     radius : dict
         Per parameter, the change (its units) at which the active set changes, to first
         order (None: no change ahead). The derivatives hold within it.
@@ -216,8 +270,9 @@ class Sensitivity:
         derivatives, per parameter (``{"objective": {parameter: [backward, forward]}}``);
         ``kinks["objective"]`` says whether any pair differs. Empty otherwise.
     spread : dict
-        Where the KKT system is singular: per requirement and parameter, how much its
-        derivative moves between two regularisations of the system (:data:`REG_SHARE`,
+        Where the KKT system is singular and solved regularised (beyond
+        :data:`DENSE_KKT_LIMIT`): per requirement and parameter, how much its derivative
+        moves between two regularisations of the system (:data:`REG_SHARE`,
         :data:`SECOND_REG_SHARE`), how well the system determines it. Empty otherwise
         (the objective's derivative needs no solve).
     """
@@ -265,8 +320,10 @@ def kkt_derivatives(
     Returns ``dfdp`` (npar,), ``dxdp`` (nx, npar), ``residual``, ``radius`` (npar,:
     the parameter's change at which the active set changes, inf if none ahead) and, if
     the system is singular, ``one_sided`` (2, npar: the objective's backward and forward
-    derivatives over the multiplier set) and ``dxdp_spread`` (nx, npar: a second solve
-    at :data:`SECOND_REG_SHARE` less the first); else both None.
+    derivatives over the multiplier set), else None; and, if it is singular and larger
+    than :data:`DENSE_KKT_LIMIT` (solved regularised), ``dxdp_spread`` (nx, npar: a
+    second solve at :data:`SECOND_REG_SHARE` less the first), else None. A singular
+    system within the limit is solved exactly (:func:`_least_squares_step`).
     """
     H, Hxp, Jg, Jgp, dLdp = parts
     lbg, ubg = g_bounds
@@ -276,15 +333,30 @@ def kkt_derivatives(
     fixed = np.flatnonzero((np.abs(lam_x) > ACTIVE_LAMBDA) | (lbx == ubx))
     nx, npar = x.size, Jgp.size2()
     E = ca.DM(ca.Sparsity.triplet(fixed.size, nx, list(range(fixed.size)), fixed.tolist()), 1.0)
-    A = ca.vertcat(ca.DM(Jg)[act.tolist(), :], E)
+    Jg_act = ca.DM(Jg)[act.tolist(), :]
+    A = ca.vertcat(Jg_act, E)
     Jgp_act = ca.densify(ca.DM(Jgp)[act.tolist(), :])
     Ap = ca.vertcat(Jgp_act, ca.DM(fixed.size, npar))
     na = A.size1()
     K = ca.blockcat([[ca.DM(H), A.T], [A, ca.DM(na, na)]])
     rhs = -ca.vertcat(ca.densify(ca.DM(Hxp)), ca.densify(Ap))
-    sol_k, residual, singular, other = _solve_checked(K, rhs, nx, second=True)
-    step = np.array(sol_k)
-    spread = None if other is None else np.array(other)[:nx, :] - step[:nx, :]
+    if max(na, nx) <= DENSE_KKT_LIMIT:
+        try:
+            step = np.array(ca.solve(K, rhs, "qr"))
+            singular = False
+        except RuntimeError:
+            Hxp_d = np.array(ca.densify(ca.DM(Hxp)))
+            dxs, dmus, _, _ = _least_squares_step(H, Jg_act, np.array(Jgp_act), Hxp_d, fixed)
+            step, singular = np.vstack([dxs, dmus]), True
+        spread = None
+        scale = max(float(np.max(np.abs(np.array(rhs)), initial=0.0)), 1e-300)
+        residual = float(np.max(np.abs(np.array(ca.mtimes(K, ca.DM(step)) - rhs)))) / scale
+        if residual > KKT_RESIDUAL_OK:
+            log.warning("the KKT system is solved to a relative residual of %.2g only", residual)
+    else:
+        sol_k, residual, singular, other = _solve_checked(K, rhs, nx, second=True)
+        step = np.array(sol_k)
+        spread = None if other is None else np.array(other)[:nx, :] - step[:nx, :]
     dxdp, dmu = step[:nx, :], step[nx:, :]
     mu = np.r_[lam_g[act], lam_x[fixed]]
     ineq = np.r_[~eq[act], lbx[fixed] != ubx[fixed]]
