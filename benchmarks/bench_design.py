@@ -250,14 +250,15 @@ def _sensitivity_task(file: str, label: str, values: dict[str, float], name: str
 
 
 def sensitivities(file: str, spec, optimum: dict[str, float], steps: tuple, tol: float,
-                  workers: int) -> list[dict]:  # fmt: skip
+                  workers: int, only: list[str] | None = None) -> list[dict]:  # fmt: skip
     designs = [("optimum", optimum)]
     for sign, label in ((-1, "below"), (1, "above")):
         d = {v.name: float(np.clip(optimum[v.name] + sign * 0.25 * (v.upper - v.lower),
                                    v.lower, v.upper)) for v in spec.variables}  # fmt: skip
         designs.append((label, d))
     tasks = [(file, label, values, pb.name, steps, tol)
-             for label, values in designs for pb in spec.problems_at(values)]  # fmt: skip
+             for label, values in designs for pb in spec.problems_at(values)
+             if not only or pb.name in only]  # fmt: skip
     with mp.get_context("spawn").Pool(workers) as pool:
         return pool.map(_sensitivity_worker, tasks, chunksize=1)
 
@@ -279,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="start every grid point from the start design's plans, not from "
                          "its neighbour's optimum")  # fmt: skip
     ap.add_argument("--no-sensitivities", action="store_true")
+    ap.add_argument("--scenario", action="append", metavar="NAME",
+                    help="the sensitivities of this scenario only (repeatable)")  # fmt: skip
     ap.add_argument("--json", help="write the figures here")
     ap.add_argument("--optimum", metavar="JSON",
                     help="take the co-design from this earlier --json output instead of "
@@ -316,8 +319,9 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_sensitivities:
         print("sensitivities against central differences of re-solves", flush=True)
         out["sensitivities"] = sensitivities(
-            args.design, spec, cd["values"], tuple(args.steps), args.tol, args.workers
-        )
+            args.design, spec, cd["values"], tuple(args.steps), args.tol, args.workers,
+            args.scenario,
+        )  # fmt: skip
         rows = out["sensitivities"]
         for label, names in (("objective, energy and RMS torques", SMOOTH), ("peaks", PEAKS)):
             errs = [e for r in rows for q, e in r["worst_rel_error"].items() if q in names]
