@@ -70,6 +70,10 @@ REFINE_STEPS = 50
 REG_SHARE = 1e-10
 #: A KKT system solved to a larger relative residual gives approximate derivatives.
 KKT_RESIDUAL_OK = 1e-8
+#: IPOPT's ``tol`` of the solves the derivatives are taken at (or the scenario's own, if
+#: tighter): dependent active rows are inconsistent by about the solve's tolerance, and
+#: the derivatives are those of the optimum only as far as the solve has found it.
+SENSITIVITY_TOL = 1e-12
 #: A singular KKT system is solved a second time at this regularisation: the two
 #: answers' difference is how well it determines each derivative.
 SECOND_REG_SHARE = 1e-12
@@ -391,14 +395,17 @@ class ScenarioSensitivity:
     Parameters
     ----------
     problem : OcpProblem
-        The scenario, its robot and motor the nominal ones.
+        The scenario, its robot and motor the nominal ones. Its solves here run to
+        IPOPT's ``tol`` :data:`SENSITIVITY_TOL` (its own, if tighter).
     start : OcpResult, optional
         A plan of the same scenario to start from (any transcription or mesh: it is
         interpolated); default, the scenario planned from the defaults on its mesh.
     """
 
     def __init__(self, problem: OcpProblem, start: OcpResult | None = None):
-        pb = problem.replace(solver=dataclasses.replace(problem.solver, transcription="lifted"))
+        tol = min(problem.solver.tol, SENSITIVITY_TOL)
+        so = dataclasses.replace(problem.solver, transcription="lifted", tol=tol)
+        pb = problem.replace(solver=so)
         self.problem = pb
         tr = DesignTranscription(pb)
         self.tr = tr
