@@ -268,10 +268,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("design", nargs="?", default=str(ROOT / "problems" / "design_paper.yaml"))
     ap.add_argument("--points", type=int, default=6, help="grid points per variable")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-4],
+    ap.add_argument("--steps", type=float, nargs="+", default=[1e-3, 1e-4, 1e-5, 1e-6],
                     help="relative difference steps: each derivative is judged at the one "
-                         "of them where the difference agrees best (a difference's error "
-                         "falls with the step until the solves' tolerance takes over)")  # fmt: skip
+                         "of them where the difference agrees best (a central difference's "
+                         "error falls as the step squared where the plan curves strongly, "
+                         "until the solves' tolerance takes over)")  # fmt: skip
     ap.add_argument("--tol", type=float, default=1e-12,
                     help="IPOPT tol of the sensitivity solves and their re-solves (a "
                          "difference's error is about tol / step)")  # fmt: skip
