@@ -287,6 +287,26 @@ def test_dependent_active_rows_are_solved_by_least_squares_and_keep_a_weakly_pin
     assert np.allclose(dmu.ravel(), [-0.55, -0.55, -2.3e7, -0.3], rtol=1e-9)
 
 
+def test_a_singular_reduced_hessian_gives_the_smallest_step_and_a_warning(caplog):
+    # min over x = (x1, x2) with x1 = t twice (dependent rows) and no curvature in x2:
+    # the null direction x2 is not determined (not a strict minimum). The step is the
+    # smallest, dx2 = 0, and the log says so, rather than the linear algebra failing.
+    import casadi as ca
+
+    from sphere_ocp.design.sensitivity import _least_squares_step
+
+    H = ca.sparsify(ca.DM(np.diag([1.0, 0.0])))
+    rows = ca.sparsify(ca.DM([[1.0, 0.0], [1.0, 0.0]]))
+    Jgp = -np.array([[1.0], [1.0]])
+    with caplog.at_level("WARNING", logger="sphere_ocp.design.sensitivity"):
+        dx, dmu, rank, null = _least_squares_step(H, rows, Jgp, np.zeros((2, 1)),
+                                                  np.array([], dtype=int))  # fmt: skip
+    assert (rank, null) == (1, 1)
+    assert np.allclose(dx.ravel(), [1.0, 0.0], atol=1e-12)
+    assert np.allclose(dmu.ravel(), [-0.5, -0.5], atol=1e-12)  # -(H dx) split evenly
+    assert "not positive definite" in caplog.text
+
+
 def test_the_report_gives_an_objectives_kink_both_ways_and_each_sensitivitys_reach():
     from types import SimpleNamespace
 

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -119,7 +120,8 @@ def _least_squares_step(
         if np.linalg.eigvalsh(0.5 * (reduced + reduced.T))[0] <= 0:
             log.warning("the reduced Hessian is not positive definite: not a strict minimum")
         grad = np.asarray(Hxp)[free] + np.array(ca.mtimes(Hff, ca.DM(dxf)))
-        dxf = dxf - Z @ np.linalg.solve(reduced, Z.T @ grad)
+        # least squares: a singular reduced Hessian gives the smallest such step
+        dxf = dxf - Z @ np.linalg.lstsq(reduced, Z.T @ grad, rcond=None)[0]
     dx = np.zeros((nx, b.shape[1]))
     dx[free] = dxf
     stat = np.asarray(Hxp) + np.array(ca.mtimes(ca.DM(H), ca.DM(dx)))  # + A' dmu = 0
@@ -151,13 +153,17 @@ def _regularised_solve(K: ca.DM, rhs: ca.DM, nx: int, share: float) -> ca.DM:
 
 
 def _solve_checked(
-    K: ca.DM, rhs: ca.DM, nx_primal: int | None = None, second: bool = False
-) -> tuple[ca.DM, float, bool, ca.DM | None]:
+    K: ca.DM, rhs: ca.DM, nx_primal: int | None = None, second: bool = False,
+    exact: Callable[[], np.ndarray] | None = None,
+) -> tuple[ca.DM, float, bool, ca.DM | None]:  # fmt: skip
     """``K \\ rhs`` by a sparse QR (CasADi's ``qr``), which measured right on these
     systems where MUMPS through CasADi and an LU without pivoting did not; returns the
     answer, its residual relative to the right-hand side (logged above
     :data:`KKT_RESIDUAL_OK`), whether ``K`` was singular and, if it was and ``second``
-    is set, a second answer regularised by :data:`SECOND_REG_SHARE` (else None)."""
+    is set, a second answer regularised by :data:`SECOND_REG_SHARE` (else None).
+
+    A singular ``K`` is solved by ``exact()`` if given (:func:`_least_squares_step`),
+    else regularised (:func:`_regularised_solve`)."""
     scale = max(float(ca.norm_inf(rhs)), 1e-300)
     other = None
     try:
@@ -166,11 +172,14 @@ def _solve_checked(
     except RuntimeError:
         # A rank-deficient active set (dependent active rows): the primal step is unique
         # where the system is consistent, the multipliers are not.
-        nx = nx_primal if nx_primal is not None else K.size1()
-        out = _regularised_solve(K, rhs, nx, REG_SHARE)
-        if second:
-            other = _regularised_solve(K, rhs, nx, SECOND_REG_SHARE)
         singular = True
+        if exact is not None:
+            out = ca.DM(exact())
+        else:
+            nx = nx_primal if nx_primal is not None else K.size1()
+            out = _regularised_solve(K, rhs, nx, REG_SHARE)
+            if second:
+                other = _regularised_solve(K, rhs, nx, SECOND_REG_SHARE)
     res = float(ca.norm_inf(ca.mtimes(K, out) - rhs)) / scale
     if res > KKT_RESIDUAL_OK:
         log.warning("the KKT system is solved to a relative residual of %.2g only", res)
@@ -344,23 +353,17 @@ def kkt_derivatives(
     na = A.size1()
     K = ca.blockcat([[ca.DM(H), A.T], [A, ca.DM(na, na)]])
     rhs = -ca.vertcat(ca.densify(ca.DM(Hxp)), ca.densify(Ap))
-    if max(na, nx) <= DENSE_KKT_LIMIT:
-        try:
-            step = np.array(ca.solve(K, rhs, "qr"))
-            singular = False
-        except RuntimeError:
-            Hxp_d = np.array(ca.densify(ca.DM(Hxp)))
-            dxs, dmus, _, _ = _least_squares_step(H, Jg_act, np.array(Jgp_act), Hxp_d, fixed)
-            step, singular = np.vstack([dxs, dmus]), True
-        spread = None
-        scale = max(float(np.max(np.abs(np.array(rhs)), initial=0.0)), 1e-300)
-        residual = float(np.max(np.abs(np.array(ca.mtimes(K, ca.DM(step)) - rhs)))) / scale
-        if residual > KKT_RESIDUAL_OK:
-            log.warning("the KKT system is solved to a relative residual of %.2g only", residual)
-    else:
-        sol_k, residual, singular, other = _solve_checked(K, rhs, nx, second=True)
-        step = np.array(sol_k)
-        spread = None if other is None else np.array(other)[:nx, :] - step[:nx, :]
+
+    def exact() -> np.ndarray:
+        Hxp_d = np.array(ca.densify(ca.DM(Hxp)))
+        dxs, dmus, _, _ = _least_squares_step(H, Jg_act, np.array(Jgp_act), Hxp_d, fixed)
+        return np.vstack([dxs, dmus])
+
+    dense = max(na, nx) <= DENSE_KKT_LIMIT
+    sol_k, residual, singular, other = _solve_checked(K, rhs, nx, second=not dense,
+                                                      exact=exact if dense else None)  # fmt: skip
+    step = np.array(sol_k)
+    spread = None if other is None else np.array(other)[:nx, :] - step[:nx, :]
     dxdp, dmu = step[:nx, :], step[nx:, :]
     mu = np.r_[lam_g[act], lam_x[fixed]]
     ineq = np.r_[~eq[act], lbx[fixed] != ubx[fixed]]
